@@ -1,0 +1,1 @@
+"""pandas safety statistics and reports for co-simulation logs."""

@@ -1,0 +1,34 @@
+"""Numba's on-disk cache, keyed by a hash of this package's sources.
+
+Numba's own cache is invalidated only when the file of the cached function changes, not when a compiled
+function it calls (in another module) changes, which silently runs stale code.  Pointing the cache at a
+folder named after a hash of every source file of the package rules that out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numba
+
+
+def source_hash() -> str:
+    """SHA-256 (first 16 hex digits) of all ``.py`` files of the package, in path order."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def configure_numba_cache() -> Path:
+    """Set numba's cache folder to ``$NUMBA_CACHE_DIR`` (or ``~/.cache/weaving_cosim/numba``) / hash."""
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "weaving_cosim", "numba")
+    folder = Path(base) / source_hash()
+    numba.config.CACHE_DIR = str(folder)
+    return folder

@@ -1,0 +1,1 @@
+"""Subcommands of ``weaving-cosim``: one module per command, each with ``register(subparsers)``."""
