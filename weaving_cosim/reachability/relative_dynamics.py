@@ -71,8 +71,11 @@ def relative_state(robot, human) -> np.ndarray:
     """x_rel (..., 7) from global robot states (x, y, psi, Ux, Uy, r) and human states (x, y, psi, v)."""
     rob = as_batch(robot, "robot state (x, y, psi, Ux, Uy, r)", 6)
     hum = as_batch(human, "human state (x, y, psi, v)", 4)
-    rob, hum = np.broadcast_arrays(rob[..., :, None], hum[..., :, None])  # align batch axes
-    rob, hum = rob[..., 0], hum[..., 0]
+    try:
+        lead = np.broadcast_shapes(rob.shape[:-1], hum.shape[:-1])
+    except ValueError as exc:
+        raise ValueError(f"batch axes do not broadcast: robot{rob.shape}, human{hum.shape}") from exc
+    rob, hum = np.broadcast_to(rob, lead + (6,)), np.broadcast_to(hum, lead + (4,))
     dx, dy = hum[..., 0] - rob[..., 0], hum[..., 1] - rob[..., 1]
     c, s = np.cos(rob[..., 2]), np.sin(rob[..., 2])
     return np.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(hum[..., 2] - rob[..., 2]),
