@@ -2,7 +2,8 @@
 
 Numba's own cache is invalidated only when the file of the cached function changes, not when a compiled
 function it calls (in another module) changes, which silently runs stale code.  Pointing the cache at a
-folder named after a hash of every source file of the package rules that out.
+folder named after a hash of every source file of the package that uses numba rules that out (files
+without compiled code cannot change a compiled function, so editing them keeps the cache).
 """
 
 from __future__ import annotations
@@ -15,12 +16,14 @@ import numba
 
 
 def source_hash() -> str:
-    """SHA-256 (first 16 hex digits) of all ``.py`` files of the package, in path order."""
+    """SHA-256 (first 16 hex digits) of the package's ``.py`` files that mention numba, in path order."""
     root = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode())
-        digest.update(path.read_bytes())
+        source = path.read_bytes()
+        if b"numba" in source:
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(source)
     return digest.hexdigest()[:16]
 
 
