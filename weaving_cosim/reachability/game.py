@@ -1,0 +1,328 @@
+"""The robot/human differential game on the relative dynamics: optimal inputs and the Hamiltonian.
+
+    H(x, p) = max_{u_R} min_{u_H} p . f(x, u_R, u_H)          (robot maximises V, human minimises)
+
+f is ``relative_dynamics`` (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r); p = grad V.  H separates:
+
+    H = p0 f0 + p1 f1 - p2 r + min_{u_H} (p2 omega + p5 a) + max_{u_R} (p3 dUx + p4 dUy + p6 dr).
+
+Human (closed form).  With w = omega v (lateral acceleration) the set is the disc a^2 + w^2 <= a_max^2 cut by
+a <= a_hi = min(a_drive, P/(m v)) and |w| <= kappa_max v^2 (convex); the minimiser of the linear
+objective (p2 / v) w + p5 a is the disc's tangent point when feasible, else an end of one of the
+straight edges.  Ties (p2 = 0) give omega = 0, which keeps the game's mirror symmetry.
+
+Robot.  For a fixed steering angle and a fixed sign of Fx the objective is linear in (Fx, Fyf, Fyr), and
+each lateral axle force is a non-decreasing function of its friction headroom Fy_max(Fx) (the Fiala force
+at fixed slip rises with Fy_max, slope in [0, 1]).  Over an interval [F1, F2] the headroom's range is
+exact (Fy_max^2 is quadratic in Fx), which gives a rigorous upper bound of the objective there.
+Branch and bound over Fx with that bound returns the best force and a certified gap (true max - found
+max <= gap).  Without the cos/sin(delta) terms (``steer_terms=False``, the paper's model) the front
+force is non-decreasing in delta (alpha_f = atan(z) - delta), so delta* = delta_max sign(p4/m + a p6/Izz)
+exactly and the gap bounds the whole maximisation.  With ``steer_terms=True`` delta is sampled
+(``N_DELTA`` values, then a golden-section refinement around the best) and no certificate is claimed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from ..vehicles._checks import as_batch, broadcast_batch
+from ..vehicles.bicycle import body_accel
+from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN,
+                               P_G, P_H, P_IZZ, P_M, P_MU, P_P_MAX, X1, X1_HUMAN, HumanLimits, VehicleParams)
+from ..vehicles.tires import fiala_force_tan
+from .relative_dynamics import relative_dynamics_scalar
+
+V_MIN = 1e-6
+"""Human speeds below this [m/s] are treated as this (as ``clip_human_kernel`` does)."""
+N_DELTA = 41
+"""Steering samples of the ``steer_terms=True`` search."""
+FX_INTERVALS = 24
+"""Initial Fx intervals of the branch and bound (brake side 3/4, drive side 1/4)."""
+GAP_TOL = 1e-4
+"""Branch-and-bound stops when the certified gap <= GAP_TOL (|p3| + |p4| + |p6|)."""
+MAX_SPLITS = 200
+
+
+# ---------------------------------------------------------------------------------------------- human
+@njit(cache=True)
+def human_input_kernel(p2, p5, v, lim):
+    """argmin of p2 omega + p5 a over the human's input set at speed v; ``lim`` is ``HumanLimits.packed()``."""
+    v = max(v, V_MIN)
+    radius = lim[0]
+    a_hi = min(lim[1], lim[2] / v)
+    w_max = lim[3] * v * v
+    cw = p2 / v
+    ca = p5
+    norm = math.sqrt(cw * cw + ca * ca)
+    if norm == 0.0:
+        return 0.0, min(0.0, a_hi)
+    tw = -radius * cw / norm
+    ta = -radius * ca / norm
+    if abs(tw) <= w_max and ta <= a_hi:
+        return tw / v, ta
+    sgn = 0.0 if cw == 0.0 else math.copysign(1.0, cw)
+    best_w, best_a, best = 0.0, 0.0, math.inf
+    if a_hi <= radius:  # edge a = a_hi
+        w = -sgn * min(w_max, math.sqrt(radius * radius - a_hi * a_hi))
+        best_w, best_a, best = w, a_hi, cw * w + ca * a_hi
+    if w_max <= radius:  # edge w = -sign(cw) w_max (the other side is never better)
+        w = -(1.0 if sgn == 0.0 else sgn) * w_max
+        h = math.sqrt(radius * radius - w_max * w_max)
+        a = -h if ca > 0.0 else min(a_hi, h)
+        val = cw * w + ca * a
+        if val < best:
+            best_w, best_a, best = w, a, val
+    return best_w / v, best_a
+
+
+# ---------------------------------------------------------------------------------------------- robot
+@njit(cache=True)
+def front_slip_tan(ux, uy, r, delta, p):
+    """tan(alpha_f), alpha_f = atan((Uy + a r) / Ux) - delta (+-inf past pi/2, as in ``body_accel``)."""
+    z = (uy + p[P_A] * r) / ux
+    td = math.tan(delta)
+    den = 1.0 + z * td
+    num = z - td
+    return num / den if den > 0.0 else math.copysign(math.inf, num)
+
+
+@njit(cache=True)
+def _headroom_range(f1, f2, front, p):
+    """Exact range (Ymin, Ymax) of the axle's Fy_max = sqrt((mu Fz)^2 - Fx_axle^2)_+ over Fx in [f1, f2]
+    (an interval on one side of Fx = 0)."""
+    wheelbase = p[P_A] + p[P_B]
+    weight = p[P_M] * p[P_G]
+    if front:
+        c0, c1 = weight * p[P_B] / wheelbase, -p[P_H] / wheelbase
+        share = p[P_BRAKE_FRONT] if f1 + f2 < 0.0 else 0.0
+    else:
+        c0, c1 = weight * p[P_A] / wheelbase, p[P_H] / wheelbase
+        share = 1.0 - p[P_BRAKE_FRONT] if f1 + f2 < 0.0 else 1.0
+    mu = p[P_MU]
+    q1 = (mu * (c0 + c1 * f1)) ** 2 - (share * f1) ** 2
+    q2 = (mu * (c0 + c1 * f2)) ** 2 - (share * f2) ** 2
+    qlo, qhi = min(q1, q2), max(q1, q2)
+    den = share * share - mu * mu * c1 * c1
+    if den != 0.0:
+        fs = mu * mu * c1 * c0 / den
+        if f1 < fs < f2:
+            qs = (mu * (c0 + c1 * fs)) ** 2 - (share * fs) ** 2
+            qlo, qhi = min(qlo, qs), max(qhi, qs)
+    if min(c0 + c1 * f1, c0 + c1 * f2) <= 0.0:
+        qlo = 0.0
+    return math.sqrt(max(qlo, 0.0)), math.sqrt(max(qhi, 0.0))
+
+
+@njit(cache=True)
+def _robot_objective(p3, p4, p6, ux, uy, r, delta, fx, p, steer_terms):
+    dux, duy, dr = body_accel(ux, uy, r, delta, fx, p, steer_terms)
+    return p3 * dux + p4 * duy + p6 * dr
+
+
+@njit(cache=True)
+def _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, tf, tr, p, steer_terms):
+    """Upper bound of the robot objective over Fx in [f1, f2] (same sign) at fixed delta."""
+    m, izz = p[P_M], p[P_IZZ]
+    sf = p[P_BRAKE_FRONT] if f1 + f2 < 0.0 else 0.0
+    c, s = (math.cos(delta), math.sin(delta)) if steer_terms else (1.0, 0.0)
+    kf = p4 / m + p6 * p[P_A] / izz  # weight of the front lateral-direction force
+    kr = p4 / m - p6 * p[P_B] / izz
+    # J = aF Fx + af Fyf + ar Fyr + const  (linear for fixed delta and sign of Fx)
+    a_fx = p3 * (sf * c + (1.0 - sf)) / m + kf * sf * s
+    a_f = -p3 * s / m + kf * c
+    const = p3 * (-(p[P_DRAG0] + p[P_DRAG1] * ux) / m + r * uy) - p4 * r * ux
+    lo_f, hi_f = _headroom_range(f1, f2, True, p)
+    lo_r, hi_r = _headroom_range(f1, f2, False, p)
+    mu = p[P_MU]
+    fyf_lo = fiala_force_tan(tf, lo_f / mu, 0.0, p[P_CAF], mu)
+    fyf_hi = fiala_force_tan(tf, hi_f / mu, 0.0, p[P_CAF], mu)
+    fyr_lo = fiala_force_tan(tr, lo_r / mu, 0.0, p[P_CAR], mu)
+    fyr_hi = fiala_force_tan(tr, hi_r / mu, 0.0, p[P_CAR], mu)
+    return (const + max(a_fx * f1, a_fx * f2) + max(a_f * fyf_lo, a_f * fyf_hi)
+            + max(kr * fyr_lo, kr * fyr_hi))
+
+
+@njit(cache=True)
+def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
+    """max over Fx in [fx_min, min(fx_max, P/Ux)] of p3 dUx + p4 dUy + p6 dr at fixed delta.
+
+    Returns (Fx*, objective at Fx*, certified gap >= true max - objective)."""
+    f_lo = p[P_FX_MIN]
+    f_hi = min(p[P_FX_MAX], p[P_P_MAX] / ux)
+    tf = front_slip_tan(ux, uy, r, delta, p)
+    tr = (uy - p[P_B] * r) / ux
+    n_brake = (3 * FX_INTERVALS) // 4 if f_hi > 0.0 else FX_INTERVALS
+    n_drive = FX_INTERVALS - n_brake
+    cap = FX_INTERVALS + 2 * MAX_SPLITS
+    lo = np.empty(cap)
+    hi = np.empty(cap)
+    ub = np.empty(cap)
+    top = min(f_hi, 0.0)
+    for i in range(n_brake):
+        lo[i] = f_lo + (top - f_lo) * i / n_brake
+        hi[i] = f_lo + (top - f_lo) * (i + 1) / n_brake
+    for i in range(n_drive):
+        lo[n_brake + i] = f_hi * i / n_drive
+        hi[n_brake + i] = f_hi * (i + 1) / n_drive
+    n = FX_INTERVALS
+    best_f, best = f_lo, -math.inf
+    for i in range(n):
+        for f in (lo[i], hi[i]):
+            val = _robot_objective(p3, p4, p6, ux, uy, r, delta, f, p, steer_terms)
+            if val > best:
+                best, best_f = val, f
+        ub[i] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[i], hi[i], tf, tr, p, steer_terms)
+    for _ in range(MAX_SPLITS):
+        j = 0
+        for i in range(1, n):
+            if ub[i] > ub[j]:
+                j = i
+        if ub[j] - best <= tol:
+            break
+        mid = 0.5 * (lo[j] + hi[j])
+        val = _robot_objective(p3, p4, p6, ux, uy, r, delta, mid, p, steer_terms)
+        if val > best:
+            best, best_f = val, mid
+        lo[n], hi[n] = mid, hi[j]
+        hi[j] = mid
+        ub[j] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[j], hi[j], tf, tr, p, steer_terms)
+        ub[n] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[n], hi[n], tf, tr, p, steer_terms)
+        n += 1
+    gap = -math.inf
+    for i in range(n):
+        gap = max(gap, ub[i] - best)
+    return best_f, best, max(gap, 0.0)
+
+
+@njit(cache=True)
+def robot_input_kernel(p3, p4, p6, ux, uy, r, p, delta_max, steer_terms, tol):
+    """argmax over (delta, Fx) of p3 dUx + p4 dUy + p6 dr; returns (delta, Fx, objective, gap)."""
+    if not steer_terms:
+        kf = p4 / p[P_M] + p6 * p[P_A] / p[P_IZZ]
+        delta = 0.0 if kf == 0.0 else math.copysign(delta_max, kf)
+        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol)
+        return delta, fx, val, gap
+    best_d, best_f, best, best_gap = 0.0, 0.0, -math.inf, 0.0
+    step = 2.0 * delta_max / (N_DELTA - 1)
+    for i in range(N_DELTA):
+        d = -delta_max + step * i
+        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d, p, steer_terms, tol)
+        if val > best:
+            best_d, best_f, best, best_gap = d, fx, val, gap
+    a, b = max(best_d - step, -delta_max), min(best_d + step, delta_max)
+    golden = 0.5 * (math.sqrt(5.0) - 1.0)
+    for _ in range(20):
+        d1 = b - golden * (b - a)
+        d2 = a + golden * (b - a)
+        f1, v1, g1 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d1, p, steer_terms, tol)
+        f2, v2, g2 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d2, p, steer_terms, tol)
+        if v1 > best:
+            best_d, best_f, best, best_gap = d1, f1, v1, g1
+        if v2 > best:
+            best_d, best_f, best, best_gap = d2, f2, v2, g2
+        if v1 >= v2:
+            b = d2
+        else:
+            a = d1
+    return best_d, best_f, best, best_gap
+
+
+# ---------------------------------------------------------------------------------------------- batch
+@njit(cache=True, parallel=True)
+def _game_kernel(g, x, p, lim, delta_max, steer_terms, tol):
+    n = max(g.shape[0], x.shape[0])
+    out = np.empty((n, 6))  # delta, fx, omega, a, H, gap
+    for kk in prange(n):
+        k = np.int64(kk)
+        i = k if g.shape[0] > 1 else 0
+        j = k if x.shape[0] > 1 else 0
+        ux, uy, vh, r = x[j, 3], x[j, 4], x[j, 5], x[j, 6]
+        delta, fx, _, gap = robot_input_kernel(g[i, 3], g[i, 4], g[i, 6], ux, uy, r, p, delta_max,
+                                               steer_terms, tol * (abs(g[i, 3]) + abs(g[i, 4]) + abs(g[i, 6])))
+        omega, a = human_input_kernel(g[i, 2], g[i, 5], vh, lim)
+        f = relative_dynamics_scalar(x[j, 0], x[j, 1], x[j, 2], ux, uy, vh, r, delta, fx, omega, a, p,
+                                     steer_terms)
+        h = 0.0
+        for c in range(7):
+            h += g[i, c] * f[c]
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4], out[k, 5] = delta, fx, omega, a, h, gap
+    return out
+
+
+@dataclass(frozen=True)
+class GameSolution:
+    """Saddle-point inputs and Hamiltonian at a batch of (gradient, state) pairs."""
+
+    robot: np.ndarray
+    """u_R* = (delta [rad], Fx [N]), shape (..., 2)."""
+    human: np.ndarray
+    """u_H* = (omega [rad/s], a [m/s^2]), shape (..., 2)."""
+    hamiltonian: np.ndarray
+    """H = p . f(x, u_R*, u_H*), shape (...)."""
+    gap: np.ndarray
+    """Certified bound on (true max over u_R) - found max (steer_terms=False); sampled search otherwise."""
+
+
+def solve_game(grad, x_rel, params: VehicleParams = X1, limits: HumanLimits = X1_HUMAN,
+               steer_terms: bool = False, tol: float = GAP_TOL) -> GameSolution:
+    """u_R* = argmax_uR min_uH grad . f, u_H* = argmin_uH grad . f and H, broadcasting grad and x_rel (..., 7)."""
+    if not isinstance(params, VehicleParams):
+        raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+    if not isinstance(limits, HumanLimits):
+        raise ValueError(f"limits must be a HumanLimits, got {type(limits).__name__}")
+    if not (isinstance(tol, (int, float)) and tol > 0):
+        raise ValueError(f"tol must be > 0, got {tol!r}")
+    g = as_batch(grad, "value gradient grad V (..., 7)", 7)
+    x = as_batch(x_rel, "relative state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)", 7)
+    lead, (gf, xf) = broadcast_batch({"grad": g, "x_rel": x})
+    if xf.size and not (xf[:, 3] > 0).all():
+        raise ValueError(f"relative state Ux must be > 0 m/s (slip angles divide by it); min is {xf[:, 3].min()!r}")
+    out = _game_kernel(gf, xf, params.packed(), limits.packed(), float(params.delta_max), bool(steer_terms),
+                       float(tol))
+    if gf.shape[0] == 1 and xf.shape[0] == 1:
+        out = np.broadcast_to(out, (int(np.prod(lead, dtype=np.int64)), 6))
+    out = out.reshape(lead + (6,))
+    return GameSolution(robot=out[..., 0:2].copy(), human=out[..., 2:4].copy(), hamiltonian=out[..., 4].copy(),
+                        gap=out[..., 5].copy())
+
+
+def worst_case_human_input(grad, x_rel, limits: HumanLimits = X1_HUMAN) -> np.ndarray:
+    """u_H* = (omega, a) (..., 2) = argmin over the human's input set of grad[..., 2] omega + grad[..., 5] a."""
+    if not isinstance(limits, HumanLimits):
+        raise ValueError(f"limits must be a HumanLimits, got {type(limits).__name__}")
+    g = as_batch(grad, "value gradient grad V (..., 7)", 7)
+    x = as_batch(x_rel, "relative state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)", 7)
+    lead, (gf, xf) = broadcast_batch({"grad": g, "x_rel": x})
+    out = _human_batch(gf, xf, limits.packed())
+    if out.shape[0] == 1:
+        out = np.broadcast_to(out, (int(np.prod(lead, dtype=np.int64)), 2)).copy()
+    return out.reshape(lead + (2,))
+
+
+@njit(cache=True)
+def _human_batch(g, x, lim):
+    n = max(g.shape[0], x.shape[0])
+    out = np.empty((n, 2))
+    for k in range(n):
+        i = k if g.shape[0] > 1 else 0
+        j = k if x.shape[0] > 1 else 0
+        out[k, 0], out[k, 1] = human_input_kernel(g[i, 2], g[i, 5], x[j, 5], lim)
+    return out
+
+
+def optimal_robot_input(grad, x_rel, params: VehicleParams = X1, limits: HumanLimits = X1_HUMAN,
+                        steer_terms: bool = False) -> np.ndarray:
+    """u_R* = (delta, Fx) (..., 2) = argmax over |delta| <= delta_max, fx_min <= Fx <= min(fx_max, P/Ux)
+    of min_uH grad . f (the human's term does not depend on u_R, so this is argmax grad . f's robot part)."""
+    return solve_game(grad, x_rel, params, limits, steer_terms).robot
+
+
+def hamiltonian(grad, x_rel, params: VehicleParams = X1, limits: HumanLimits = X1_HUMAN,
+                steer_terms: bool = False) -> np.ndarray:
+    """H(x, p) = max_uR min_uH p . f(x, u_R, u_H), shape (...)."""
+    return solve_game(grad, x_rel, params, limits, steer_terms).hamiltonian
