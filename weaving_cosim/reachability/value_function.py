@@ -1,0 +1,196 @@
+"""Cached value function for online use: V(x) and grad V(x) by multilinear interpolation.
+
+The gradient is taken from the grid: central differences of V at the nodes (one-sided at non-periodic
+faces), interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
+interpolated V to the grid's resolution.  Outside the grid box the policy is either ``"inf"`` (V = +inf,
+gradient 0: no constraint) or ``"clamp"`` (the query is moved to the nearest point of the box); either
+way ``in_grid`` reports it.  Periodic axes wrap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
+from .cache_file import read_value_file
+from .grid import Grid
+
+OUT_OF_GRID = ("inf", "clamp")
+
+
+@dataclass(frozen=True)
+class ValueQuery:
+    """V, grad V and whether each query lay inside the grid box."""
+
+    value: np.ndarray
+    """V (...)."""
+    gradient: np.ndarray
+    """grad V (..., ndim)."""
+    in_grid: np.ndarray
+    """(...) bool."""
+
+
+def nodal_gradient(values: np.ndarray, grid: Grid) -> np.ndarray:
+    """Central-difference gradient at the nodes (one-sided on non-periodic faces), shape ``shape + (ndim,)``."""
+    out = np.empty(values.shape + (grid.ndim,), dtype=np.float32)
+    h = grid.spacing
+    for i in range(grid.ndim):
+        if grid.periodic[i]:
+            out[..., i] = (np.roll(values, -1, axis=i) - np.roll(values, 1, axis=i)) / (2.0 * h[i])
+        else:
+            out[..., i] = np.gradient(values, h[i], axis=i, edge_order=1)
+    return out
+
+
+@njit(cache=True)
+def _interp_kernel(table, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
+    n = shape.shape[0]
+    width = table.shape[1]
+    i0 = np.empty(n, dtype=np.int64)
+    step = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    for q in range(x.shape[0]):
+        ok = True
+        for d in range(n):
+            s = (x[q, d] - lo[d]) / spacing[d]
+            if periodic[d]:
+                s = s - shape[d] * math.floor(s / shape[d])
+                k = min(int(math.floor(s)), shape[d] - 1)
+                i0[d] = k
+                step[d] = strides[d] if k + 1 < shape[d] else -k * strides[d]
+                frac[d] = s - k
+            else:
+                if s < -1e-9 or s > shape[d] - 1 + 1e-9:
+                    ok = False
+                s = min(max(s, 0.0), shape[d] - 1.0)
+                k = min(int(math.floor(s)), shape[d] - 2)
+                i0[d] = k
+                step[d] = strides[d]
+                frac[d] = s - k
+        inside[q] = ok
+        if not ok and not clamp:
+            out[q, 0] = math.inf
+            for c in range(1, width):
+                out[q, c] = 0.0
+            continue
+        base = 0
+        for d in range(n):
+            base += i0[d] * strides[d]
+        for c in range(width):
+            out[q, c] = 0.0
+        for corner in range(1 << n):
+            w = 1.0
+            off = base
+            for d in range(n):
+                if (corner >> d) & 1:
+                    w *= frac[d]
+                    off += step[d]
+                else:
+                    w *= 1.0 - frac[d]
+            if w != 0.0:
+                for c in range(width):
+                    out[q, c] += w * table[off, c]
+
+
+@dataclass(frozen=True, eq=False)
+class ValueFunction:
+    """V on a grid with the model it was solved for; ``evaluate(x (..., ndim)) -> ValueQuery``.
+
+    ``params``, ``human_limits`` and ``steer_terms`` describe the vehicle game (None for other dynamics),
+    so a controller can linearise the same model the value function was computed with.
+    """
+
+    grid: Grid
+    values: np.ndarray
+    params: VehicleParams | None = X1
+    human_limits: HumanLimits | None = X1_HUMAN
+    steer_terms: bool = False
+    out_of_grid: str = "inf"
+    metadata: dict = field(default_factory=dict, compare=False)
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.grid, Grid):
+            raise ValueError(f"grid must be a Grid, got {type(self.grid).__name__}")
+        values = np.asarray(self.values, dtype=np.float32)
+        if values.shape != self.grid.shape:
+            raise ValueError(f"values have shape {values.shape} but the grid has shape {self.grid.shape}")
+        if not np.isfinite(values).all():
+            raise ValueError("values must be finite (found NaN or inf)")
+        if self.out_of_grid not in OUT_OF_GRID:
+            raise ValueError(f"out_of_grid must be one of {OUT_OF_GRID}, got {self.out_of_grid!r}")
+        values.setflags(write=False)
+        object.__setattr__(self, "values", values)
+        table = np.empty((self.grid.size, self.grid.ndim + 1), dtype=np.float32)
+        table[:, 0] = values.reshape(-1)
+        table[:, 1:] = nodal_gradient(values, self.grid).reshape(-1, self.grid.ndim)
+        object.__setattr__(self, "_table", table)
+        object.__setattr__(self, "_geometry", (np.asarray(self.grid.shape, dtype=np.int64),
+                                               np.asarray(self.grid.lo, dtype=np.float64), self.grid.spacing,
+                                               np.asarray(self.grid.periodic), self.grid.strides))
+
+    @classmethod
+    def load(cls, path, out_of_grid: str = "inf", *, grid: Grid | None = None, params: VehicleParams | None = None,
+             human_limits: HumanLimits | None = None, steer_terms: bool | None = None) -> "ValueFunction":
+        """Read a cache file.  Any of ``grid``, ``params``, ``human_limits``, ``steer_terms`` given must
+        match the file, else ValueError listing what differs."""
+        values, meta = read_value_file(path)
+        dyn = meta.get("dynamics", {})
+        file_grid = Grid.from_dict(meta["grid"])
+        file_params = VehicleParams(**dyn["params"]) if dyn.get("params") else None
+        file_limits = HumanLimits(**dyn["human_limits"]) if dyn.get("human_limits") else None
+        file_steer = bool(dyn.get("steer_terms", False))
+        diffs = []
+        if grid is not None and grid != file_grid:
+            diffs += _dict_diff("grid", file_grid.to_dict(), grid.to_dict())
+        if params is not None:
+            diffs += _dict_diff("params", asdict(file_params) if file_params else {}, asdict(params))
+        if human_limits is not None:
+            diffs += _dict_diff("human_limits", asdict(file_limits) if file_limits else {}, asdict(human_limits))
+        if steer_terms is not None and bool(steer_terms) != file_steer:
+            diffs.append(f"steer_terms: file {file_steer}, expected {bool(steer_terms)}")
+        if diffs:
+            raise ValueError(f"value-function file {path} does not match the requested model: " + "; ".join(diffs))
+        return cls(file_grid, values, file_params, file_limits, file_steer, out_of_grid, meta, Path(path))
+
+    def with_out_of_grid(self, policy: str) -> "ValueFunction":
+        """The same value function with another out-of-grid policy (shares the arrays)."""
+        if policy not in OUT_OF_GRID:
+            raise ValueError(f"out_of_grid must be one of {OUT_OF_GRID}, got {policy!r}")
+        new = object.__new__(type(self))
+        for name, value in self.__dict__.items():
+            object.__setattr__(new, name, value)
+        object.__setattr__(new, "out_of_grid", policy)
+        return new
+
+    def evaluate(self, x) -> ValueQuery:
+        """V and grad V at states ``x`` (..., ndim) by multilinear interpolation."""
+        x = np.asarray(x, dtype=np.float64)
+        n = self.grid.ndim
+        if x.ndim == 0 or x.shape[-1] != n:
+            raise ValueError(f"states must have shape (..., {n}), got {x.shape}")
+        if not np.isfinite(x).all():
+            raise ValueError("states must be finite (found NaN or inf)")
+        lead = x.shape[:-1]
+        flat = np.ascontiguousarray(x.reshape(-1, n))
+        out = np.empty((flat.shape[0], n + 1))
+        inside = np.empty(flat.shape[0], dtype=np.bool_)
+        _interp_kernel(self._table, *self._geometry, flat, self.out_of_grid == "clamp", out, inside)
+        return ValueQuery(out[:, 0].reshape(lead), out[:, 1:].reshape(lead + (n,)), inside.reshape(lead))
+
+    def value(self, x) -> np.ndarray:
+        """V only (same interpolation as ``evaluate``)."""
+        return self.evaluate(x).value
+
+
+def _dict_diff(prefix: str, have: dict, want: dict) -> list[str]:
+    out = []
+    for key in sorted(set(have) | set(want)):
+        if have.get(key) != want.get(key):
+            out.append(f"{prefix}.{key}: file {have.get(key)!r}, expected {want.get(key)!r}")
+    return out
