@@ -1,0 +1,91 @@
+"""The objects a scenario names: value function, controller, planner, and the adversarial human's policy.
+
+Each is built (or its absence reported) before SUMO starts, with an error naming the scenario file and key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..reachability.relative_dynamics import relative_state
+from ..scenario import Scenario
+from ..vehicles.params import X1_HUMAN
+
+NEEDS_VALUE_FUNCTION = ("safe", "switching")
+
+
+def resolve_path(scenario: Scenario, path: str) -> Path:
+    """``path`` as given, else relative to the scenario file's folder."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return p
+    return Path(scenario.source).parent / p
+
+
+def make_value_function(scenario: Scenario):
+    """The scenario's ``ValueFunction`` (None when ``value_function.path`` is '' and nothing needs one)."""
+    from ..reachability.value_function import ValueFunction
+
+    src, path = scenario.source, scenario.value_function.path
+    needs = [f"robot.controller = {scenario.robot.controller!r}"] if scenario.robot.controller in NEEDS_VALUE_FUNCTION else []
+    needs += [f"humans.{i}.behaviour = 'adversarial'" for i, h in enumerate(scenario.humans)
+              if h.behaviour == "adversarial"]
+    if not path:
+        if needs:
+            raise ValueError(f"{src}: key 'value_function.path' is empty but {', '.join(needs)} needs a value "
+                             "function (a cache file path, or 'auto')")
+        return None
+    if path == "auto":
+        from .. import reachability
+
+        build = getattr(reachability, "default_value_function", None)
+        if build is None:
+            raise ValueError(f"{src}: key 'value_function.path' = 'auto' needs "
+                             "weaving_cosim.reachability.default_value_function, which is not available")
+        return build()
+    file = resolve_path(scenario, path)
+    if not file.is_file():
+        raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
+    return ValueFunction.load(file)
+
+
+def make_controller(scenario: Scenario, value_function):
+    """The controller named by ``robot.controller`` (``weaving_cosim.control``)."""
+    from .. import control
+
+    name = scenario.robot.controller
+    cls_name = {"tracking": "TrackingMPC", "safe": "SafeMPC", "switching": "SwitchingController"}[name]
+    cls = getattr(control, cls_name, None)
+    if cls is None:
+        raise ValueError(f"{scenario.source}: key 'robot.controller' = {name!r} needs "
+                         f"weaving_cosim.control.{cls_name}, which is not available")
+    if name == "tracking":
+        return cls()
+    return cls(value_function, eps=scenario.value_function.eps)
+
+
+def make_planner(scenario: Scenario, road):
+    """The interaction-aware planner (``weaving_cosim.planning``) for ``robot.planner = 'interaction'``."""
+    try:
+        from ..planning import InteractionPlanner
+    except ImportError as exc:
+        raise ValueError(f"{scenario.source}: key 'robot.planner' = 'interaction' needs "
+                         f"weaving_cosim.planning.InteractionPlanner ({exc})") from None
+    return InteractionPlanner(road=road, goal_lane=scenario.robot.goal_lane)
+
+
+def worst_case_policy(value_function):
+    """(robot (6,), human (4,)) -> u_H* = argmin_uH grad V . f (``reachability.game.worst_case_human_input``),
+    or None outside the value function's grid."""
+    from ..reachability.game import worst_case_human_input
+
+    limits = value_function.human_limits or X1_HUMAN
+
+    def policy(robot, human):
+        x_rel = relative_state(robot, human)
+        q = value_function.evaluate(x_rel)
+        if not bool(q.in_grid):
+            return None
+        return worst_case_human_input(q.gradient, x_rel, limits)
+
+    return policy

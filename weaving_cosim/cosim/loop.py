@@ -1,0 +1,437 @@
+"""The coupling loop: SUMO runs the world at ``sumo.step_length`` (0.1 s); inside each SUMO step the plugin
+advances the robot (X1 bicycle, RK4) and the plugin-driven humans (unicycle) at the controller rate
+(``robot.control_dt``, 100 Hz), then writes their poses back with ``moveToXY(keepRoute=2)`` + ``setSpeed``
+and steps SUMO.  Surrounding traffic is read by a context subscription around the robot and extrapolated at
+constant speed and heading between SUMO steps for the per-controller-step collision check.
+
+Per-step log (``RunResult.log``, one row per controller step; SI units, angles in rad CCW from east,
+positions are box centres):
+
+- ``t`` [s] since the robot entered, ``sumo_time`` [s] SUMO's clock;
+- robot state ``x, y, psi, ux, uy, r`` and applied controls ``delta`` [rad], ``fx`` [N] (after actuator limits);
+- reference at ``t``: ``ref_x, ref_y, ref_heading, ref_v``;
+- per human ``<id>``: true state ``<id>_x, <id>_y, <id>_psi, <id>_v``, perceived position
+  ``<id>_seen_x, <id>_seen_y``, ``<id>_V`` (value function at the true relative state; NaN without a value
+  function, +inf outside its grid), ``<id>_dist`` (signed box distance [m]);
+- ``ctrl_<key>``: every scalar entry of the controller's ``info`` dict (constraint activity, solver status,
+  solve time, ... as the controller reports them), and ``control_time`` [s] wall time of ``step``;
+- ``min_dist`` [m] signed box distance to the nearest vehicle (humans and traffic), ``nearest``: its id,
+  ``collided``: min_dist < 0 (our check), ``off_road``: a corner of the robot's box off the lanes;
+- ``sumo_collision`` (SUMO reported a collision involving the robot or a human in the step that ended at
+  this row's time) and ``pose_error`` [m] (robot box centre in SUMO minus the plugin's; NaN on rows between
+  SUMO steps), ``n_vehicles`` (vehicles in the context range).
+
+``RunResult.summary`` keys: scenario, controller, collided, collision_time, collision_speed (robot speed
+[m/s] at the first collision), collision_with, sumo_collision, min_V, min_distance, weave_completed,
+weave_time, off_road, off_road_time, max_pose_error, real_time_factor, sim_time, wall_time, steps,
+max_vehicles, ended, and the wall-time breakdown time_sumo, time_control, time_dynamics, time_checks,
+time_log (all s).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..reachability.relative_dynamics import relative_state
+from ..scenario import Scenario
+from ..vehicles.bicycle import clip_input_kernel
+from ..vehicles.params import X1
+from .collision import off_road, signed_distances
+from .dynamics import bicycle_rk4_step, unicycle_rk4_step
+from .humans import clip_human, make_behaviour
+from .network import build_network
+from .perception import PositionKalmanFilter
+from .road import NetworkMap, load_network_map
+from .sumo_io import (SumoOptions, close_sumo, demand_file, from_sumo_pose, start_sumo, to_sumo_pose)
+
+ROBOT_ID = "robot"
+PLUGIN_SPEED_MODE = 32
+"""setSpeedMode for plugin-driven vehicles (SUMO does not limit the speeds we set)."""
+MIN_SPEED = 0.1
+"""The bicycle model needs Ux > 0: a robot braked to a stop is held at this speed [m/s]."""
+START_CLEARANCE = 12.0
+"""Traffic within this distance [m] of a start pose is removed before the robot and humans enter."""
+
+
+@dataclass
+class RunResult:
+    """Outcome of one run: per-controller-step ``log`` and flat ``summary`` (see the module docstring)."""
+
+    log: pd.DataFrame
+    summary: dict
+    scenario: Scenario
+
+
+@dataclass
+class _Agent:
+    """A human car in the run: config, behaviour policy (None: SUMO drives it), state, filter."""
+
+    cfg: object
+    policy: object
+    state: np.ndarray
+    memory: dict
+    kf: PositionKalmanFilter | None = None
+    length: float = X1.length
+    width: float = X1.width
+
+
+def default_route(netmap: NetworkMap, net_file: Path, edge: str, lane: int) -> list[str]:
+    """Edges followed from ``edge`` by its lane ``lane``'s first connection at every junction."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file))
+    route = [edge]
+    ln = net.getEdge(edge).getLane(lane)
+    while ln.getOutgoing() and len(route) < 50:
+        ln = ln.getOutgoing()[0].getToLane()
+        route.append(ln.getEdge().getID())
+    return route
+
+
+def check_route(net_file: Path, route: list[str], where: str) -> None:
+    """ValueError naming ``where`` unless consecutive edges of ``route`` are connected."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file))
+    for a, b in zip(route, route[1:]):
+        if not net.hasEdge(a) or not net.hasEdge(b):
+            raise ValueError(f"{where}: route edge {a if not net.hasEdge(a) else b!r} is not in the network")
+        if net.getEdge(b) not in net.getEdge(a).getOutgoing():
+            raise ValueError(f"{where}: route edges {a!r} -> {b!r} are not connected")
+
+
+def fixed_reference(scenario: Scenario, netmap: NetworkMap, start_pose, t0: float = 0.0):
+    """Lane-change reference from the robot's start to its goal lane (``NominalTrajectory.lane_change``)."""
+    from ..control.trajectory import NominalTrajectory
+
+    rc, road = scenario.robot, netmap.road
+    x0, y0, heading = start_pose
+    speed = rc.reference_speed or rc.speed
+    start = max(road.weave_start_x + rc.lane_change_start - x0, 0.0)
+    total = max(start + rc.lane_change_length + 40.0, speed * scenario.duration + 100.0)
+    return NominalTrajectory.lane_change(speed=speed, width=road.centre_y(rc.goal_lane) - y0,
+                                         length=rc.lane_change_length, start=start, total=total,
+                                         x0=x0, y0=y0, heading0=heading, t0=t0)
+
+
+def _scalar_info(info) -> dict:
+    out = {}
+    for key, val in (info or {}).items():
+        if isinstance(val, (bool, np.bool_, int, float, np.integer, np.floating, str)):
+            out[f"ctrl_{key}"] = val.item() if isinstance(val, np.generic) else val
+    return out
+
+
+def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``log.parquet`` and ``summary.json`` into ``out_dir`` atomically (temp file + os.replace)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = out / "log.parquet", out / "summary.json"
+    for path, write in ((paths[0], lambda p: result.log.to_parquet(p, index=False)),
+                        (paths[1], lambda p: Path(p).write_text(json.dumps(result.summary, indent=2,
+                                                                           default=str) + "\n"))):
+        fd, tmp = tempfile.mkstemp(dir=out, suffix=".tmp")
+        os.close(fd)
+        try:
+            write(tmp)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return paths
+
+
+def _place(conn, vid: str, pose, length: float, speed: float, plugin: bool, keep_modes: bool = False,
+           hint: tuple[str, int] = ("", -1)) -> None:
+    """Write a box-centre pose into SUMO (the only place poses go to SUMO).  Plugin-driven vehicles use
+    moveToXY(keepRoute=2) + setSpeed with speed mode 32 and lane-change mode 0; a SUMO-driven vehicle is
+    only placed (keepRoute=1, on its route)."""
+    xf, yf, angle = to_sumo_pose(float(pose[0]), float(pose[1]), float(pose[2]), length)
+    conn.vehicle.moveToXY(vid, hint[0], hint[1], xf, yf, angle, 2 if plugin else 1)
+    if plugin:
+        if not keep_modes:
+            conn.vehicle.setSpeedMode(vid, PLUGIN_SPEED_MODE)
+            conn.vehicle.setLaneChangeMode(vid, 0)
+        conn.vehicle.setSpeed(vid, float(speed))
+
+
+class _Timer:
+    def __init__(self):
+        self.totals: dict[str, float] = {}
+
+    def add(self, key: str, t0: float) -> float:
+        now = time.perf_counter()
+        self.totals[key] = self.totals.get(key, 0.0) + now - t0
+        return now
+
+
+def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, controller=None,
+                 planner=None, value_function=None, gui: bool | None = None) -> RunResult:
+    """Run one co-simulation.  Everything that can be checked (network, lanes, start poses, routes,
+    demand, value function, controller) is checked before SUMO starts; SUMO is closed in ``finally``.
+
+    ``controller``/``planner``/``value_function`` override the objects the scenario names (tests, sweeps);
+    ``gui`` overrides ``sumo.gui``.
+    """
+    from .components import make_controller, make_planner, make_value_function, worst_case_policy
+
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"run_scenario: scenario must be a Scenario, got {type(scenario).__name__}")
+    src, rc, sc = scenario.source, scenario.robot, scenario.sumo
+    net_file = build_network(sc.network)
+    netmap = load_network_map(net_file)
+    road = netmap.road
+    route_file = demand_file(sc.network, sc.demand)
+    robot_pose = netmap.lane_pose(rc.edge, rc.lane, rc.position, f"{src}: robot (robot.edge/lane/position)")
+    if not 0 <= rc.goal_lane < road.n_lanes:
+        raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
+                         f"(0..{road.n_lanes - 1}), got {rc.goal_lane}")
+    robot_route = default_route(netmap, net_file, rc.edge, rc.lane)
+    human_poses, human_routes = [], []
+    for i, h in enumerate(scenario.humans):
+        where = f"{src}: humans.{i} ({h.id})"
+        human_poses.append(netmap.lane_pose(h.edge, h.lane, h.position, where))
+        route = list(h.route) or default_route(netmap, net_file, h.edge, h.lane)
+        if route[0] != h.edge:
+            raise ValueError(f"{where}: key 'humans.{i}.route' must start at its edge {h.edge!r}, got {route}")
+        check_route(net_file, route, where)
+        human_routes.append(route)
+    if value_function is None:
+        value_function = make_value_function(scenario)
+    if controller is None:
+        controller = make_controller(scenario, value_function)
+    if planner is None and rc.planner == "interaction":
+        planner = make_planner(scenario, road)
+    worst_case = worst_case_policy(value_function) if value_function is not None else None
+    rng = np.random.default_rng(scenario.seed)
+
+    robot = np.array([robot_pose[0], robot_pose[1], robot_pose[2], rc.speed, 0.0, 0.0])
+    agents = []
+    for h, pose in zip(scenario.humans, human_poses):
+        own_lane = road.lane_at(pose[1])
+        state = np.array([pose[0], pose[1], pose[2], h.speed])
+        kf = (PositionKalmanFilter(state, scenario.perception.noise_std, scenario.perception.process_noise)
+              if scenario.perception.noise_std > 0 else None)
+        agents.append(_Agent(h, make_behaviour(h, own_lane, worst_case), state, {}, kf))
+    reference = fixed_reference(scenario, netmap, robot_pose)
+    controller.set_reference(reference)
+
+    options = SumoOptions(net_file, route_file, sc.step_length, sc.lateral_resolution, scenario.seed,
+                          sc.gui if gui is None else gui)
+    p_packed = X1.packed()
+    dt_c, n_sub = rc.control_dt, scenario.substeps
+    n_steps = int(round(scenario.duration / sc.step_length))
+    rows: list[dict] = []
+    timer = _Timer()
+    ended = "duration"
+    conn = None
+    wall0 = time.perf_counter()
+    try:
+        import traci.constants as tc
+
+        conn = start_sumo(options)
+        if sc.warmup > 0:
+            conn.simulation.step(conn.simulation.getTime() + sc.warmup)
+        starts = [robot_pose[:2]] + [p[:2] for p in human_poses]
+        for vid in conn.vehicle.getIDList():
+            x, y = conn.vehicle.getPosition(vid)
+            if min(math.hypot(x - sx, y - sy) for sx, sy in starts) < START_CLEARANCE:
+                conn.vehicle.remove(vid)
+        conn.route.add("robot_route", robot_route)
+        conn.vehicle.add(ROBOT_ID, "robot_route", typeID="robot", depart="now", departSpeed=f"{rc.speed:g}")
+        _place(conn, ROBOT_ID, robot[:3], X1.length, rc.speed, plugin=True, hint=(rc.edge, rc.lane))
+        for i, ag in enumerate(agents):
+            conn.route.add(f"{ag.cfg.id}_route", human_routes[i])
+            conn.vehicle.add(ag.cfg.id, f"{ag.cfg.id}_route", typeID="human", depart="now",
+                             departSpeed=f"{ag.cfg.speed:g}")
+            _place(conn, ag.cfg.id, ag.state[:3], ag.length, ag.cfg.speed, plugin=ag.policy is not None,
+                   hint=(ag.cfg.edge, ag.cfg.lane))
+        conn.simulationStep()
+        present = set(conn.vehicle.getIDList())
+        missing = [v for v in [ROBOT_ID] + [a.cfg.id for a in agents] if v not in present]
+        if missing:
+            raise ValueError(f"{src}: SUMO could not insert {missing} at the start poses")
+        t_origin = conn.simulation.getTime()
+        variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
+        conn.vehicle.subscribe(ROBOT_ID, variables)
+        conn.vehicle.subscribeContext(ROBOT_ID, tc.CMD_GET_VEHICLE_VARIABLE, sc.context_range, variables)
+        human_ids = {a.cfg.id for a in agents}
+        sizes: dict[str, tuple[float, float]] = {}
+        traffic = np.empty((0, 6))  # x, y, psi, length, width, v (centres)
+        traffic_ids: list[str] = []
+        pending = {"pose_error": 0.0, "sumo_collision": False}
+        next_plan, replan_period = 0.0, float(getattr(planner, "replan_period", 0.3))
+        for ag in agents:
+            if ag.policy is None:
+                conn.vehicle.subscribe(ag.cfg.id, variables)
+
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=n_steps, desc=scenario.name, unit="step", leave=False)
+        t_loop = time.perf_counter()
+        for step in range(n_steps):
+            t_step = step * sc.step_length
+            for k in range(n_sub):
+                tick = time.perf_counter()
+                t = t_step + k * dt_c
+                tau = k * dt_c
+                humans_true = []
+                for ag in agents:
+                    s = ag.state
+                    if ag.policy is None and tau > 0:  # SUMO-driven: extrapolate within the step
+                        s = s + tau * np.array([s[3] * math.cos(s[2]), s[3] * math.sin(s[2]), 0.0, 0.0])
+                    humans_true.append(s)
+                seen = []
+                for ag, s in zip(agents, humans_true):
+                    if ag.kf is None:
+                        seen.append(tuple(float(v) for v in s))
+                    else:
+                        if k > 0:
+                            ag.kf.predict(dt_c)
+                        seen.append(ag.kf.estimate())
+                if planner is not None and t + 1e-9 >= next_plan:
+                    reference = planner.plan(t, robot.copy(), seen, road)
+                    controller.set_reference(reference)
+                    next_plan += replan_period
+                tick = timer.add("log", tick)
+                u, info = controller.step(robot.copy(), seen, t)
+                control_time = time.perf_counter() - tick
+                tick = timer.add("control", tick)
+                delta, fx = clip_input_kernel(float(u[0]), float(u[1]), robot[3], p_packed,
+                                              X1.delta_max)
+                # checks at time t
+                others = [np.array([s[0], s[1], s[2], ag.length, ag.width]) for ag, s in zip(agents, humans_true)]
+                if len(traffic):
+                    trav = traffic[:, :5].copy()
+                    trav[:, 0] += tau * traffic[:, 5] * np.cos(traffic[:, 2])
+                    trav[:, 1] += tau * traffic[:, 5] * np.sin(traffic[:, 2])
+                    others.append(trav)
+                dists = signed_distances(robot[:3], X1.length, X1.width,
+                                         np.vstack(others) if others else np.empty((0, 5)))
+                ids = [a.cfg.id for a in agents] + traffic_ids
+                row = {"t": t, "sumo_time": t_origin + t, "x": robot[0], "y": robot[1], "psi": robot[2],
+                       "ux": robot[3], "uy": robot[4], "r": robot[5], "delta": delta, "fx": fx}
+                ref = reference.sample(t)
+                row.update(ref_x=ref.x, ref_y=ref.y, ref_heading=ref.heading, ref_v=ref.v)
+                for j, (ag, s, sn) in enumerate(zip(agents, humans_true, seen)):
+                    hid = ag.cfg.id
+                    row.update({f"{hid}_x": s[0], f"{hid}_y": s[1], f"{hid}_psi": s[2], f"{hid}_v": s[3],
+                                f"{hid}_seen_x": sn[0], f"{hid}_seen_y": sn[1], f"{hid}_dist": dists[j]})
+                    row[f"{hid}_V"] = (float(value_function.value(relative_state(robot, s)))
+                                       if value_function is not None else math.nan)
+                j_min = int(np.argmin(dists)) if len(dists) else -1
+                row.update(_scalar_info(info))
+                row.update(control_time=control_time, min_dist=dists[j_min] if j_min >= 0 else math.inf,
+                           nearest=ids[j_min] if j_min >= 0 else "", collided=bool(len(dists) and dists[j_min] < 0),
+                           off_road=off_road(netmap.area, robot[:3], X1.length, X1.width),
+                           n_vehicles=len(traffic_ids) + len(agents))
+                if k == 0:
+                    row.update(pending)
+                else:
+                    row.update(pose_error=math.nan, sumo_collision=False)
+                tick = timer.add("checks", tick)
+                rows.append(row)
+                # advance the robot and the plugin-driven humans by one controller step
+                robot = bicycle_rk4_step(robot, delta, fx, dt_c, p_packed, True)
+                robot[3] = max(robot[3], MIN_SPEED)
+                for ag in agents:
+                    if ag.policy is not None:
+                        uh = clip_human(ag.policy.control(t, ag.state, robot, road, ag.memory), ag.state[3])
+                        ag.state = unicycle_rk4_step(ag.state, float(uh[0]), float(uh[1]), dt_c)
+                        ag.state[3] = max(ag.state[3], 0.0)
+                tick = timer.add("dynamics", tick)
+            tick = time.perf_counter()
+            _place(conn, ROBOT_ID, robot[:3], X1.length, robot[3], plugin=True, keep_modes=True)
+            for ag in agents:
+                if ag.policy is not None:
+                    _place(conn, ag.cfg.id, ag.state[:3], ag.length, ag.state[3], plugin=True, keep_modes=True)
+            conn.simulationStep()
+            present = conn.vehicle.getSubscriptionResults(ROBOT_ID)
+            if not present:
+                ended = "robot left the network"
+                timer.add("sumo", tick)
+                break
+            cx, cy, _ = from_sumo_pose(*present[tc.VAR_POSITION], present[tc.VAR_ANGLE], X1.length)
+            involved = {ROBOT_ID} | human_ids
+            collisions = [c for c in conn.simulation.getCollisions() if {c.collider, c.victim} & involved]
+            pending = {"pose_error": math.hypot(cx - robot[0], cy - robot[1]), "sumo_collision": bool(collisions)}
+            context = conn.vehicle.getContextSubscriptionResults(ROBOT_ID) or {}
+            rows_t, traffic_ids = [], []
+            for vid, res in context.items():
+                if vid == ROBOT_ID or vid in human_ids:
+                    continue
+                if vid not in sizes:
+                    sizes[vid] = (conn.vehicle.getLength(vid), conn.vehicle.getWidth(vid))
+                length, width = sizes[vid]
+                x, y, psi = from_sumo_pose(*res[tc.VAR_POSITION], res[tc.VAR_ANGLE], length)
+                rows_t.append((x, y, psi, length, width, res[tc.VAR_SPEED]))
+                traffic_ids.append(vid)
+            traffic = np.array(rows_t).reshape(-1, 6)
+            for ag in agents:
+                if ag.policy is None:
+                    res = conn.vehicle.getSubscriptionResults(ag.cfg.id)
+                    if res:
+                        x, y, psi = from_sumo_pose(*res[tc.VAR_POSITION], res[tc.VAR_ANGLE], ag.length)
+                        ag.state = np.array([x, y, psi, res[tc.VAR_SPEED]])
+                if ag.kf is not None:
+                    ag.kf.predict(dt_c)
+                    ag.kf.update(ag.state[:2] + rng.normal(0.0, scenario.perception.noise_std, 2))
+            timer.add("sumo", tick)
+            if bar is not None:
+                bar.update()
+        loop_wall = time.perf_counter() - t_loop
+        if bar is not None:
+            bar.close()
+    finally:
+        close_sumo(conn)
+    log = pd.DataFrame(rows)
+    summary = summarize(scenario, log, road, loop_wall, time.perf_counter() - wall0, timer.totals, ended)
+    result = RunResult(log, summary, scenario)
+    if out_dir is not None:
+        write_outputs(result, out_dir)
+    return result
+
+
+def summarize(scenario: Scenario, log: pd.DataFrame, road, loop_wall: float, total_wall: float,
+              timings: dict, ended: str) -> dict:
+    """Flat summary of a run's log (keys in the module docstring)."""
+    rc = scenario.robot
+    out = {"scenario": scenario.name, "controller": rc.controller, "ended": ended}
+    hit = log[log["collided"]] if len(log) else log
+    out["collided"] = bool(len(hit))
+    out["collision_time"] = float(hit["t"].iloc[0]) if len(hit) else None
+    out["collision_speed"] = float(math.hypot(hit["ux"].iloc[0], hit["uy"].iloc[0])) if len(hit) else None
+    out["collision_with"] = str(hit["nearest"].iloc[0]) if len(hit) else None
+    out["sumo_collision"] = bool(log["sumo_collision"].any()) if len(log) else False
+    v_cols = [f"{h.id}_V" for h in scenario.humans]
+    v_all = log[v_cols].to_numpy(dtype=float) if v_cols and len(log) else np.empty(0)
+    out["min_V"] = float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None
+    out["min_distance"] = float(log["min_dist"].min()) if len(log) else None
+    goal_y = road.centre_y(rc.goal_lane)
+    done = log[(np.abs(log["y"] - goal_y) <= 0.5) & (log["x"] <= road.weave_end_x)] if len(log) else log
+    out["weave_completed"] = bool(len(done))
+    out["weave_time"] = float(done["t"].iloc[0]) if len(done) else None
+    off = log[log["off_road"]] if len(log) else log
+    out["off_road"] = bool(len(off))
+    out["off_road_time"] = float(off["t"].iloc[0]) if len(off) else None
+    out["max_pose_error"] = float(log["pose_error"].max()) if len(log) else None
+    sim_time = float(len(log) * rc.control_dt)
+    out["sim_time"] = sim_time
+    out["steps"] = int(len(log))
+    out["max_vehicles"] = int(log["n_vehicles"].max()) if len(log) else 0
+    out["wall_time"] = loop_wall
+    out["wall_time_total"] = total_wall
+    out["real_time_factor"] = sim_time / loop_wall if loop_wall > 0 else None
+    for key in ("sumo", "control", "dynamics", "checks", "log"):
+        out[f"time_{key}"] = float(timings.get(key, 0.0))
+    return out

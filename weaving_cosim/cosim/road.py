@@ -1,0 +1,158 @@
+"""Road geometry read from a built SUMO network: the straight weaving section (``WeavingRoad``), the
+drivable area for road-departure checks (``DrivableArea``) and lane look-ups (``NetworkMap``).
+
+The weaving section runs along +x (east), so the planner's road frame is the global frame shifted by
+``weave_start_x``.  SUMO lane index 0 is the rightmost lane (smallest y).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+
+@dataclass(frozen=True)
+class WeavingRoad:
+    """Straight weaving section along +x: lane centre y [m] per lane index (0 = rightmost), lane width
+    [m], and the section's start/end x [m] (global frame)."""
+
+    edge: str
+    lane_y: tuple[float, ...]
+    lane_width: float
+    weave_start_x: float
+    weave_end_x: float
+
+    @property
+    def n_lanes(self) -> int:
+        return len(self.lane_y)
+
+    @property
+    def y_min(self) -> float:
+        """Right road edge of the section [m]."""
+        return self.lane_y[0] - 0.5 * self.lane_width
+
+    @property
+    def y_max(self) -> float:
+        """Left road edge of the section [m]."""
+        return self.lane_y[-1] + 0.5 * self.lane_width
+
+    @property
+    def length(self) -> float:
+        return self.weave_end_x - self.weave_start_x
+
+    def lane_at(self, y: float) -> int:
+        """Index of the lane whose centre is nearest to ``y`` [m]."""
+        return int(np.argmin(np.abs(np.asarray(self.lane_y) - y)))
+
+    def centre_y(self, lane: int) -> float:
+        if not 0 <= lane < self.n_lanes:
+            raise ValueError(f"lane index {lane!r} not on edge {self.edge!r} (0..{self.n_lanes - 1})")
+        return self.lane_y[lane]
+
+
+@dataclass(frozen=True, eq=False)
+class DrivableArea:
+    """Union of the lanes (internal junction lanes included), each the set of points within half its width
+    of its centre polyline: segment starts/ends (n, 2) [m] and half widths (n,) [m]."""
+
+    starts: np.ndarray
+    ends: np.ndarray
+    half_width: np.ndarray
+
+    def contains(self, points) -> np.ndarray:
+        """Whether each point (..., 2) lies on some lane (distance to a centre segment <= half width)."""
+        p = np.asarray(points, dtype=float)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        out = np.empty(flat.shape[0], dtype=np.bool_)
+        _contains_kernel(self.starts, self.ends, self.half_width, flat, out)
+        return out.reshape(p.shape[:-1])
+
+
+@njit(cache=True)
+def _contains_kernel(starts, ends, half_width, points, out):
+    for k in range(points.shape[0]):
+        px, py = points[k, 0], points[k, 1]
+        out[k] = False
+        for i in range(starts.shape[0]):
+            dx = ends[i, 0] - starts[i, 0]
+            dy = ends[i, 1] - starts[i, 1]
+            l2 = max(dx * dx + dy * dy, 1e-12)
+            u = min(max(((px - starts[i, 0]) * dx + (py - starts[i, 1]) * dy) / l2, 0.0), 1.0)
+            gx = px - starts[i, 0] - u * dx
+            gy = py - starts[i, 1] - u * dy
+            if gx * gx + gy * gy <= half_width[i] ** 2 + 1e-9:
+                out[k] = True
+                break
+
+
+@dataclass(frozen=True, eq=False)
+class NetworkMap:
+    """Lanes of a network: ``lanes[edge]`` is the list of (centre polyline (k, 2), width) per lane index."""
+
+    path: Path
+    lanes: dict[str, list[tuple[np.ndarray, float]]]
+    road: WeavingRoad
+    area: DrivableArea
+
+    def check_lane(self, edge: str, lane: int, where: str) -> None:
+        """Raise ValueError naming ``where`` if ``edge``/``lane`` is not in the network."""
+        if edge not in self.lanes:
+            raise ValueError(f"{where}: edge {edge!r} is not in network {self.path.name} "
+                             f"(edges: {', '.join(sorted(self.lanes))})")
+        if not 0 <= lane < len(self.lanes[edge]):
+            raise ValueError(f"{where}: lane {lane!r} does not exist on edge {edge!r} "
+                             f"(lanes 0..{len(self.lanes[edge]) - 1})")
+
+    def lane_length(self, edge: str, lane: int) -> float:
+        shape = self.lanes[edge][lane][0]
+        return float(np.hypot(*np.diff(shape, axis=0).T).sum())
+
+    def lane_pose(self, edge: str, lane: int, pos: float, where: str) -> tuple[float, float, float]:
+        """(x, y, heading) [m, m, rad] of the point ``pos`` [m] along the lane centre."""
+        self.check_lane(edge, lane, where)
+        length = self.lane_length(edge, lane)
+        if not 0.0 <= pos <= length:
+            raise ValueError(f"{where}: position {pos!r} m is off lane {edge}_{lane} (length {length:.2f} m)")
+        shape = self.lanes[edge][lane][0]
+        seg = np.diff(shape, axis=0)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+        i = min(int(np.searchsorted(cum, pos, side="right")) - 1, len(seg) - 1)
+        u = (pos - cum[i]) / max(cum[i + 1] - cum[i], 1e-12)
+        x, y = shape[i] + u * seg[i]
+        return float(x), float(y), math.atan2(seg[i, 1], seg[i, 0])
+
+
+def load_network_map(net_path: str | Path, weave_edge: str = "weave") -> NetworkMap:
+    """Read lanes (with sumolib) and derive the weaving section from the straight edge ``weave_edge``."""
+    import sumolib
+
+    net_path = Path(net_path)
+    net = sumolib.net.readNet(str(net_path), withInternal=True)
+    lanes: dict[str, list[tuple[np.ndarray, float]]] = {}
+    starts, ends, half = [], [], []
+    for edge in net.getEdges(withInternal=True):
+        per_lane = []
+        for lane in edge.getLanes():
+            shape = np.asarray(lane.getShape(), dtype=float)[:, :2]
+            per_lane.append((shape, float(lane.getWidth())))
+            starts.append(shape[:-1])
+            ends.append(shape[1:])
+            half.append(np.full(len(shape) - 1, 0.5 * lane.getWidth()))
+        if not edge.getID().startswith(":"):
+            lanes[edge.getID()] = per_lane
+    if weave_edge not in lanes:
+        raise ValueError(f"network {net_path.name} has no weaving edge {weave_edge!r}")
+    shapes = [s for s, _ in lanes[weave_edge]]
+    if any(len(s) != 2 or abs(s[1, 1] - s[0, 1]) > 1e-6 or s[1, 0] <= s[0, 0] for s in shapes):
+        raise ValueError(f"weaving edge {weave_edge!r} of {net_path.name} must be straight along +x")
+    widths = {w for _, w in lanes[weave_edge]}
+    if len(widths) != 1:
+        raise ValueError(f"weaving edge {weave_edge!r} of {net_path.name} has unequal lane widths {widths}")
+    road = WeavingRoad(edge=weave_edge, lane_y=tuple(float(s[0, 1]) for s in shapes), lane_width=widths.pop(),
+                       weave_start_x=float(shapes[0][0, 0]), weave_end_x=float(shapes[0][1, 0]))
+    area = DrivableArea(np.concatenate(starts), np.concatenate(ends), np.concatenate(half))
+    return NetworkMap(path=net_path, lanes=lanes, road=road, area=area)
