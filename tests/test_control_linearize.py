@@ -1,0 +1,90 @@
+"""Exact Jacobians of the path-frame bicycle model and of the HJI constraint against finite differences."""
+
+import numpy as np
+import pytest
+
+from weaving_cosim.control.linearize import body_control_jacobian, path_dynamics_jacobian
+from weaving_cosim.control.safety import hji_constraint
+from weaving_cosim.reachability.relative_dynamics import relative_dynamics
+from weaving_cosim.vehicles import X1, PathBicycle
+
+
+def _random_points(rng, n):
+    # saturated front and rear tires (large slip), braking past the front friction limit
+    yield np.array([0, 5.0, 2.0, 0.8, 0.1, 0]), np.array([-0.3, 3000.0]), np.array([5.0, 0.01])
+    yield np.array([0, 6.0, -1.5, -0.9, 0, 0]), np.array([0.3, -16000.0]), np.array([6.0, 0.0])
+    for _ in range(n):
+        q = np.array([rng.normal(), rng.uniform(2, 30), rng.normal(0, 0.5), rng.normal(0, 0.3),
+                      rng.normal(0, 0.1), rng.normal()])
+        u = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-16000, 5600)])
+        ref = np.array([rng.uniform(2, 30), rng.normal(0, 0.02)])
+        yield q, u, ref
+
+
+@pytest.mark.parametrize("steer_terms", [True, False])
+def test_path_jacobian_matches_central_differences(steer_terms):
+    """Random states cover linear and saturated tires, drive and brake (both force-split branches)."""
+    model = PathBicycle(X1, steer_terms=steer_terms)
+    rng = np.random.default_rng(1)
+    for q, u, ref in _random_points(rng, 150):
+        f, a_mat, b_mat = path_dynamics_jacobian(q, u, ref, X1, steer_terms)
+        np.testing.assert_allclose(f, model.derivative(q, u, ref), rtol=1e-12, atol=1e-9)
+        a_fd = np.empty((6, 6))
+        for j in range(6):
+            d = np.zeros(6)
+            d[j] = 1e-6 * max(1.0, abs(q[j]))
+            a_fd[:, j] = (model.derivative(q + d, u, ref) - model.derivative(q - d, u, ref)) / (2 * d[j])
+        b_fd = np.empty((6, 2))
+        for j, h in enumerate((1e-7, 1e-3)):
+            d = np.zeros(2)
+            d[j] = h
+            b_fd[:, j] = (model.derivative(q, u + d, ref) - model.derivative(q, u - d, ref)) / (2 * h)
+        np.testing.assert_allclose(a_mat, a_fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(a_mat).max()))
+        np.testing.assert_allclose(b_mat, b_fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(b_mat).max()))
+
+
+def test_fiala_jacobian_branches():
+    """Linear region: dFy/dtan = -C (1 - rho)^2; saturated: 0 and Fy = -Fy_max sign(tan alpha)."""
+    from weaving_cosim.control.linearize import fiala_jacobian
+    from weaving_cosim.vehicles.tires import fiala_force_tan
+    fz, fx, c, mu = 9000.0, 2000.0, 140e3, 0.92
+    fy_max = np.sqrt((mu * fz) ** 2 - fx**2)
+    for tan_a in (0.01, -0.03, 0.2, -1.0):
+        fy, d_tan, d_fz, d_fx = fiala_jacobian(tan_a, fz, fx, c, mu)
+        assert fy == pytest.approx(fiala_force_tan(tan_a, fz, fx, c, mu))
+        rho = abs(tan_a) * c / (3 * fy_max)
+        assert d_tan == pytest.approx(-c * (1 - rho) ** 2 if rho <= 1 else 0.0)
+        h = 1e-3
+        assert d_fz == pytest.approx((fiala_force_tan(tan_a, fz + h, fx, c, mu)
+                                      - fiala_force_tan(tan_a, fz - h, fx, c, mu)) / (2 * h), rel=1e-6)
+        assert d_fx == pytest.approx((fiala_force_tan(tan_a, fz, fx + h, c, mu)
+                                      - fiala_force_tan(tan_a, fz, fx - h, c, mu)) / (2 * h), rel=1e-6)
+    assert fiala_jacobian(0.1, fz, 9000.0, c, mu) == (0.0, 0.0, 0.0, 0.0)  # |Fx| >= mu Fz: no lateral force
+
+
+def test_path_jacobian_batch_shapes_and_validation():
+    f, a_mat, b_mat = path_dynamics_jacobian(np.tile([0, 10, 0, 0, 0, 0.0], (3, 1)), [0.01, 100.0], [10, 0.0])
+    assert f.shape == (3, 6) and a_mat.shape == (3, 6, 6) and b_mat.shape == (3, 6, 2)
+    with pytest.raises(ValueError, match="Ux"):
+        path_dynamics_jacobian([0, 0, 0, 0, 0, 0.0], [0, 0.0], [10, 0.0])
+
+
+def test_hji_constraint_is_the_exact_linearisation_of_grad_v_dot_f():
+    """M u + b = grad . f(x, u, u_H) to first order in u, with M from the exact body Jacobian."""
+    rng = np.random.default_rng(2)
+    for steer_terms in (False, True):
+        for _ in range(40):
+            x = np.array([rng.uniform(-10, 10), rng.uniform(-4, 4), rng.uniform(-1, 1), rng.uniform(3, 12),
+                          rng.uniform(-1, 1), rng.uniform(3, 12), rng.uniform(-0.5, 0.5)])
+            g = rng.normal(size=7)
+            ur = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-15000, 5000)])
+            uh = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-3, 2)])
+            m, b = hji_constraint(x[None], g[None], ur, uh[None], X1, steer_terms)
+            gf = lambda u: g @ relative_dynamics(x, u, uh, X1, steer_terms)  # noqa: E731
+            assert m[0] @ ur + b[0] == pytest.approx(gf(ur), rel=1e-12, abs=1e-9)
+            for j, h in enumerate((1e-7, 1e-3)):
+                d = np.zeros(2)
+                d[j] = h
+                assert m[0, j] == pytest.approx((gf(ur + d) - gf(ur - d)) / (2 * h), rel=1e-5, abs=1e-9)
+            jac = body_control_jacobian(x[3], x[4], x[6], ur, X1, steer_terms)
+            np.testing.assert_allclose(m[0], g[[3, 4, 6]] @ jac, rtol=1e-12, atol=1e-15)

@@ -1,0 +1,201 @@
+"""Exact (hand-derived) Jacobians of the single-track model with coupled Fiala tires.
+
+``body_accel_jacobian`` differentiates ``vehicles.bicycle.body_accel`` (same branches: force split by
+the sign of Fx, load transfer, tan(alpha_f) = (z - tan delta) / (1 + z tan delta), saturation):
+
+    Fiala, rho <= 1:  dFy/d tan(alpha) = -C (1 - rho)^2,  dFy/dFy_max = -C tan(alpha) rho (1 - 2 rho / 3) / Fy_max
+    saturated:        dFy/d tan(alpha) = 0,               dFy/dFy_max = -sign(tan alpha)
+    Fy_max = sqrt((mu Fz)^2 - Fx^2):  dFy_max/dFz = mu^2 Fz / Fy_max,  dFy_max/dFx = -Fx / Fy_max
+    d tan(alpha_f)/dz = (1 + tan^2 delta) / den^2,  d tan(alpha_f)/d tan(delta) = -(1 + z^2) / den^2
+
+``path_jacobian`` adds the path-frame kinematics of ``PathBicycle`` (state (ds, Ux, Uy, r, dpsi, e)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..vehicles._checks import as_batch, broadcast_batch, check_positive
+from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
+                               X1, VehicleParams)
+
+
+@njit(cache=True)
+def fiala_jacobian(tan_alpha, fz, fx, c_alpha, mu):
+    """(Fy, dFy/d tan(alpha), dFy/dFz, dFy/dFx) of ``vehicles.tires.fiala_force_tan``."""
+    f_max = mu * fz
+    if f_max <= 0.0 or abs(fx) >= f_max:
+        return 0.0, 0.0, 0.0, 0.0
+    fy_max = math.sqrt(f_max * f_max - fx * fx)
+    dmax_dfz = mu * f_max / fy_max
+    dmax_dfx = -fx / fy_max
+    rho = abs(tan_alpha) * c_alpha / (3.0 * fy_max)
+    if rho <= 1.0:
+        fy = -c_alpha * tan_alpha * (1.0 - rho + rho * rho / 3.0)
+        d_tan = -c_alpha * (1.0 - rho) ** 2
+        d_max = -c_alpha * tan_alpha * rho * (1.0 - 2.0 * rho / 3.0) / fy_max
+    else:
+        sgn = 1.0 if tan_alpha > 0.0 else -1.0
+        fy = -sgn * fy_max
+        d_tan = 0.0
+        d_max = -sgn
+    return fy, d_tan, d_max * dmax_dfz, d_max * dmax_dfx
+
+
+@njit(cache=True)
+def body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac):
+    """(dUx, dUy, dr) of ``body_accel``; writes d(dUx, dUy, dr)/d(Ux, Uy, r, delta, Fx) into ``jac`` (3, 5)."""
+    m = p[P_M]
+    a = p[P_A]
+    b = p[P_B]
+    wheelbase = a + b
+    if fx >= 0.0:
+        fxf, fxr, dfxf, dfxr = 0.0, fx, 0.0, 1.0
+    else:
+        fxf, fxr = p[P_BRAKE_FRONT] * fx, (1.0 - p[P_BRAKE_FRONT]) * fx
+        dfxf, dfxr = p[P_BRAKE_FRONT], 1.0 - p[P_BRAKE_FRONT]
+    weight = m * p[P_G]
+    fzf = (weight * b - p[P_H] * fx) / wheelbase
+    fzr = (weight * a + p[P_H] * fx) / wheelbase
+    dfzf = -p[P_H] / wheelbase
+    dfzr = p[P_H] / wheelbase
+    # front slip: tan(alpha_f) = (z - T) / (1 + z T)
+    z = (uy + a * r) / ux
+    tdel = math.tan(delta)
+    den = 1.0 + z * tdel
+    num = z - tdel
+    if den > 0.0:
+        tan_af = num / den
+        dt_dz = (1.0 + tdel * tdel) / (den * den)
+        dt_dT = -(1.0 + z * z) / (den * den)
+    else:
+        tan_af = math.copysign(math.inf, num)
+        dt_dz = 0.0
+        dt_dT = 0.0
+    fyf, dyf_dt, dyf_dfz, dyf_dfx = fiala_jacobian(tan_af, fzf, fxf, p[P_CAF], p[P_MU])
+    if dyf_dt == 0.0:
+        dt_dz = 0.0
+        dt_dT = 0.0
+    # d fyf / d(ux, uy, r, delta, Fx)
+    dfyf_ux = dyf_dt * dt_dz * (-z / ux)
+    dfyf_uy = dyf_dt * dt_dz / ux
+    dfyf_r = dyf_dt * dt_dz * a / ux
+    dfyf_d = dyf_dt * dt_dT * (1.0 + tdel * tdel)
+    dfyf_fx = dyf_dfz * dfzf + dyf_dfx * dfxf
+    zr = (uy - b * r) / ux
+    fyr, dyr_dt, dyr_dfz, dyr_dfx = fiala_jacobian(zr, fzr, fxr, p[P_CAR], p[P_MU])
+    dfyr_ux = dyr_dt * (-zr / ux)
+    dfyr_uy = dyr_dt / ux
+    dfyr_r = -dyr_dt * b / ux
+    dfyr_fx = dyr_dfz * dfzr + dyr_dfx * dfxr
+    drag = -(p[P_DRAG0] + p[P_DRAG1] * ux)
+    if steer_terms:
+        c = math.cos(delta)
+        s = math.sin(delta)
+    else:
+        c = 1.0
+        s = 0.0
+    f_long = fxf * c - fyf * s + fxr
+    f_lat = fyf * c + fxf * s
+    # derivatives of f_long, f_lat w.r.t. (ux, uy, r, delta, fx)
+    dlong = (-s * dfyf_ux, -s * dfyf_uy, -s * dfyf_r,
+             (-fxf * s - fyf * c - s * dfyf_d) if steer_terms else 0.0,
+             c * dfxf - s * dfyf_fx + dfxr)
+    dlat = (c * dfyf_ux, c * dfyf_uy, c * dfyf_r,
+            (c * dfyf_d - fyf * s + fxf * c) if steer_terms else dfyf_d,
+            c * dfyf_fx + s * dfxf)
+    dfyr = (dfyr_ux, dfyr_uy, dfyr_r, 0.0, dfyr_fx)
+    izz = p[P_IZZ]
+    for j in range(5):
+        jac[0, j] = dlong[j] / m
+        jac[1, j] = (dlat[j] + dfyr[j]) / m
+        jac[2, j] = (a * dlat[j] - b * dfyr[j]) / izz
+    jac[0, 0] += -p[P_DRAG1] / m
+    jac[0, 1] += r
+    jac[0, 2] += uy
+    jac[1, 0] += -r
+    jac[1, 2] += -ux
+    dux = (f_long + drag) / m + r * uy
+    duy = (f_lat + fyr) / m - r * ux
+    dr = (a * f_lat - b * fyr) / izz
+    return dux, duy, dr
+
+
+@njit(cache=True)
+def path_jacobian(q, u, v_ref, kappa, p, steer_terms, f, a_mat, b_mat, work):
+    """Path-frame model at one node: writes f (6,), A = df/dq (6, 6), B = df/du (6, 2) (u = (delta, Fx) in SI).
+
+    ``work`` is a (3, 5) scratch array for ``body_accel_jacobian``.
+    """
+    ux, uy, r, dpsi = q[1], q[2], q[3], q[4]
+    f[1], f[2], f[3] = body_accel_jacobian(ux, uy, r, u[0], u[1], p, steer_terms, work)
+    c = math.cos(dpsi)
+    s = math.sin(dpsi)
+    along = ux * c - uy * s
+    d_along = ux * (-s) - uy * c
+    f[0] = along - v_ref
+    f[4] = r - kappa * along
+    f[5] = ux * s + uy * c
+    for i in range(6):
+        for j in range(6):
+            a_mat[i, j] = 0.0
+        b_mat[i, 0] = 0.0
+        b_mat[i, 1] = 0.0
+    a_mat[0, 1] = c
+    a_mat[0, 2] = -s
+    a_mat[0, 4] = d_along
+    for i in range(3):
+        a_mat[1 + i, 1] = work[i, 0]
+        a_mat[1 + i, 2] = work[i, 1]
+        a_mat[1 + i, 3] = work[i, 2]
+        b_mat[1 + i, 0] = work[i, 3]
+        b_mat[1 + i, 1] = work[i, 4]
+    a_mat[4, 1] = -kappa * c
+    a_mat[4, 2] = kappa * s
+    a_mat[4, 3] = 1.0
+    a_mat[4, 4] = -kappa * d_along
+    a_mat[5, 1] = s
+    a_mat[5, 2] = c
+    a_mat[5, 4] = ux * c - uy * s
+
+
+@njit(cache=True)
+def _path_jacobian_batch(q, u, ref, p, steer_terms):
+    n = q.shape[0]
+    f = np.empty((n, 6))
+    a_mat = np.empty((n, 6, 6))
+    b_mat = np.empty((n, 6, 2))
+    work = np.empty((3, 5))
+    for k in range(n):
+        path_jacobian(q[k], u[k], ref[k, 0], ref[k, 1], p, steer_terms, f[k], a_mat[k], b_mat[k], work)
+    return f, a_mat, b_mat
+
+
+def path_dynamics_jacobian(state, control, reference, params: VehicleParams = X1, steer_terms: bool = True):
+    """(f (..., 6), A = df/dq (..., 6, 6), B = df/du (..., 6, 2)) of ``PathBicycle.derivative``.
+
+    ``state`` (ds, Ux, Uy, r, dpsi, e), ``control`` (delta [rad], Fx [N]), ``reference`` (V [m/s], kappa [1/m]).
+    """
+    q = as_batch(state, "path state (ds, Ux, Uy, r, dpsi, e)", 6)
+    u = as_batch(control, "bicycle control (delta, Fx)", 2)
+    ref = as_batch(reference, "path reference (V, kappa)", 2)
+    lead, arrays = broadcast_batch({"state": q, "control": u, "reference": ref})
+    n = int(np.prod(lead)) if lead else 1
+    qf, uf, rf = (np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) for a in arrays)
+    check_positive(qf[:, 1], "path state Ux")
+    f, a_mat, b_mat = _path_jacobian_batch(qf, uf, rf, params.packed(), bool(steer_terms))
+    return f.reshape(lead + (6,)), a_mat.reshape(lead + (6, 6)), b_mat.reshape(lead + (6, 2))
+
+
+def body_control_jacobian(ux: float, uy: float, r: float, control, params: VehicleParams = X1,
+                          steer_terms: bool = True) -> np.ndarray:
+    """d(dUx, dUy, dr)/d(delta, Fx) (3, 2) at one state: the u_R-dependence of the relative dynamics."""
+    u = as_batch(control, "robot control (delta, Fx)", 2).reshape(2)
+    if not (math.isfinite(ux) and ux > 0):
+        raise ValueError(f"Ux must be a finite speed > 0 m/s, got {ux!r}")
+    jac = np.empty((3, 5))
+    body_accel_jacobian(float(ux), float(uy), float(r), u[0], u[1], params.packed(), bool(steer_terms), jac)
+    return jac[:, 3:].copy()

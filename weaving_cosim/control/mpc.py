@@ -1,0 +1,407 @@
+"""100 Hz trajectory-tracking controllers: ``TrackingMPC``, ``SafeMPC`` (MPC + HJI) and ``SwitchingController``.
+
+All share ``step(robot_state, humans, t) -> (np.array([delta, Fx]), StepInfo)`` with robot_state the
+global (x, y, psi, Ux, Uy, r), humans a sequence of global (x, y, psi, v) and t the absolute time [s].
+
+One SQP iteration per step (Leung et al. sec. "The MPC+HJI Tracking Controller"): the QP of ``qp.TrackingQP``
+is linearised about the previous solution shifted to the new node times (the nominal steady state on the
+first step or after ``set_reference``).  ``TrackingMPC`` and ``SafeMPC`` solve the very same QP; SafeMPC
+fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so with every
+V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or linearisation):
+keep the previous control; from the second consecutive fault on, a safe fallback (optimal avoidance if
+a value function is present and a human is in its grid, else braking) and a warning.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from ..reachability.game import optimal_robot_input, worst_case_human_input
+from ..reachability.relative_dynamics import relative_state
+from ..vehicles.params import X1, VehicleParams
+from .qp import TrackingQP
+from .safety import hji_rows_kernel
+from .settings import MPCSettings, node_times
+from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
+
+MODES = ("mpc", "hold", "fallback-brake", "fallback-avoid", "avoid")
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one controller step did (times in s)."""
+
+    mode: str
+    """"mpc" (QP solution), "hold" (fault: previous control kept), "fallback-brake", "fallback-avoid",
+    "avoid" (switching controller's optimal avoidance input)."""
+    status: str
+    """OSQP status ("not solved" if the QP was skipped)."""
+    iterations: int
+    values: np.ndarray
+    """V(x_rel) per human (NaN without a value function; +inf outside the grid with the "inf" policy)."""
+    in_grid: np.ndarray
+    """Per human: inside the value function's grid (False without a value function)."""
+    constrained: np.ndarray
+    """Per human: HJI rows were added this step."""
+    n_constraint_rows: int
+    hji_slack: np.ndarray
+    """Per human: largest sigma_HJI of its rows (0 if unconstrained)."""
+    env_slack: float
+    """Largest envelope slack over the horizon."""
+    failures: int
+    """Consecutive faults up to and including this step."""
+    failure_count: int
+    fallback_count: int
+    """Steps so far that applied a fallback."""
+    reference_extended: bool
+    """The horizon ran past the end (or start) of the nominal trajectory (held last sample)."""
+    tracking_errors: tuple
+    """(ds [m], e [m], dpsi [rad]) at this step."""
+    linearise_time: float
+    safety_time: float
+    update_time: float
+    solve_time: float
+    total_time: float
+
+    @property
+    def out_of_grid(self) -> np.ndarray:
+        """Per human: outside the value function's grid (so never constrained)."""
+        return ~self.in_grid
+
+
+@njit(cache=True)
+def shift_kernel(tau_prev, q_prev, u_prev, tau, qbar, ubar):
+    """Previous horizon (tau_prev, q_prev, u_prev) linearly interpolated to ``tau`` (held beyond its ends)."""
+    n_p = tau_prev.shape[0]
+    j = 0
+    for k in range(tau.shape[0]):
+        tq = tau[k]
+        if tq <= tau_prev[0]:
+            i0, i1, w = 0, 0, 0.0
+        elif tq >= tau_prev[n_p - 1]:
+            i0, i1, w = n_p - 1, n_p - 1, 0.0
+        else:
+            while tau_prev[j + 1] < tq:
+                j += 1
+            i0, i1 = j, j + 1
+            w = (tq - tau_prev[j]) / (tau_prev[j + 1] - tau_prev[j])
+        for c in range(6):
+            qbar[k, c] = q_prev[i0, c] + w * (q_prev[i1, c] - q_prev[i0, c])
+        for c in range(2):
+            ubar[k, c] = u_prev[i0, c] + w * (u_prev[i1, c] - u_prev[i0, c])
+
+
+def _as_robot(robot_state) -> np.ndarray:
+    try:
+        x = np.asarray(robot_state, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"robot_state must be numeric (x, y, psi, Ux, Uy, r), got {robot_state!r}") from exc
+    if x.size != 6:
+        raise ValueError(f"robot_state must have 6 entries (x, y, psi, Ux, Uy, r), got {x.size}")
+    if not np.isfinite(x).all():
+        raise ValueError(f"robot_state must be finite, got {x.tolist()}")
+    if x[3] <= 0:
+        raise ValueError(f"robot_state Ux must be > 0 m/s (the bicycle model divides by it), got {x[3]!r}")
+    return x
+
+
+def _as_humans(humans) -> np.ndarray:
+    try:
+        h = np.asarray(humans if humans is not None else [], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"humans must be a sequence of (x, y, psi, v), got {humans!r}") from exc
+    if h.size == 0:
+        return np.zeros((0, 4))
+    if h.ndim == 1:
+        h = h[None, :]
+    if h.ndim != 2 or h.shape[1] != 4:
+        raise ValueError(f"humans must have shape (k, 4) of (x, y, psi, v), got {h.shape}")
+    if not np.isfinite(h).all():
+        bad = int(np.flatnonzero(~np.isfinite(h).all(axis=1))[0])
+        raise ValueError(f"human {bad} state must be finite, got {h[bad].tolist()}")
+    return h
+
+
+def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
+    """(x_rel (k, 7), query) of every human against the robot; (None, None) without a value function or humans."""
+    if value_function is None or humans.shape[0] == 0:
+        return None, None
+    x_rel = relative_state(robot, humans)
+    return x_rel, value_function.evaluate(x_rel)
+
+
+def avoidance_input(value_function, x_rel, query) -> np.ndarray | None:
+    """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the in-grid human of least V
+    (``reachability.game.optimal_robot_input`` with the value function's model), or None if there is none."""
+    if query is None:
+        return None
+    finite = np.asarray(query.in_grid, dtype=bool) & np.isfinite(query.value)
+    if not finite.any():
+        return None
+    i = int(np.flatnonzero(finite)[np.argmin(np.asarray(query.value)[finite])])
+    vf = value_function
+    return optimal_robot_input(query.gradient[i], x_rel[i], vf.params, vf.human_limits,
+                               vf.steer_terms).reshape(2)
+
+
+class TrackingMPC:
+    """Tracking-only MPC (the paper's "MPC" baseline): the QP without the HJI rows.
+
+    ``value_function`` (optional) is only monitored (V in ``StepInfo``) and used for the fallback.
+    """
+
+    def __init__(self, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
+                 settings: MPCSettings = MPCSettings(), value_function=None):
+        if not isinstance(params, VehicleParams):
+            raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
+        if not isinstance(settings, MPCSettings):
+            raise ValueError(f"settings must be an MPCSettings, got {type(settings).__name__}")
+        self.params = params
+        self.settings = settings
+        self.value_function = value_function
+        self._qp = TrackingQP(params, settings)
+        n = settings.n_steps + 1
+        self._ref = np.empty((n, 8))
+        self._qbar = np.empty((n, 6))
+        self._ubar = np.empty((n, 2))
+        n_rows = self._qp.layout.n_hji_rows
+        self._hji_m = np.zeros((n_rows, 2))
+        self._hji_lower = np.full(n_rows, -np.inf)
+        self._traj: NominalTrajectory | None = None
+        self.reset()
+        if reference is not None:
+            self.set_reference(reference)
+
+    # ----------------------------------------------------------------- state
+    def set_reference(self, traj: NominalTrajectory) -> None:
+        """Track ``traj`` from the next step on (the linearisation restarts from its steady state)."""
+        if not isinstance(traj, NominalTrajectory):
+            raise ValueError(f"reference must be a NominalTrajectory, got {type(traj).__name__}")
+        self._traj = traj
+        self._prev = None
+
+    def reset(self, control=None) -> None:
+        """Forget the previous solution, fault counters and applied control (``control`` = (delta, Fx) if known)."""
+        self._prev = None
+        self._failures = 0
+        self._failure_count = 0
+        self._fallback_count = 0
+        self._reset_dual = False
+        self._u_applied = None if control is None else self._check_control(control)
+
+    def set_applied_control(self, control) -> None:
+        """Record the control actually applied this period (slew-rate row and input-change cost start from it)."""
+        self._u_applied = self._check_control(control)
+
+    @property
+    def applied_control(self) -> np.ndarray | None:
+        return None if self._u_applied is None else self._u_applied.copy()
+
+    @staticmethod
+    def _check_control(control) -> np.ndarray:
+        u = np.asarray(control, dtype=float).reshape(-1)
+        if u.size != 2 or not np.isfinite(u).all():
+            raise ValueError(f"control must be finite (delta [rad], Fx [N]), got {control!r}")
+        return u.copy()
+
+    # ------------------------------------------------------------ helpers
+    def _steady_state(self, v: np.ndarray, kappa: np.ndarray, accel: np.ndarray) -> np.ndarray:
+        """Steady cornering inputs: delta = (L + K V^2) kappa, Fx = drag(V) + m A, within the limits."""
+        p = self.params
+        delta = np.clip((p.wheelbase + p.understeer_gradient() * v**2) * kappa, -p.delta_max, p.delta_max)
+        fx = np.clip(p.drag_0 + p.drag_1 * v + p.mass * accel, p.fx_min, p.fx_max)
+        return np.stack([delta, fx], axis=-1)
+
+    def actuate(self, control, ux: float) -> np.ndarray:
+        """``control`` within the actuator limits: |delta| <= delta_max and within the slew rate of the
+        applied steering over one period, fx_min <= Fx <= min(fx_max, P_max / Ux)."""
+        p = self.params
+        delta, fx = float(control[0]), float(control[1])
+        if self._u_applied is not None:
+            step = p.delta_rate_max * self.settings.period
+            delta = min(max(delta, self._u_applied[0] - step), self._u_applied[0] + step)
+        delta = min(max(delta, -p.delta_max), p.delta_max)
+        fx = min(max(fx, p.fx_min), min(p.fx_max, p.p_max / ux))
+        return np.array([delta, fx])
+
+    def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
+        """Fill the HJI rows; returns the per-human "constrained" mask.  Tracking-only: none."""
+        return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
+
+    # ---------------------------------------------------------------- step
+    def step(self, robot_state, humans=(), t: float = 0.0):
+        """One control period: returns (np.array([delta [rad], Fx [N]]), StepInfo)."""
+        t_start = time.perf_counter()
+        robot = _as_robot(robot_state)
+        hum = _as_humans(humans)
+        if not math.isfinite(t):
+            raise ValueError(f"t must be a finite time in s, got {t!r}")
+        traj = self._traj
+        if traj is None:
+            raise ValueError("no reference trajectory: call set_reference(traj) first")
+        s = self.settings
+        tau = node_times(float(t), s)
+        extended = traj.sample_into(tau, self._ref)
+        ds, e, dpsi = traj.tracking_errors(robot[0], robot[1], robot[2], float(t))
+        q_now = np.array([ds, robot[3], robot[4], robot[5], dpsi, e])
+        ref = self._ref
+        if self._u_applied is None:
+            self._u_applied = self._steady_state(ref[0, I_V], ref[0, I_CURVATURE], ref[0, I_A])
+        u_prev = self._u_applied
+        if self._prev is None:
+            v = ref[:, I_V]
+            self._qbar[:] = 0.0
+            self._qbar[:, 1] = v
+            self._qbar[:, 3] = v * ref[:, I_CURVATURE]
+            self._ubar[:] = self._steady_state(v, ref[:, I_CURVATURE], ref[:, I_A])
+        else:
+            shift_kernel(*self._prev, tau, self._qbar, self._ubar)
+        self._qbar[0] = q_now
+        np.maximum(self._qbar[:, 1], s.ux_min, out=self._qbar[:, 1])
+        t_lin = time.perf_counter()
+
+        x_rel, query = evaluate_humans(self.value_function, robot, hum)
+        constrained = self._safety_rows(x_rel, query, u_prev)
+        t_safe = time.perf_counter()
+
+        ok = self._qp.assemble(tau, ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower)
+        t_asm = time.perf_counter()
+        status, iters, sol = "not solved", 0, None
+        if ok:
+            self._qp.push()
+            t_upd = time.perf_counter()
+            sol = self._qp.solve(self._qbar, self._ubar, reset_dual=self._reset_dual)
+            status, iters = sol.status, sol.iterations
+            ok = sol.ok
+        else:
+            t_upd = t_asm
+        t_solve = time.perf_counter()
+
+        if ok:
+            self._failures = 0
+            self._reset_dual = False
+            self._prev = (tau, sol.q, sol.u)
+            u_cmd, mode = sol.u[0], "mpc"
+        else:
+            self._failures += 1
+            self._failure_count += 1
+            self._reset_dual = True
+            if self._failures >= 2:
+                avoid = avoidance_input(self.value_function, x_rel, query)
+                if avoid is not None:
+                    u_cmd, mode = avoid, "fallback-avoid"
+                else:
+                    u_cmd, mode = np.array([u_prev[0], s.brake_fx]), "fallback-brake"
+                self._fallback_count += 1
+                warnings.warn(f"{type(self).__name__}: {self._failures} consecutive QP failures (last status "
+                              f"{status!r}) at t={t:.3f} s; applying {mode}", RuntimeWarning, stacklevel=2)
+            else:
+                u_cmd, mode = u_prev, "hold"
+        u_out = self.actuate(u_cmd, robot[3])
+        self._u_applied = u_out
+        k = hum.shape[0]
+        if query is None:
+            values, in_grid = np.full(k, np.nan), np.zeros(k, dtype=bool)
+        else:
+            values, in_grid = np.asarray(query.value, dtype=float), np.asarray(query.in_grid, dtype=bool)
+        hji_slack = np.zeros(k)
+        if sol is not None and ok and constrained.any():
+            per_slot = sol.hji_slack.max(axis=1)
+            hji_slack[self._slot_humans] = per_slot[: self._slot_humans.size]
+        info = StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
+                        constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
+                        hji_slack=hji_slack, env_slack=float(sol.env_slack.max()) if ok else float("nan"),
+                        failures=self._failures, failure_count=self._failure_count,
+                        fallback_count=self._fallback_count, reference_extended=bool(extended),
+                        tracking_errors=(float(ds), float(e), float(dpsi)),
+                        linearise_time=(t_lin - t_start) + (t_asm - t_safe), safety_time=t_safe - t_lin,
+                        update_time=t_upd - t_asm, solve_time=t_solve - t_upd,
+                        total_time=time.perf_counter() - t_start)
+        return u_out.copy(), info
+
+
+class SafeMPC(TrackingMPC):
+    """MPC + HJI (Leung et al.): for each human with V(x_rel) <= eps inside the grid (the most critical
+    ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
+
+    ``value_function`` needs ``evaluate(x_rel) -> query(value, gradient, in_grid)``, ``params``,
+    ``human_limits`` and ``steer_terms`` (``reachability.value_function.ValueFunction``).
+    """
+
+    def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
+                 settings: MPCSettings = MPCSettings()):
+        for attr in ("evaluate", "params", "human_limits", "steer_terms"):
+            if not hasattr(value_function, attr):
+                raise ValueError(f"value_function needs .{attr} (see reachability.value_function.ValueFunction)")
+        if not isinstance(value_function.params, VehicleParams):
+            raise ValueError("value_function.params must be the VehicleParams the value function was solved with")
+        super().__init__(reference, params=params, settings=settings, value_function=value_function)
+        self._slot_humans = np.zeros(0, dtype=np.int64)
+
+    def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
+        self._hji_m[:] = 0.0
+        self._hji_lower[:] = -np.inf
+        if query is None:
+            self._slot_humans = np.zeros(0, dtype=np.int64)
+            return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
+        values = np.asarray(query.value, dtype=float)
+        critical = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values) & (values <= self.settings.eps)
+        idx = np.flatnonzero(critical)
+        idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
+        self._slot_humans = idx
+        constrained = np.zeros(values.shape[0], dtype=bool)
+        if idx.size == 0:
+            return constrained
+        vf = self.value_function
+        grad = np.ascontiguousarray(np.asarray(query.gradient, dtype=float)[idx])
+        xr = np.ascontiguousarray(x_rel[idx])
+        u_h = np.ascontiguousarray(worst_case_human_input(grad, xr, vf.human_limits).reshape(-1, 2))
+        m = np.empty((idx.size, 2))
+        b = np.empty(idx.size)
+        hji_rows_kernel(xr, grad, u_h, u_prev, vf.params.packed(), bool(vf.steer_terms), m, b)
+        n_j = self.settings.n_hji_steps
+        for slot in range(idx.size):
+            self._hji_m[slot * n_j:(slot + 1) * n_j] = m[slot]
+            self._hji_lower[slot * n_j:(slot + 1) * n_j] = -b[slot]
+        constrained[idx] = True
+        return constrained
+
+
+class SwitchingController:
+    """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
+    argmax_uR min_uH grad V . f when min V <= eps (in grid); the applied input is kept within the
+    actuator's steering slew rate and limits."""
+
+    def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
+                 settings: MPCSettings = MPCSettings()):
+        self.mpc = TrackingMPC(reference, params=params, settings=settings, value_function=value_function)
+        self.value_function = value_function
+        self.settings = settings
+
+    def set_reference(self, traj: NominalTrajectory) -> None:
+        self.mpc.set_reference(traj)
+
+    def reset(self, control=None) -> None:
+        self.mpc.reset(control)
+
+    def step(self, robot_state, humans=(), t: float = 0.0):
+        """As ``TrackingMPC.step``; ``info.mode == "avoid"`` when the avoidance input was applied."""
+        u_before = self.mpc.applied_control
+        u, info = self.mpc.step(robot_state, humans, t)
+        finite = info.in_grid & np.isfinite(info.values)
+        if not (finite.any() and info.values[finite].min() <= self.settings.eps):
+            return u, info
+        robot = _as_robot(robot_state)
+        x_rel, query = evaluate_humans(self.value_function, robot, _as_humans(humans))
+        avoid = avoidance_input(self.value_function, x_rel, query)
+        if u_before is not None:
+            self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
+        u = self.mpc.actuate(avoid, robot[3])
+        self.mpc.set_applied_control(u)
+        return u, replace(info, mode="avoid")

@@ -1,0 +1,381 @@
+"""The tracking QP of Leung et al. (eq. QP) on the path-coordinate bicycle model, held in one OSQP instance.
+
+Decision vector z = [q_0 .. q_N (6 each), u~_0 .. u~_N (2 each, normalised), (sigma_beta,k, sigma_r,k) k=1..N,
+sigma_HJI (max_humans x n_hji_steps)].  Discretisation, linearised about (qbar_k, ubar_k) with
+f ~ fbar_k + A_k (q - qbar_k) + B_k (u - ubar_k) =: A_k q + B_k u + c_k:
+
+    short steps (ZOH, trapezoid):  (I - h/2 A_{k+1}) q_{k+1} - (I + h/2 A_k) q_k - h/2 (B_k + B_{k+1}) u_k
+                                   = h/2 (c_k + c_{k+1})          (with c_{k+1} built for input u_k)
+    long steps (FOH, trapezoid):   (I - h/2 A_{k+1}) q_{k+1} - (I + h/2 A_k) q_k - h/2 B_k u_k - h/2 B_{k+1} u_{k+1}
+                                   = h/2 (c_k + c_{k+1})
+
+Other rows: q_0 = q_now; ux_min <= Ux_k <= ux_max; input bounds (delta_0 also within the slew rate of the
+previously applied steering); linearised power limit Fx + P/Ubar^2 Ux <= 2 P / Ubar; slew rate
+|delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
+G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar); slacks >= 0; HJI rows
+M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).
+
+The sparsity pattern is fixed at construction.  ``Layout`` maps every block to its slice of the
+constraint/cost triplet lists and every row group to its row range; the values are refilled in place
+each step by one compiled kernel and passed to ``OSQP.update`` in CSC order (never rebuilt).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numba import njit
+
+from ..vehicles.params import P_A, P_B, P_CAR, P_FX_MAX, P_FX_MIN, P_G, P_M, P_MU, P_P_MAX, VehicleParams
+from .linearize import path_jacobian
+from .settings import MPCSettings
+
+NQ, NU = 6, 2
+IUX, IUY, IR = 1, 2, 3
+OSQP_SOLVED = ("solved", "solved inaccurate")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Index map of the QP: variable offsets, row ranges and triplet slices of each block."""
+
+    n_steps: int
+    n_hji_rows: int
+    n_var: int
+    n_con: int
+    var_q: int
+    var_u: int
+    var_env_slack: int
+    var_hji_slack: int
+    rows: dict
+    """Row group name -> (start, stop)."""
+    a_blocks: dict
+    """Constraint block name -> slice into the A triplet list (construction order)."""
+    p_blocks: dict
+    """Cost block name -> slice into the P triplet list."""
+    a_order: np.ndarray
+    """Permutation: A triplet list -> CSC data order."""
+    p_order: np.ndarray
+
+
+def _build_structure(s: MPCSettings, b_rear: float):
+    """Triplets (row, col, initial value) of A and P and the ``Layout``; constant entries hold their values."""
+    n = s.n_steps
+    n_hji = s.max_humans * s.n_hji_steps
+    var_q, var_u = 0, NQ * (n + 1)
+    var_env = var_u + NU * (n + 1)
+    var_hji = var_env + 2 * n
+    n_var = var_hji + n_hji
+    iq = lambda k, i: var_q + NQ * k + i  # noqa: E731
+    iu = lambda k, c: var_u + NU * k + c  # noqa: E731
+    rows_a, cols_a, vals_a, blocks, row_groups = [], [], [], {}, {}
+    row = 0
+
+    def block(name, entries, n_rows):
+        nonlocal row
+        start = len(vals_a)
+        for r_off, col, val in entries:
+            rows_a.append(row + r_off)
+            cols_a.append(col)
+            vals_a.append(val)
+        blocks[name] = slice(start, len(vals_a))
+        row_groups[name] = (row, row + n_rows)
+        row += n_rows
+
+    block("init", [(i, iq(0, i), 1.0) for i in range(NQ)], NQ)
+    dyn = []
+    for k in range(n):
+        for i in range(NQ):
+            r_off = NQ * k + i
+            dyn += [(r_off, iq(k, j), 1.0) for j in range(NQ)]
+            dyn += [(r_off, iq(k + 1, j), 1.0) for j in range(NQ)]
+            dyn += [(r_off, iu(k, c), 1.0) for c in range(NU)]
+            dyn += [(r_off, iu(k + 1, c), 1.0) for c in range(NU)]
+    block("dyn", dyn, NQ * n)
+    block("ux", [(k - 1, iq(k, IUX), 1.0) for k in range(1, n + 1)], n)
+    block("ubound", [(NU * k + c, iu(k, c), 1.0) for k in range(n + 1) for c in range(NU)], NU * (n + 1))
+    block("power", [e for k in range(n + 1) for e in ((k, iu(k, 1), 1.0), (k, iq(k, IUX), 1.0))], n + 1)
+    block("rate", [e for k in range(1, n + 1) for e in ((k - 1, iu(k, 0), 1.0), (k - 1, iu(k - 1, 0), -1.0))], n)
+    env = []
+    for k in range(1, n + 1):
+        r0, sb, sr = 4 * (k - 1), var_env + 2 * (k - 1), var_env + 2 * (k - 1) + 1
+        env += [(r0, iq(k, IUY), 1.0), (r0, iq(k, IR), -b_rear), (r0, sb, -1.0)]
+        env += [(r0 + 1, iq(k, IUY), -1.0), (r0 + 1, iq(k, IR), b_rear), (r0 + 1, sb, -1.0)]
+        env += [(r0 + 2, iq(k, IR), 1.0), (r0 + 2, sr, -1.0)]
+        env += [(r0 + 3, iq(k, IR), -1.0), (r0 + 3, sr, -1.0)]
+    block("env", env, 4 * n)
+    block("slack", [(i, var_env + i, 1.0) for i in range(2 * n + n_hji)], 2 * n + n_hji)
+    hji = []
+    for h in range(s.max_humans):
+        for j in range(s.n_hji_steps):
+            r_off = s.n_hji_steps * h + j
+            hji += [(r_off, iu(j, 0), 1.0), (r_off, iu(j, 1), 1.0), (r_off, var_hji + r_off, 1.0)]
+    block("hji", hji, n_hji)
+    n_con = row
+
+    # cost: diagonal error weights (ds, dpsi, e at nodes 1..N) and the input-difference tridiagonal
+    rows_p, cols_p, p_blocks = [], [], {}
+    start = 0
+    for k in range(1, n + 1):
+        for i in (0, 4, 5):
+            rows_p.append(iq(k, i))
+            cols_p.append(iq(k, i))
+    p_blocks["err"] = slice(start, len(rows_p))
+    start = len(rows_p)
+    for k in range(n + 1):
+        for c in range(NU):
+            rows_p.append(iu(k, c))
+            cols_p.append(iu(k, c))
+    p_blocks["udiag"] = slice(start, len(rows_p))
+    start = len(rows_p)
+    for k in range(1, n + 1):
+        for c in range(NU):
+            rows_p.append(iu(k - 1, c))
+            cols_p.append(iu(k, c))
+    p_blocks["uoff"] = slice(start, len(rows_p))
+
+    a_order = np.lexsort((np.asarray(rows_a), np.asarray(cols_a)))
+    p_order = np.lexsort((np.asarray(rows_p), np.asarray(cols_p)))
+    layout = Layout(n_steps=n, n_hji_rows=n_hji, n_var=n_var, n_con=n_con, var_q=var_q, var_u=var_u,
+                    var_env_slack=var_env, var_hji_slack=var_hji, rows=row_groups, a_blocks=blocks,
+                    p_blocks=p_blocks, a_order=a_order, p_order=p_order)
+    return layout, (np.asarray(rows_a), np.asarray(cols_a), np.asarray(vals_a)), (np.asarray(rows_p),
+                                                                                np.asarray(cols_p))
+
+
+@njit(cache=True)
+def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms, w, a_dyn, a_pow, l, u,
+                    p_err, p_udiag, p_uoff, q_lin, rows, var):
+    """Fill the step-dependent QP data in place.
+
+    ``ref`` (N+1, 8) trajectory samples at ``tau``; ``qbar`` (N+1, 6), ``ubar`` (N+1, 2) linearisation
+    points (SI); ``w`` packed weights (see ``TrackingQP._weights``); ``rows`` the row starts of
+    (init, dyn, ux, ubound, power, rate, env); ``var`` the offsets (u, envelope slacks, HJI slacks, n_hji).
+    Returns whether the linearisation is finite.
+    """
+    n = tau.shape[0] - 1
+    q_ds, q_dpsi, q_e, r_dd, r_df, w_beta, w_r = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
+    s_d, s_f, ux_min, ux_max, period, rate = w[7], w[8], w[9], w[10], w[11], w[12]
+    d_max, tan_sl, w_hji = w[13], w[14], w[15]
+    f = np.empty((n + 1, 6))
+    a_m = np.empty((n + 1, 6, 6))
+    b_m = np.empty((n + 1, 6, 2))
+    work = np.empty((3, 5))
+    c = np.empty((n + 1, 6))
+    for k in range(n + 1):
+        path_jacobian(qbar[k], ubar[k], ref[k, 2], ref[k, 7], p, steer_terms, f[k], a_m[k], b_m[k], work)
+    for k in range(n + 1):
+        for i in range(6):
+            acc = f[k, i]
+            for j in range(6):
+                acc -= a_m[k, i, j] * qbar[k, j]
+            acc -= b_m[k, i, 0] * ubar[k, 0] + b_m[k, i, 1] * ubar[k, 1]
+            c[k, i] = acc
+    r_dyn = rows[1]
+    for k in range(n):
+        h = tau[k + 1] - tau[k]
+        hh = 0.5 * h
+        short = k < n_short
+        for i in range(6):
+            base = (6 * k + i) * 16
+            for j in range(6):
+                eye = 1.0 if i == j else 0.0
+                a_dyn[base + j] = -(eye + hh * a_m[k, i, j])
+                a_dyn[base + 6 + j] = eye - hh * a_m[k + 1, i, j]
+            if short:
+                a_dyn[base + 12] = -hh * (b_m[k, i, 0] + b_m[k + 1, i, 0]) * s_d
+                a_dyn[base + 13] = -hh * (b_m[k, i, 1] + b_m[k + 1, i, 1]) * s_f
+                a_dyn[base + 14] = 0.0
+                a_dyn[base + 15] = 0.0
+            else:
+                a_dyn[base + 12] = -hh * b_m[k, i, 0] * s_d
+                a_dyn[base + 13] = -hh * b_m[k, i, 1] * s_f
+                a_dyn[base + 14] = -hh * b_m[k + 1, i, 0] * s_d
+                a_dyn[base + 15] = -hh * b_m[k + 1, i, 1] * s_f
+            rhs = hh * (c[k, i] + c[k + 1, i])
+            l[r_dyn + 6 * k + i] = rhs
+            u[r_dyn + 6 * k + i] = rhs
+    for i in range(6):
+        l[rows[0] + i] = q_now[i]
+        u[rows[0] + i] = q_now[i]
+    p_pow = p[P_P_MAX]
+    for k in range(n + 1):
+        ub = max(qbar[k, 1], ux_min)
+        if k == 0:
+            ub = max(q_now[1], 1e-3)
+        a_pow[2 * k + 1] = p_pow / (s_f * ub * ub)
+        u[rows[4] + k] = 2.0 * p_pow / (s_f * ub)
+        l[rows[4] + k] = -np.inf
+        # input bounds
+        lo_d, hi_d = -d_max / s_d, d_max / s_d
+        if k == 0:
+            h0 = period
+            lo_d = max(lo_d, (u_prev[0] - rate * h0) / s_d)
+            hi_d = min(hi_d, (u_prev[0] + rate * h0) / s_d)
+        l[rows[3] + 2 * k] = lo_d
+        u[rows[3] + 2 * k] = hi_d
+        l[rows[3] + 2 * k + 1] = p[P_FX_MIN] / s_f
+        u[rows[3] + 2 * k + 1] = p[P_FX_MAX] / s_f
+    for k in range(1, n + 1):
+        h = tau[k] - tau[k - 1]
+        l[rows[2] + k - 1] = ux_min
+        u[rows[2] + k - 1] = ux_max
+        l[rows[5] + k - 1] = -rate * h / s_d
+        u[rows[5] + k - 1] = rate * h / s_d
+        ub = max(qbar[k, 1], ux_min)
+        g_beta = tan_sl * ub
+        g_r = p[P_MU] * p[P_G] / ub
+        r0 = rows[6] + 4 * (k - 1)
+        for i in range(4):
+            l[r0 + i] = -np.inf
+        u[r0] = g_beta
+        u[r0 + 1] = g_beta
+        u[r0 + 2] = g_r
+        u[r0 + 3] = g_r
+        p_err[3 * (k - 1)] = 2.0 * q_ds * h
+        p_err[3 * (k - 1) + 1] = 2.0 * q_dpsi * h
+        p_err[3 * (k - 1) + 2] = 2.0 * q_e * h
+    # input differences: sum_k r (u_k - u_{k-1})^2 / h_k, k = 0..N, u_{-1} = u_prev, h_0 = period
+    for c_i in range(2):
+        r_w = r_dd if c_i == 0 else r_df
+        for k in range(n + 1):
+            h_here = period if k == 0 else tau[k] - tau[k - 1]
+            val = 2.0 * r_w / h_here
+            if k < n:
+                val += 2.0 * r_w / (tau[k + 1] - tau[k])
+            p_udiag[2 * k + c_i] = val
+            if k >= 1:
+                p_uoff[2 * (k - 1) + c_i] = -2.0 * r_w / h_here
+    q_lin[:] = 0.0
+    q_lin[var[0]] = -2.0 * r_dd / period * u_prev[0] / s_d
+    q_lin[var[0] + 1] = -2.0 * r_df / period * u_prev[1] / s_f
+    for k in range(1, n + 1):
+        h = tau[k] - tau[k - 1]
+        q_lin[var[1] + 2 * (k - 1)] = h * w_beta
+        q_lin[var[1] + 2 * (k - 1) + 1] = h * w_r
+    for i in range(var[3]):
+        q_lin[var[2] + i] = w_hji
+    return np.isfinite(f).all() and np.isfinite(a_m).all() and np.isfinite(b_m).all()
+
+
+def rear_slip_limit(params: VehicleParams) -> float:
+    """tan(alpha_sl,r) = 3 mu Fzr / C_alpha_r with the static rear load Fzr = m g a / L."""
+    fzr = params.mass * params.g * params.a / params.wheelbase
+    return 3.0 * params.mu * fzr / params.c_alpha_r
+
+
+def _csc(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, order: np.ndarray, shape) -> sp.csc_matrix:
+    """CSC matrix whose data array is ``vals[order]`` exactly (explicit zeros kept)."""
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=shape[1]))])
+    return sp.csc_matrix((vals[order], rows[order], indptr), shape=shape)
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """One OSQP solve: status, iterations, solve time [s] and the horizon in SI units."""
+
+    status: str
+    iterations: int
+    solve_time: float
+    q: np.ndarray
+    """(N+1, 6) path states."""
+    u: np.ndarray
+    """(N+1, 2) controls (delta [rad], Fx [N])."""
+    env_slack: np.ndarray
+    """(N, 2) envelope slacks (sigma_beta, sigma_r)."""
+    hji_slack: np.ndarray
+    """(max_humans, n_hji_steps) HJI slacks."""
+    ok: bool
+    """Solved (or solved inaccurate) with finite values."""
+
+
+class TrackingQP:
+    """The MPC QP in one OSQP instance, set up on the first ``update`` and updated in place afterwards."""
+
+    def __init__(self, params: VehicleParams, settings: MPCSettings):
+        self.params = params
+        self.settings = settings
+        s = settings
+        self.layout, (self._ra, self._ca, vals), (self._rp, self._cp) = _build_structure(s, params.b)
+        lay = self.layout
+        self._a_vals = vals.astype(float)
+        self._p_vals = np.zeros(self._rp.size)
+        self._q = np.zeros(lay.n_var)
+        self._l = np.full(lay.n_con, -np.inf)
+        self._u = np.full(lay.n_con, np.inf)
+        self._l[slice(*lay.rows["slack"])] = 0.0
+        self._scale = np.array([s.delta_scale, s.fx_scale])
+        self._weights = np.array([s.q_ds, s.q_dpsi, s.q_e, s.r_ddelta, s.r_dfx, s.w_beta, s.w_r, s.delta_scale,
+                                  s.fx_scale, s.ux_min, s.ux_max, s.period, params.delta_rate_max,
+                                  params.delta_max, rear_slip_limit(params), s.w_hji])
+        self._rows = np.array([lay.rows[k][0] for k in ("init", "dyn", "ux", "ubound", "power", "rate", "env")])
+        self._var = np.array([lay.var_u, lay.var_env_slack, lay.var_hji_slack, lay.n_hji_rows])
+        self._packed = params.packed()
+        blk = lay.a_blocks
+        self._a_dyn = self._a_vals[blk["dyn"]]  # views: the kernel writes straight into the triplet values
+        self._a_pow = self._a_vals[blk["power"]]
+        self._a_hji = self._a_vals[blk["hji"]].reshape(lay.n_hji_rows, 3)
+        pb = lay.p_blocks
+        self._p_err, self._p_udiag, self._p_uoff = (self._p_vals[pb[k]] for k in ("err", "udiag", "uoff"))
+        self._hji_rows = slice(*lay.rows["hji"])
+        self._solver = None
+        self._x_warm = np.zeros(lay.n_var)
+
+    def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower) -> bool:
+        """Linearise and refill all step-dependent data in place (same sparsity).
+
+        ``tau`` (N+1,) node times, ``ref`` (N+1, 8) trajectory samples there, ``qbar`` (N+1, 6) and ``ubar``
+        (N+1, 2) the linearisation points (SI), ``q_now`` (6,), ``u_prev`` (2,) the applied control,
+        ``hji_m`` (n_hji_rows, 2) the HJI row coefficients (per rad, per N) and ``hji_lower`` (n_hji_rows,)
+        = -b (-inf for an inactive slot).  Returns False if the linearisation is not finite.
+        """
+        ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
+                             self.settings.steer_terms, self._weights, self._a_dyn, self._a_pow, self._l,
+                             self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
+        self._a_hji[:, 0:2] = hji_m * self._scale
+        self._l[self._hji_rows] = hji_lower
+        return bool(ok)
+
+    def push(self) -> None:
+        """Hand the assembled data to OSQP: setup on the first call, in-place ``update`` afterwards."""
+        lay = self.layout
+        if self._solver is None:
+            s = self.settings
+            self._solver = osqp.OSQP()
+            self._solver.setup(_csc(self._rp, self._cp, self._p_vals, lay.p_order, (lay.n_var, lay.n_var)),
+                               self._q, _csc(self._ra, self._ca, self._a_vals, lay.a_order, (lay.n_con, lay.n_var)),
+                               self._l, self._u, verbose=False, warm_starting=True, polishing=False,
+                               eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
+                               adaptive_rho_interval=25, check_termination=5)
+        else:
+            self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
+                                Ax=self._a_vals[lay.a_order])
+
+    def solve(self, q_warm: np.ndarray, u_warm: np.ndarray, reset_dual: bool = False) -> QPSolution:
+        """Solve from the primal warm start (q_warm (N+1, 6), u_warm (N+1, 2) SI; slacks 0)."""
+        lay = self.layout
+        x = self._x_warm
+        x[:] = 0.0
+        x[lay.var_q:lay.var_u] = q_warm.reshape(-1)
+        x[lay.var_u:lay.var_env_slack] = (u_warm / self._scale).reshape(-1)
+        if reset_dual:
+            self._solver.warm_start(x=x, y=np.zeros(lay.n_con))
+        else:
+            self._solver.warm_start(x=x)
+        res = self._solver.solve()
+        status = res.info.status
+        z = res.x
+        ok = status in OSQP_SOLVED and z is not None and bool(np.isfinite(z).all())
+        if not ok:
+            z = np.full(lay.n_var, np.nan)
+        n = lay.n_steps
+        return QPSolution(status=status, iterations=int(res.info.iter), solve_time=float(res.info.solve_time),
+                          q=z[lay.var_q:lay.var_u].reshape(n + 1, NQ),
+                          u=z[lay.var_u:lay.var_env_slack].reshape(n + 1, NU) * self._scale,
+                          env_slack=z[lay.var_env_slack:lay.var_hji_slack].reshape(n, 2),
+                          hji_slack=z[lay.var_hji_slack:].reshape(self.settings.max_humans,
+                                                                   self.settings.n_hji_steps), ok=ok)

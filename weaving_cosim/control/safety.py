@@ -1,0 +1,58 @@
+"""The linearised HJI safety constraint of Leung et al. (section "The MPC+HJI Tracking Controller").
+
+At the current relative state x and applied robot control u_R, with the worst-case human input u_H*:
+
+    M = grad V . df/du_R (x, u_R, u_H*),     b = grad V . f(x, u_R, u_H*) - M u_R,
+
+and the MPC adds M u_j + b >= -sigma_HJI.  u_R enters the relative dynamics only through the robot's
+body accelerations (dUx, dUy, dr), so M = (dV/dUx, dV/dUy, dV/dr) . d(dUx, dUy, dr)/d(delta, Fx), taken
+from the exact Jacobian of the same model (params, steer_terms) the value function was solved with.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..reachability.relative_dynamics import relative_dynamics_scalar
+from ..vehicles._checks import as_batch
+from ..vehicles.params import X1, VehicleParams
+from .linearize import body_accel_jacobian
+
+
+@njit(cache=True)
+def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
+    """M (k, 2) and b (k,) for k (state, gradient, human input) triples and one robot control u_r (2,)."""
+    jac = np.empty((3, 5))
+    for k in range(x_rel.shape[0]):
+        x = x_rel[k]
+        g = grad[k]
+        f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1],
+                                     u_h[k, 0], u_h[k, 1], p, steer_terms)
+        body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
+        m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
+        m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
+        gf = 0.0
+        for i in range(7):
+            gf += g[i] * f[i]
+        m_out[k, 0] = m0
+        m_out[k, 1] = m1
+        b_out[k] = gf - m0 * u_r[0] - m1 * u_r[1]
+
+
+def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):
+    """(M (k, 2), b (k,)) of the linearised constraint for states ``x_rel`` (k, 7), gradients ``grad``
+    (k, 7), worst-case human inputs ``u_h`` (k, 2) and the applied robot control ``u_r`` (delta, Fx)."""
+    x = np.ascontiguousarray(as_batch(x_rel, "relative state x_rel", 7).reshape(-1, 7))
+    g = np.ascontiguousarray(as_batch(grad, "value gradient", 7).reshape(-1, 7))
+    uh = np.ascontiguousarray(as_batch(u_h, "human input u_H", 2).reshape(-1, 2))
+    ur = as_batch(u_r, "robot control u_R", 2).reshape(2)
+    if not (x.shape[0] == g.shape[0] == uh.shape[0]):
+        raise ValueError(f"x_rel, grad and u_h need the same number of rows, got {x.shape[0]}, {g.shape[0]}, "
+                         f"{uh.shape[0]}")
+    if (x[:, 3] <= 0).any():
+        raise ValueError("relative state Ux must be > 0 m/s")
+    m = np.empty((x.shape[0], 2))
+    b = np.empty(x.shape[0])
+    hji_rows_kernel(x, g, uh, ur, params.packed(), bool(steer_terms), m, b)
+    return m, b

@@ -1,0 +1,96 @@
+"""Settings of the tracking MPC (stack-facts.md section 4; Leung et al. eq. (QP); Brown et al. 2017)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Horizon, cost weights, limits and solver options of the MPC.
+
+    Cost (inputs normalised by ``delta_scale``, ``fx_scale``; h_k = tau_k - tau_{k-1}):
+    sum_k h_k (q_ds ds_k^2 + q_dpsi dpsi_k^2 + q_e e_k^2 + w_beta sigma_beta,k + w_r sigma_r,k)
+    + (r_ddelta Ddelta_k^2 + r_dfx DFx_k^2) / h_k + w_hji sum sigma_HJI.
+    """
+
+    period: float = 0.01
+    """Control period [s] (time between two calls of ``step``; h of the first input change)."""
+    n_short: int = 5
+    dt_short: float = 0.01
+    """Short steps [s], zero-order hold."""
+    n_long: int = 10
+    dt_long: float = 0.2
+    """Long steps [s], first-order hold, aligned to multiples of dt_long in absolute time."""
+    q_ds: float = 1.0
+    q_dpsi: float = 1.0
+    q_e: float = 1.0
+    r_ddelta: float = 0.1
+    r_dfx: float = 0.5
+    w_beta: float = 286.5
+    w_r: float = 50.0
+    w_hji: float = 500.0
+    delta_scale: float = 0.314
+    """Steering normalisation [rad]."""
+    fx_scale: float = 16793.7
+    """Force normalisation [N]."""
+    ux_min: float = 1.0
+    ux_max: float = 40.0
+    """Speed bounds [m/s] (the paper's test track used 15 m/s; highway speeds need more)."""
+    eps: float = 0.05
+    """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
+    n_hji_steps: int = 3
+    """Number of inputs u_0 .. u_{n-1} that carry the HJI row."""
+    max_humans: int = 4
+    """HJI row slots (the most critical humans get them)."""
+    steer_terms: bool = True
+    """Keep the cos/sin(delta) terms in the MPC's bicycle model."""
+    brake_fx: float = -8000.0
+    """Fallback braking force [N] when no value function is available."""
+    osqp_eps_abs: float = 1e-4
+    osqp_eps_rel: float = 1e-4
+    osqp_max_iter: int = 2000
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if isinstance(val, bool):
+                continue
+            if not isinstance(val, (int, float)) or not math.isfinite(val):
+                raise ValueError(f"MPCSettings.{f.name} must be a finite number, got {val!r}")
+        for name in ("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min", "ux_max",
+                     "osqp_eps_abs", "osqp_eps_rel"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"MPCSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter"):
+            val = getattr(self, name)
+            if int(val) != val or val < 1:
+                raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
+        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "eps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.n_hji_steps > self.n_short + self.n_long + 1:
+            raise ValueError("MPCSettings.n_hji_steps must not exceed the number of horizon inputs")
+        if self.ux_min >= self.ux_max:
+            raise ValueError(f"MPCSettings: ux_min {self.ux_min} must be < ux_max {self.ux_max}")
+        if self.brake_fx >= 0:
+            raise ValueError(f"MPCSettings.brake_fx must be < 0 N (braking), got {self.brake_fx!r}")
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.n_short + self.n_long)
+
+
+def node_times(t: float, settings: MPCSettings) -> np.ndarray:
+    """Horizon node times tau_0 .. tau_N [s]: t, n_short steps of dt_short, then n_long steps ending on
+    multiples of dt_long (the first long step lies in [dt_short, dt_long + dt_short))."""
+    s = settings
+    tau = np.empty(s.n_steps + 1)
+    tau[: s.n_short + 1] = t + s.dt_short * np.arange(s.n_short + 1)
+    end_short = tau[s.n_short]
+    first = s.dt_long * math.ceil((end_short + s.dt_short) / s.dt_long - 1e-9)
+    tau[s.n_short + 1:] = first + s.dt_long * np.arange(s.n_long)
+    return tau
