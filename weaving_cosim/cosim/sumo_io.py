@@ -77,7 +77,7 @@ class SumoOptions:
         return cmd
 
 
-def _libsumo():
+def libsumo_module():
     """Import libsumo, swallowing its pyarrow-version notice on stdout."""
     with contextlib.redirect_stdout(io.StringIO()):
         import libsumo
@@ -95,7 +95,7 @@ def start_sumo(options: SumoOptions):
             import traci as conn
             conn.start(options.command())
         else:
-            conn = _libsumo()
+            conn = libsumo_module()
             conn.start(options.command())
     except Exception as exc:  # libsumo raises its own exception types; keep SUMO's message
         close_sumo(conn)

@@ -1,0 +1,173 @@
+"""Integration tests against the real SUMO (libsumo): pose coupling, SUMO traffic reacting to the robot,
+collisions seen by our check and by SUMO, bad input rejected before any step, SUMO always closed.
+
+The controllers here are test doubles (a lateral/heading P controller on the reference, with scripted
+speed), not the product's MPCs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from weaving_cosim.cosim import run_scenario, to_sumo_pose
+from weaving_cosim.cosim import sumo_io
+from weaving_cosim.cosim.network import build_network
+from weaving_cosim.cosim.sumo_io import SumoOptions, SumoStartError, close_sumo, start_sumo
+from weaving_cosim.scenario import scenario_from_dict
+from weaving_cosim.vehicles.params import X1
+
+
+class PathFollower:
+    """Test double: steers onto the reference (e, dpsi, r feedback); speed target ``speed(t)`` by a force
+    proportional to the speed error plus the drag."""
+
+    def __init__(self, speed=None, brake_from=math.inf, brake_force=-8000.0):
+        self.speed, self.brake_from, self.brake_force = speed, brake_from, brake_force
+
+    def set_reference(self, traj):
+        self.ref = traj
+
+    def step(self, s, humans, t):
+        ref = self.ref.sample(t)
+        e = -math.sin(ref.heading) * (s[0] - ref.x) + math.cos(ref.heading) * (s[1] - ref.y)
+        delta = -0.05 * e - 0.5 * (s[2] - ref.heading) - 0.05 * s[5]
+        v = ref.v if self.speed is None else self.speed
+        fx = self.brake_force if t >= self.brake_from else 2000.0 * (v - s[3]) + X1.drag_0 + X1.drag_1 * s[3]
+        return np.array([delta, fx]), {"status": 1, "constraint_active": False}
+
+
+def weave_dict(**robot):
+    d = {"name": "it_weave", "duration": 20.0, "seed": 3,
+         "sumo": {"network": "weave", "demand": "medium", "warmup": 150.0},
+         "robot": {"edge": "ramp_in", "lane": 0, "position": 240.0, "speed": 9.0, "goal_lane": 1,
+                   "controller": "tracking", "lane_change_start": 30.0},
+         "humans": [{"id": "follower", "edge": "main_in", "lane": 0, "position": 420.0, "speed": 9.0,
+                     "behaviour": "sumo", "route": ["main_in", "weave", "main_out"]}]}
+    d["robot"].update(robot)
+    return d
+
+
+@pytest.fixture(scope="module")
+def weave_run():
+    return run_scenario(scenario_from_dict(weave_dict(), "weave_it.toml"), controller=PathFollower())
+
+
+def test_weave_with_traffic_pose_matches_sumo(weave_run):
+    log, s = weave_run.log, weave_run.summary
+    assert s["sim_time"] == pytest.approx(20.0) and s["ended"] == "duration"
+    assert s["max_vehicles"] >= 5  # surrounding traffic was in the context range
+    steps = log["pose_error"].dropna()
+    assert len(steps) == 200 and steps.max() < 0.05
+    assert s["weave_completed"] and not s["collided"] and not s["off_road"]
+    assert log["x"].iloc[-1] - log["x"].iloc[0] == pytest.approx(9.0 * 20.0, rel=0.02)
+
+
+def test_front_bumper_and_angle_conversion_in_sumo():
+    """Place a vehicle with moveToXY from a box-centre pose; SUMO must report the front bumper and the
+    clockwise-from-north angle computed by hand."""
+    conn = start_sumo(SumoOptions(build_network("weave"), None, 0.1, 0.8, 1))
+    try:
+        conn.route.add("r", ["main_in", "weave", "main_out"])
+        conn.vehicle.add("v", "r", typeID="robot", depart="now")
+        x, y, psi = 200.0, -4.0, 0.1
+        conn.vehicle.moveToXY("v", "", -1, *to_sumo_pose(x, y, psi, X1.length), keepRoute=2)
+        conn.simulationStep()
+        fx, fy = conn.vehicle.getPosition("v")
+        assert fx == pytest.approx(x + 0.5 * 3.797 * math.cos(psi), abs=1e-6)
+        assert fy == pytest.approx(y + 0.5 * 3.797 * math.sin(psi), abs=1e-6)
+        assert conn.vehicle.getAngle("v") == pytest.approx(90.0 - math.degrees(psi), abs=1e-6)
+        assert conn.vehicle.getLength("v") == pytest.approx(X1.length)
+    finally:
+        close_sumo(conn)
+
+
+def test_sumo_vehicle_brakes_for_the_robot():
+    """A SUMO-driven car follows the robot in the left lane (SUMO does not overtake on the right); the robot
+    brakes hard at t = 4 s and SUMO's car slows down behind it without hitting it."""
+    d = weave_dict(edge="main_in", lane=1, position=300.0, goal_lane=2, speed=9.0)
+    d["sumo"]["demand"] = "none"
+    d["duration"] = 12.0
+    d["humans"][0].update(lane=1, position=285.0)
+    sc = scenario_from_dict(d, "brake.toml")
+    braking = run_scenario(sc, controller=PathFollower(brake_from=4.0, brake_force=-6000.0))
+    control = run_scenario(sc, controller=PathFollower())  # same run, the robot does not brake
+    log, ref = braking.log, control.log
+    window = (log["t"] > 4.0) & (log["t"] < 8.0)
+    assert log.loc[log["t"] < 4.0, "follower_v"].min() > 7.0
+    assert log["ux"].iloc[-1] < 1.0  # the robot has stopped (held at 0.1 m/s)
+    assert log.loc[window, "follower_v"].min() < 5.0  # SUMO's car braked for it ...
+    assert ref.loc[window, "follower_v"].min() > 7.5  # ... and does not without the robot braking
+    assert not braking.summary["collided"] and braking.summary["min_distance"] > 0
+
+
+def test_forced_collision_detected_by_us_and_sumo():
+    """The robot drives at 10 m/s into a slow plugin-driven car (4 m/s) ahead in its lane."""
+    d = weave_dict(edge="main_in", lane=0, position=300.0, goal_lane=1, speed=10.0)
+    d["sumo"]["demand"] = "none"
+    d["duration"] = 8.0
+    d["humans"] = [{"id": "slow", "edge": "main_in", "lane": 0, "position": 330.0, "speed": 4.0,
+                    "behaviour": "careless", "params": {"drift_time": 1000.0}}]
+    res = run_scenario(scenario_from_dict(d, "crash.toml"), controller=PathFollower(speed=10.0))
+    s = res.summary
+    assert s["collided"] and s["collision_with"] == "slow"
+    # gap 30 m - 3.797 m closed at 6 m/s: contact after about 4.4 s
+    assert s["collision_time"] == pytest.approx((30.0 - X1.length) / 6.0, abs=0.15)
+    assert s["sumo_collision"]
+    first_sumo = res.log.loc[res.log["sumo_collision"], "t"].iloc[0]
+    assert abs(first_sumo - s["collision_time"]) <= 0.25
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["robot"].update(edge="nowhere"), "edge 'nowhere' is not in network"),
+    (lambda d: d["robot"].update(lane=3), "lane 3 does not exist on edge 'ramp_in'"),
+    (lambda d: d["robot"].update(position=5000.0), "is off lane ramp_in_0"),
+    (lambda d: d["robot"].update(goal_lane=7), "robot.goal_lane"),
+    (lambda d: d["humans"][0].update(route=["main_in", "ramp_out"]), "are not connected"),
+    (lambda d: d.update(value_function={"path": "missing_vf.npz"}), "does not exist"),
+    (lambda d: d["robot"].update(controller="safe"), "value_function.path' is empty"),
+])
+def test_bad_input_rejected_before_sumo_starts(monkeypatch, change, message):
+    started = []
+    monkeypatch.setattr("weaving_cosim.cosim.loop.start_sumo", lambda *a: started.append(1))
+    d = weave_dict()
+    change(d)
+    with pytest.raises(ValueError, match=message):
+        run_scenario(scenario_from_dict(d, "bad.toml"), controller=PathFollower())
+    assert not started
+
+
+def test_sumo_start_failure_is_a_clear_error(tmp_path, monkeypatch):
+    bad = tmp_path / "bad.rou.xml"
+    bad.write_text('<routes><route id="r" edges="nope"/><vehicle id="v" route="r" depart="0"/></routes>\n')
+    monkeypatch.setattr("weaving_cosim.cosim.loop.demand_file", lambda *a: bad)
+    controller = PathFollower()
+    with pytest.raises(SumoStartError, match="SUMO failed to start.*'nope'"):
+        run_scenario(scenario_from_dict(weave_dict(), "x.toml"), controller=controller)
+
+
+class Boom(PathFollower):
+    def __init__(self, exc):
+        super().__init__()
+        self.exc, self.n = exc, 0
+
+    def step(self, s, humans, t):
+        self.n += 1
+        if self.n == 50:
+            raise self.exc
+        return super().step(s, humans, t)
+
+
+@pytest.mark.parametrize("exc", [RuntimeError("controller failed"), KeyboardInterrupt()])
+def test_sumo_closed_on_exception_and_interrupt(exc):
+    libsumo = sumo_io.libsumo_module()
+    d = weave_dict()
+    d["sumo"]["demand"] = "none"
+    with pytest.raises(type(exc)):
+        run_scenario(scenario_from_dict(d, "boom.toml"), controller=Boom(exc))
+    assert not libsumo.simulation.isLoaded()
+    # and a new run starts cleanly
+    d["duration"] = 1.0
+    assert run_scenario(scenario_from_dict(d, "again.toml"), controller=PathFollower()).summary["steps"] == 100
