@@ -1,0 +1,19 @@
+"""Probabilistic traffic-weaving interaction planner (stack-facts section 5).
+
+``InteractionPlanner(settings).plan(t, robot_state, human_states, road) -> NominalTrajectory``:
+an intent-mixture human model with Bayesian intent filtering and plan-dependent reactions
+(``human_model``, ``intent_filter``), the 4096-sequence action library (``actions``), the section-5
+reward (``reward``), hindsight optimisation (``hindsight``) and calibration from co-simulation logs
+(``fit``).
+"""
+
+from .actions import ActionLibrary
+from .fit import FitResult, LogColumns, fit_human_model
+from .hindsight import hindsight_choice
+from .human_model import INTENTS, HumanModelParams
+from .planner import InteractionPlanner, PlanInfo, PlannerSettings
+from .reward import RewardWeights
+from .road import PlannerRoad
+
+__all__ = ["ActionLibrary", "FitResult", "HumanModelParams", "INTENTS", "InteractionPlanner", "LogColumns",
+           "PlanInfo", "PlannerRoad", "PlannerSettings", "RewardWeights", "fit_human_model", "hindsight_choice"]

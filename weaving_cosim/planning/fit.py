@@ -1,0 +1,167 @@
+"""Calibrate the human intent mixture to logged co-simulation runs (generalised EM).
+
+Each logged human track is one draw from the mixture: its intent i is fixed over the track with prior
+pi_i.  E-step: responsibilities rho_i ∝ pi_i prod_k L_i(k) (``intent_filter.transition_log_likelihoods``).
+M-step: pi = mean rho; the behaviour parameters theta (a_yield, a_accel, merge_gap, lane_change_speed,
+careless_speed, obs_sigma_a, obs_sigma_vy) maximise sum_tracks sum_i rho_i sum_k log L_i(k; theta)
+(Nelder-Mead in log-parameters, the likelihood being piecewise in merge_gap).  The fitted residual stds
+are also the sampler's process noise (sigma_a, sigma_vy), which holds when logs are resampled at the
+planner's step ``dt``.
+
+Log format (the co-simulation's per-step DataFrame, ``weaving_cosim.cosim.loop``): time column ``t`` [s],
+robot columns ``x, y, psi, ux, uy`` (global, m, rad, m/s), and per human id H the columns
+``H_x, H_y, H_psi, H_v`` (global, rad, m/s); any sampling rate (resampled to ``dt``); rows where a
+human's columns are NaN are gaps.  Other columns are ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize
+
+from ..vehicles.params import X1
+from .human_model import HumanModelParams
+from .intent_filter import transition_log_likelihoods
+from .road import PlannerRoad
+
+FITTED = ("a_yield", "a_accel", "merge_gap", "lane_change_speed", "careless_speed", "obs_sigma_a", "obs_sigma_vy")
+
+
+@dataclass(frozen=True)
+class LogColumns:
+    """Column names of a co-simulation log."""
+
+    time: str = "t"
+    robot: tuple[str, str, str, str, str] = ("x", "y", "psi", "ux", "uy")
+    human_fields: tuple[str, str, str, str] = ("x", "y", "psi", "v")
+    """Suffixes of the human columns: ``f"{id}_{suffix}"``."""
+
+    def human_ids(self, log: pd.DataFrame) -> list[str]:
+        """Ids H with all four human columns present."""
+        suffix = "_" + self.human_fields[0]
+        cands = [c[: -len(suffix)] for c in log.columns if isinstance(c, str) and c.endswith(suffix)]
+        return [h for h in cands if h and all(f"{h}_{f}" in log.columns for f in self.human_fields)]
+
+
+@dataclass(frozen=True)
+class Track:
+    """One human's resampled history: road-frame states (N + 1, 4), robot (N, 3), dts, own/goal lane y."""
+
+    human: np.ndarray
+    robot: np.ndarray
+    dts: np.ndarray
+    y_own: np.ndarray
+    y_goal: np.ndarray
+
+
+@dataclass(frozen=True)
+class FitResult:
+    params: HumanModelParams
+    responsibilities: np.ndarray
+    """(n_tracks, 4) posterior intent of each track."""
+    log_likelihood: float
+    n_tracks: int
+    n_transitions: int
+
+
+def extract_tracks(logs, road, columns: LogColumns = LogColumns(), dt: float = 0.1,
+                   robot_goal_lane: int | None = None, human_ids: Sequence[str] | None = None,
+                   min_transitions: int = 5) -> list[Track]:
+    """Resample each log at ``dt`` [s] and cut every human's rows into tracks (split at NaN gaps)."""
+    road = PlannerRoad.from_road(road)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be > 0 s, got {dt!r}")
+    frames = [logs] if isinstance(logs, pd.DataFrame) else list(logs)
+    tracks = []
+    for n, log in enumerate(frames):
+        if not isinstance(log, pd.DataFrame):
+            raise ValueError(f"logs[{n}] must be a pandas DataFrame, got {type(log).__name__}")
+        missing = [c for c in (columns.time, *columns.robot) if c not in log.columns]
+        if missing:
+            raise ValueError(f"logs[{n}] lacks column(s) {missing}; needs {columns.time!r}, robot "
+                             f"{list(columns.robot)} and per human H: H_x, H_y, H_psi, H_v")
+        ids = columns.human_ids(log) if human_ids is None else list(human_ids)
+        for h in ids:
+            cols = [f"{h}_{f}" for f in columns.human_fields]
+            if any(c not in log.columns for c in cols):
+                raise ValueError(f"logs[{n}] lacks human columns {cols}")
+        t = log[columns.time].to_numpy(dtype=float)
+        if t.size < 2 or not (np.diff(t) > 0).all():
+            raise ValueError(f"logs[{n}] column {columns.time!r} must be strictly increasing with >= 2 rows")
+        grid = np.arange(t[0], t[-1] + 1e-9, dt)
+        rx, ry, rpsi, rux, ruy = (np.interp(grid, t, log[c].to_numpy(dtype=float)) for c in columns.robot)
+        robot = np.stack([rx, ry, rux * np.cos(rpsi) - ruy * np.sin(rpsi)], axis=1)
+        r_goal = robot_goal_lane
+        if r_goal is None and len(road.lane_y) == 2:
+            r_goal = 1 - road.nearest_lane(ry[0])
+        for h in ids:
+            raw = log[[f"{h}_{f}" for f in columns.human_fields]].to_numpy(dtype=float)
+            ok_raw = np.isfinite(raw).all(axis=1)
+            if ok_raw.sum() < 2:
+                continue
+            hx, hy, hpsi, hv = (np.interp(grid, t[ok_raw], raw[ok_raw, i]) for i in range(4))
+            ok = np.interp(grid, t, ok_raw.astype(float)) > 0.999
+            hum = np.stack([hx, hy, hv * np.cos(hpsi), hv * np.sin(hpsi)], axis=1)
+            for seg in np.split(np.arange(grid.size), np.flatnonzero(np.diff(ok.astype(int)) != 0) + 1):
+                if not ok[seg[0]] or seg.size < min_transitions + 1:
+                    continue
+                hs, rs = hum[seg], robot[seg]
+                goal = road.merge_target(road.nearest_lane(hs[0, 1]), road.nearest_lane(rs[0, 1]), r_goal)
+                own = np.asarray(road.lane_y)[np.argmin(np.abs(np.subtract.outer(hs[:-1, 1], road.lane_y)), 1)]
+                tracks.append(Track(human=hs, robot=rs[:-1], dts=np.full(seg.size - 1, dt), y_own=own,
+                                    y_goal=np.full(seg.size - 1, road.lane_y[goal])))
+    return tracks
+
+
+def _track_logliks(params, tracks, road, length):
+    """(n_tracks, 4) summed log-likelihood of each track under each intent."""
+    return np.array([transition_log_likelihoods(params, tr.human, tr.robot, tr.dts, tr.y_own, tr.y_goal,
+                                                road.lane_width, length).sum(axis=0) for tr in tracks])
+
+
+def _responsibilities(prior, ll):
+    logp = np.log(np.maximum(prior, 1e-12))[None, :] + ll
+    m = logp.max(axis=1, keepdims=True)
+    rho = np.exp(logp - m)
+    total = m[:, 0] + np.log(rho.sum(axis=1))
+    return rho / rho.sum(axis=1, keepdims=True), float(total.sum())
+
+
+def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), columns: LogColumns = LogColumns(),
+                    dt: float = 0.1, n_iter: int = 8, robot_goal_lane: int | None = None,
+                    human_ids: Sequence[str] | None = None, length: float = X1.length,
+                    fit_prior: bool = True) -> FitResult:
+    """Fit the intent mixture to ``logs`` (a DataFrame or a sequence of them, format in the module
+    docstring) on ``road`` (a ``PlannerRoad`` or anything ``PlannerRoad.from_road`` reads)."""
+    road = PlannerRoad.from_road(road)
+    if not isinstance(n_iter, int) or n_iter < 1:
+        raise ValueError(f"n_iter must be an int >= 1, got {n_iter!r}")
+    tracks = extract_tracks(logs, road, columns, dt, robot_goal_lane, human_ids)
+    if not tracks:
+        raise ValueError("no human track with enough observations in the logs")
+    params = initial
+    prior = params.prior_array()
+    x0 = np.log([max(getattr(params, f), 1e-3) for f in FITTED])
+    for _ in range(n_iter):
+        rho, _ = _responsibilities(prior, _track_logliks(params, tracks, road, length))
+        if fit_prior:
+            prior = np.maximum(rho.mean(axis=0), 1e-3)
+            prior = prior / prior.sum()
+
+        def neg_q(x, rho=rho):
+            trial = replace(params, **dict(zip(FITTED, np.exp(x))))
+            return -float((rho * _track_logliks(trial, tracks, road, length)).sum())
+
+        res = minimize(neg_q, x0, method="Nelder-Mead", options={"maxiter": 400, "xatol": 1e-3, "fatol": 1e-3})
+        x0 = res.x
+        fitted = dict(zip(FITTED, (float(v) for v in np.exp(x0))))
+        params = replace(params, prior=tuple(float(p) for p in prior), sigma_a=fitted["obs_sigma_a"],
+                         sigma_vy=fitted["obs_sigma_vy"], **fitted)
+    rho, total = _responsibilities(prior, _track_logliks(params, tracks, road, length))
+    return FitResult(params=params, responsibilities=rho, log_likelihood=total, n_tracks=len(tracks),
+                     n_transitions=int(sum(tr.dts.size for tr in tracks)))

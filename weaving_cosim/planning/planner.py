@@ -1,0 +1,325 @@
+"""The interaction planner: intent-mixture human model + 4096-sequence action library + hindsight
+optimisation, replanned every ply (0.3 s) from the current state with the committed action prepended.
+
+Coordinates: the weaving section runs along +x, so road coordinates are s = x, lateral y (see
+``road.PlannerRoad``).  Robot state is global (x, y, psi, Ux, Uy, r); humans are global (x, y, psi, v).
+A human's history is keyed by ``human_ids[i]`` when given, else by its position i in the sequence.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Hashable, Sequence
+
+import numpy as np
+
+from ..control.trajectory import NominalTrajectory
+from ..vehicles.params import X1
+from .actions import ActionLibrary, candidate_commands, rollout
+from .hindsight import hindsight_choice
+from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
+from .intent_filter import filter_posterior, transition_log_likelihoods
+from .reward import RewardWeights, crossover_weight, obstacle_reward, robot_reward
+from .road import PlannerRoad
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of ``InteractionPlanner`` (SI units)."""
+
+    actions: ActionLibrary = field(default_factory=ActionLibrary)
+    reward: RewardWeights = field(default_factory=RewardWeights)
+    human: HumanModelParams = field(default_factory=HumanModelParams)
+    n_samples: int = 16
+    """Human samples per decision."""
+    horizon: float = 2.2
+    """Length [s] of the output trajectory (>= the MPC horizon of ~2 s)."""
+    goal_lane: int | None = None
+    """Robot goal lane (index into the road's lane_y); None: the other lane of a two-lane road."""
+    interaction_range: float = 60.0
+    """Humans further than this along the road [m] are ignored."""
+    lateral_range: float = 1.6
+    """Humans further than this many lane widths laterally are ignored."""
+    max_obstacles: int = 4
+    """Nearest further humans (beyond the interacting one) kept as constant-velocity obstacles."""
+    min_transitions: int = 3
+    """Observed transitions needed before the intent posterior replaces the prior."""
+    max_gap: float = 1.0
+    """An observation gap longer than this [s] restarts a human's history."""
+    length: float = X1.length
+    width: float = X1.width
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_samples, int) or self.n_samples < 1:
+            raise ValueError(f"PlannerSettings.n_samples must be an int >= 1, got {self.n_samples!r}")
+        if not isinstance(self.min_transitions, int) or self.min_transitions < 1:
+            raise ValueError(f"PlannerSettings.min_transitions must be an int >= 1, got {self.min_transitions!r}")
+        if not isinstance(self.max_obstacles, int) or self.max_obstacles < 0:
+            raise ValueError(f"PlannerSettings.max_obstacles must be an int >= 0, got {self.max_obstacles!r}")
+        for name in ("horizon", "interaction_range", "lateral_range", "max_gap", "length", "width"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PlannerSettings.{name} must be > 0, got {v!r}")
+
+
+@dataclass
+class HumanTrack:
+    """Observed history of one human (road frame) and its running intent posterior."""
+
+    goal_y: float
+    times: list = field(default_factory=list)
+    states: list = field(default_factory=list)
+    """(s, y, v, vy) per observation."""
+    robot: list = field(default_factory=list)
+    """Robot (s, y, v) at each observation."""
+    posterior: np.ndarray | None = None
+    n_transitions: int = 0
+
+
+@dataclass(frozen=True)
+class PlanInfo:
+    """What one ``plan`` call decided and why."""
+
+    t: float
+    actions: tuple[tuple[float, float], ...]
+    """Chosen plies as (acceleration [m/s^2], lateral target y [m]), after the committed one."""
+    committed: tuple[float, float]
+    interacting: Hashable | None
+    """Key of the human modelled interactively (None: none in range)."""
+    intent_posterior: dict[str, float]
+    intent_source: str
+    """'filter', 'prior' (history too short) or 'none' (no human in range)."""
+    obstacles: tuple
+    ignored: tuple
+    value: float
+    """Hindsight value of the chosen first ply."""
+    n_excluded: int
+    """Candidates dropped because every sample collides."""
+    p_collision: float
+    """Fraction of samples in which the chosen plan collides."""
+    compute_time: float
+    notes: tuple[str, ...]
+
+
+def robot_road_state(robot_state) -> np.ndarray:
+    """(s, y, v, vy, ay) of a global robot state (x, y, psi, Ux, Uy, r): velocity rotated into the road
+    frame, lateral acceleration ~ centripetal Ux r cos(psi)."""
+    x, y, psi, ux, uy, r = robot_state
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([x, y, ux * c - uy * s, ux * s + uy * c, ux * r * c])
+
+
+def human_road_state(human_state) -> np.ndarray:
+    """(s, y, v, vy) of a global human state (x, y, psi, v)."""
+    x, y, psi, v = human_state
+    return np.array([x, y, v * math.cos(psi), v * math.sin(psi)])
+
+
+def to_nominal(t0: float, dt: float, s, y, v, vy, a, ay) -> NominalTrajectory:
+    """NominalTrajectory of a road-frame plan sampled every ``dt`` (x = s since the road runs along +x):
+    speed V = |(v, vy)|, tangential acceleration (v a + vy ay) / V, heading atan2(vy, v), curvature
+    (v ay - vy a) / V^3, arc length by the trapezoid rule."""
+    speed = np.hypot(v, vy)
+    safe = np.maximum(speed, 1e-6)
+    arc = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
+    return NominalTrajectory(t=t0 + dt * np.arange(s.size), s=arc, v=speed, a=(v * a + vy * ay) / safe,
+                             x=s, y=y, heading=np.arctan2(vy, np.maximum(v, 1e-6)),
+                             curvature=np.where(speed > 1e-3, (v * ay - vy * a) / safe ** 3, 0.0))
+
+
+class InteractionPlanner:
+    """Probabilistic traffic-weaving planner.
+
+    Call ``observe`` at every co-simulation step (more history, sharper intent estimates) and ``plan``
+    whenever ``due(t)``; ``last_info`` describes the latest decision.
+    """
+
+    def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None) -> None:
+        """``road`` (optional) is used when ``plan``/``observe`` get none; ``goal_lane`` overrides
+        ``settings.goal_lane``."""
+        self.settings = PlannerSettings() if settings is None else settings
+        if not isinstance(self.settings, PlannerSettings):
+            raise ValueError(f"settings must be a PlannerSettings, got {type(self.settings).__name__}")
+        self._road = None if road is None else PlannerRoad.from_road(road)
+        self._goal_override = goal_lane
+        if goal_lane is not None and self._road is not None:
+            self._road.check_lane(goal_lane, "goal_lane")
+        self._rng = np.random.default_rng(self.settings.seed)
+        self._tracks: dict[Hashable, HumanTrack] = {}
+        self._committed: tuple[float, float] | None = None
+        self._goal_lane: int | None = None
+        self._start_lane: int | None = None
+        self._last_plan_t: float | None = None
+        self.last_info: PlanInfo | None = None
+        self.trajectory: NominalTrajectory | None = None
+
+    @property
+    def replan_period(self) -> float:
+        """Seconds between replans (one ply)."""
+        return self.settings.actions.ply_dt
+
+    def _road_of(self, road) -> PlannerRoad:
+        if road is None:
+            if self._road is None:
+                raise ValueError("road must be given (to plan/observe or to InteractionPlanner(road=...))")
+            return self._road
+        return PlannerRoad.from_road(road)
+
+    # ------------------------------------------------------------------ inputs
+    @staticmethod
+    def _inputs(t, robot_state, human_states, human_ids):
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"t must be finite, got {t!r}")
+        robot = np.asarray(robot_state, dtype=float)
+        if robot.shape != (6,) or not np.isfinite(robot).all():
+            raise ValueError(f"robot_state must be finite (x, y, psi, Ux, Uy, r), got {robot_state!r}")
+        humans = np.asarray(human_states, dtype=float).reshape(-1, 4) if len(human_states) else np.empty((0, 4))
+        if not np.isfinite(humans).all():
+            raise ValueError(f"human_states must be finite (x, y, psi, v) rows, got {human_states!r}")
+        keys = list(range(len(humans))) if human_ids is None else list(human_ids)
+        if len(keys) != len(humans):
+            raise ValueError(f"human_ids has {len(keys)} entries for {len(humans)} human states")
+        return t, robot, humans, keys
+
+    def _ensure_goal(self, road: PlannerRoad, robot_y: float, goal_lane) -> int:
+        if self._start_lane is None:
+            self._start_lane = road.nearest_lane(robot_y)
+        goal = next((g for g in (goal_lane, self._goal_override, self.settings.goal_lane) if g is not None), None)
+        if goal is None:
+            if len(road.lane_y) != 2:
+                raise ValueError(f"goal_lane must be given for a road with {len(road.lane_y)} lanes")
+            goal = 1 - self._start_lane if self._goal_lane is None else self._goal_lane
+        self._goal_lane = road.check_lane(goal, "goal_lane")
+        return self._goal_lane
+
+    def observe(self, t, robot_state, human_states, road=None, human_ids: Sequence[Hashable] | None = None) -> None:
+        """Record one joint observation and update each observed human's intent posterior."""
+        t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
+        road = self._road_of(road)
+        rs = robot_road_state(robot)[:3]
+        r_lane = road.nearest_lane(rs[1])
+        p = self.settings.human
+        for key, h in zip(keys, humans):
+            hs = human_road_state(h)
+            tr = self._tracks.get(key)
+            if tr is not None and tr.times and t - tr.times[-1] > self.settings.max_gap:
+                tr = None
+            if tr is None:
+                goal = road.merge_target(road.nearest_lane(hs[1]), r_lane, self._goal_lane)
+                tr = self._tracks[key] = HumanTrack(goal_y=road.lane_y[goal], posterior=p.prior_array())
+            if tr.times and t <= tr.times[-1]:
+                continue
+            if tr.times:
+                dt = t - tr.times[-1]
+                prev = tr.states[-1]
+                own = road.lane_y[road.nearest_lane(prev[1])]
+                ll = transition_log_likelihoods(p, np.array([prev, hs]), np.array([tr.robot[-1]]), np.array([dt]),
+                                                np.array([own]), np.array([tr.goal_y]), road.lane_width,
+                                                self.settings.length)
+                tr.posterior = filter_posterior(tr.posterior, ll, np.array([dt]), p.switch_rate)
+                tr.n_transitions += 1
+            tr.times.append(t)
+            tr.states.append(hs)
+            tr.robot.append(rs)
+            del tr.times[:-2], tr.states[:-2], tr.robot[:-2]
+        for key in [k for k, tr in self._tracks.items() if t - tr.times[-1] > self.settings.max_gap]:
+            del self._tracks[key]
+
+    def due(self, t: float) -> bool:
+        """Whether a replan is due at ``t`` (every ply, ``actions.ply_dt``)."""
+        return self._last_plan_t is None or t - self._last_plan_t >= self.settings.actions.ply_dt - 1e-9
+
+    # -------------------------------------------------------------------- plan
+    def plan(self, t, robot_state, human_states, road=None, human_ids: Sequence[Hashable] | None = None,
+             goal_lane: int | None = None) -> NominalTrajectory:
+        """Replan from the current state: committed ply, then the hindsight-optimal ``n_plies`` plies,
+        extended (a = 0, last lateral target) to ``horizon``.  Returns the nominal trajectory from t."""
+        t0 = time.perf_counter()
+        st, lib = self.settings, self.settings.actions
+        t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
+        road = self._road_of(road)
+        self._ensure_goal(road, robot[1], goal_lane)
+        self.observe(t, robot, humans, road, keys)
+        notes: list[str] = []
+        r0 = robot_road_state(robot)
+        goal_y = road.lane_y[self._goal_lane]
+        own = road.nearest_lane(r0[1])
+        other = road.neighbour_toward(own, self._goal_lane if own != self._goal_lane else self._start_lane)
+        if other == own:
+            other = road.neighbour_toward(own, int(np.argsort(np.abs(np.asarray(road.lane_y) - r0[1]))[1]))
+        targets = (road.lane_y[own], road.lane_y[other])
+        committed = self._committed if self._committed is not None else (0.0, road.lane_y[own])
+        seq, accel, ytgt = candidate_commands(lib, committed, targets)
+        traj = rollout(lib, r0, accel, ytgt)
+        returns = robot_reward(st.reward, traj, road, goal_y, lib.dt, committed[0])[None, :]
+        collided = np.zeros((1, seq.shape[0]), dtype=bool)
+
+        near, ignored = self._select_humans(r0, humans, keys, road)
+        posterior, source, interacting = {}, "none", None
+        if near:
+            interacting, hs = near[0]
+            tr = self._tracks[interacting]
+            if tr.n_transitions >= st.min_transitions:
+                post, source = tr.posterior, "filter"
+            else:
+                post, source = st.human.prior_array(), "prior"
+                notes.append(f"human {interacting!r}: {tr.n_transitions} observed transition(s) < "
+                             f"{st.min_transitions}; intent prior used")
+                log.info(notes[-1])
+            posterior = dict(zip(INTENTS, (float(x) for x in post)))
+            samples = draw_samples(self._rng, post, st.n_samples, lib.n_steps, st.human)
+            lanes = (road.lane_y[road.nearest_lane(hs[1])], tr.goal_y)
+            cross = crossover_weight(st.reward, traj, road)
+            inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
+                                           st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply),
+                                           st.reward)
+            returns = returns + inter
+            collided = hit
+        for key, hs in near[1:1 + st.max_obstacles]:
+            k = np.arange(lib.n_steps + 1) * lib.dt
+            r_obs, hit_obs = obstacle_reward(st.reward, traj, hs[0] + hs[2] * k, np.full(k.size, hs[1]),
+                                             st.length, st.width)
+            returns = returns + r_obs[None, :]
+            collided = collided | hit_obs[None, :]
+        if ignored:
+            notes.append(f"ignored (out of range): {ignored!r}")
+
+        choice = hindsight_choice(returns, lib.n_actions, lib.n_plies, collided)
+        plies = tuple((lib.action(a)[0], targets[lib.action(a)[1]]) for a in choice.actions)
+        n_out = max(int(math.ceil(st.horizon / lib.dt - 1e-9)) - lib.n_steps, 0)
+        _, acc1, yt1 = candidate_commands(lib, committed, targets, extra_steps=n_out)
+        best = rollout(lib, r0, acc1[choice.candidate:choice.candidate + 1], yt1[choice.candidate:choice.candidate + 1])
+        a_nodes = np.append(best.a[0], 0.0)
+        nominal = to_nominal(t, lib.dt, best.s[0], best.y[0], best.v[0], best.vy[0], a_nodes, best.ay[0])
+
+        self._committed = plies[0]
+        self._last_plan_t = t
+        self.trajectory = nominal
+        self.last_info = PlanInfo(
+            t=t, actions=plies, committed=committed, interacting=interacting, intent_posterior=posterior,
+            intent_source=source, obstacles=tuple(k for k, _ in near[1:1 + st.max_obstacles]),
+            ignored=tuple(ignored), value=float(choice.values[choice.actions[0]]), n_excluded=choice.n_excluded,
+            p_collision=float(collided[:, choice.candidate].mean()), compute_time=time.perf_counter() - t0,
+            notes=tuple(notes))
+        return nominal
+
+    def _select_humans(self, r0, humans, keys, road):
+        """Humans in range sorted by distance (nearest first, the interacting one) and the ignored keys."""
+        st = self.settings
+        near, ignored = [], []
+        for key, h in zip(keys, humans):
+            hs = human_road_state(h)
+            ds, dy = hs[0] - r0[0], hs[1] - r0[1]
+            if abs(ds) > st.interaction_range or abs(dy) > st.lateral_range * road.lane_width:
+                ignored.append(key)
+            else:
+                near.append((math.hypot(ds, 2.0 * dy), key, hs))
+        near.sort(key=lambda e: e[0])
+        return [(k, hs) for _, k, hs in near], ignored
