@@ -1,0 +1,211 @@
+"""Self-contained HTML safety report of a batch folder (figures embedded as PNG), plus CSV tables.
+
+Figures: V over time of each controller on the same case (as the paper's figure 5), a time-lapse of the
+robot's and the humans' paths with the lane geometry, and the distributions of min V and of the lateral
+deviation from the plan per controller.  Tables: per-group means with bootstrap 95 % intervals, and the
+paired comparison of each controller against tracking-only MPC on identical (scenario, seed).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .safety import human_ids, min_value
+from .stats import aggregate, paired_comparison
+
+METRICS = ("collided", "min_V", "time_V_negative", "min_distance", "intervention_fraction",
+           "mean_lateral_deviation", "max_lateral_deviation", "peak_steering_rate", "peak_lateral_accel",
+           "lane_excursion", "weave_completed", "control_time_median")
+CONTROLLER_ORDER = ("tracking", "safe", "switching")
+CONTROLLER_LABEL = {"tracking": "tracking-only MPC", "safe": "MPC+HJI", "switching": "switching"}
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def group_columns(summary: pd.DataFrame) -> list[str]:
+    """Sweep factors other than the controller and the seed (override columns are dotted keys)."""
+    return [c for c in summary.columns if "." in c and c != "robot.controller"]
+
+
+def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Per controller (and sweep factor): runs, collisions, mean min V, mean |lateral deviation|, ..."""
+    by = ["controller", *group_columns(summary)]
+    metrics = [m for m in METRICS if m in summary.columns]
+    return aggregate(summary, by, metrics)
+
+
+def _showcase_case(summary: pd.DataFrame) -> pd.DataFrame:
+    """The runs of one (scenario, seed) present for every controller, preferring one where tracking-only
+    MPC gets closest to the human (the most telling case)."""
+    keys = [*group_columns(summary), "seed"]
+    complete = summary.groupby(keys, dropna=False).filter(lambda g: g["controller"].nunique() == len(
+        set(summary["controller"])))
+    if complete.empty:
+        complete = summary
+    tracking = complete[complete["controller"] == "tracking"]
+    pick = (tracking if not tracking.empty else complete).sort_values("min_distance").iloc[0]
+    mask = np.ones(len(complete), dtype=bool)
+    for k in keys:
+        mask &= (complete[k] == pick[k]).to_numpy()
+    return complete[mask]
+
+
+def figure_value_over_time(logs: dict[str, pd.DataFrame], eps: float = 0.05) -> str:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for controller, log in logs.items():
+        v = min_value(log).replace([np.inf], np.nan)
+        ax.plot(log["t"], v, label=CONTROLLER_LABEL.get(controller, controller))
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axhline(eps, color="k", lw=0.8, ls="--", label=f"eps = {eps:g}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("V(x_rel) [m]")
+    ax.set_title("Value function over time, same scenario and seed")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def figure_time_lapse(logs: dict[str, pd.DataFrame], road=None, every: float = 1.0) -> str:
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    fig, ax = plt.subplots(figsize=(10, 3.4))
+    if road is not None:
+        edges = [y - 0.5 * road.lane_width for y in road.lane_y] + [road.lane_y[-1] + 0.5 * road.lane_width]
+        for i, y in enumerate(edges):
+            ax.plot([road.weave_start_x, road.weave_end_x], [y, y], color="0.5",
+                    ls="-" if i in (0, len(edges) - 1) else "--", lw=1)
+    first = next(iter(logs.values()))
+    for h in human_ids(first):
+        ax.plot(first[f"{h}_x"], first[f"{h}_y"], color="tab:green", lw=1.5, label=f"human ({h})")
+    colors = dict(zip(CONTROLLER_ORDER, ("tab:red", "tab:blue", "tab:orange")))
+    for controller, log in logs.items():
+        color = colors.get(controller, None)
+        ax.plot(log["x"], log["y"], color=color, lw=1.5, label=CONTROLLER_LABEL.get(controller, controller))
+        ax.plot(log["ref_x"], log["ref_y"], color=color, lw=0.8, ls=":")
+        stride = max(1, int(round(every / max(float(np.median(np.diff(log["t"]))), 1e-6))))
+        for _, row in log.iloc[::stride].iterrows():
+            ax.add_patch(Rectangle((row["x"] - 1.9, row["y"] - 0.935), 3.797, 1.87, angle=np.degrees(row["psi"]),
+                                   rotation_point="center", fill=False, ec=color, lw=0.6, alpha=0.6))
+    for h in human_ids(first):
+        for _, row in first.iloc[::max(1, int(round(every / 0.01)))].iterrows():
+            ax.add_patch(Rectangle((row[f"{h}_x"] - 1.9, row[f"{h}_y"] - 0.935), 3.797, 1.87,
+                                   angle=np.degrees(row[f"{h}_psi"]), rotation_point="center", fill=False,
+                                   ec="tab:green", lw=0.6, alpha=0.6))
+    xs = np.concatenate([log["x"].to_numpy() for log in logs.values()]
+                        + [first[f"{h}_x"].to_numpy() for h in human_ids(first)])
+    ys = np.concatenate([log["y"].to_numpy() for log in logs.values()]
+                        + [first[f"{h}_y"].to_numpy() for h in human_ids(first)])
+    ax.set_xlim(xs.min() - 5, xs.max() + 5)
+    ax.set_ylim(ys.min() - 3, ys.max() + 3)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m] (scale exaggerated)")
+    ax.set_title(f"Time-lapse (boxes every {every:g} s; dotted: plan; grey: lane lines of the weaving section)")
+    ax.legend(fontsize=7, loc="upper left", ncol=4)
+    return _png(fig)
+
+
+def figure_distributions(summary: pd.DataFrame) -> str:
+    import matplotlib.pyplot as plt
+
+    controllers = [c for c in CONTROLLER_ORDER if c in set(summary["controller"])] + sorted(
+        set(summary["controller"]) - set(CONTROLLER_ORDER))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    for ax, metric, label in ((axes[0], "min_V", "min V [m]"),
+                              (axes[1], "mean_lateral_deviation", "mean |lateral deviation| [m]")):
+        data = [summary.loc[summary["controller"] == c, metric].replace([np.inf, -np.inf], np.nan).dropna()
+                for c in controllers]
+        ax.boxplot(data, tick_labels=[CONTROLLER_LABEL.get(c, c) for c in controllers])
+        for i, d in enumerate(data, start=1):
+            ax.plot(np.full(len(d), i) + np.random.default_rng(i).uniform(-0.08, 0.08, len(d)), d, ".", alpha=0.6)
+        ax.set_ylabel(label)
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    fig.suptitle("Distributions over all runs")
+    return _png(fig)
+
+
+def _table_html(df: pd.DataFrame) -> str:
+    return df.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-", border=0, classes="t")
+
+
+def write_report(out_dir: str | Path) -> Path:
+    """Write ``report.html``, ``tables/{summary,by_controller,paired}.csv`` and ``figures/*.png`` into the
+    batch folder ``out_dir``; returns the report path."""
+    from weaving_cosim.batch.store import ResultStore, atomic_write_bytes
+    from weaving_cosim.cosim import build_network, load_network_map
+
+    out = Path(out_dir)
+    meta = out / "sweep.json"
+    if not meta.exists():
+        raise FileNotFoundError(f"{out} is not a batch folder (no sweep.json)")
+    store = ResultStore(out)
+    sweep_meta = json.loads(meta.read_text())
+    case_ids = [c["case_id"] for c in sweep_meta["cases"]]
+    summary = store.summaries(case_ids)
+    if summary.empty:
+        raise ValueError(f"{out}: no completed case to report on")
+    by_controller = headline_table(summary)
+    pair_on = [*group_columns(summary), "seed"]
+    paired = (paired_comparison(summary, "controller", "tracking",
+                                [m for m in ("min_V", "min_distance", "mean_lateral_deviation",
+                                             "intervention_fraction") if m in summary.columns], pair_on)
+              if "tracking" in set(summary["controller"]) and summary["controller"].nunique() > 1 else pd.DataFrame())
+    tables = out / "tables"
+    for name, df in (("summary", summary), ("by_controller", by_controller), ("paired", paired)):
+        atomic_write_bytes(tables / f"{name}.csv", df.to_csv(index=False).encode())
+
+    showcase = _showcase_case(summary)
+    logs = {row["controller"]: store.read_log(row["case_id"]) for _, row in showcase.iterrows()}
+    logs = dict(sorted(logs.items(), key=lambda kv: CONTROLLER_ORDER.index(kv[0])
+                       if kv[0] in CONTROLLER_ORDER else 99))
+    case_spec = json.loads((store.case_dir(showcase.iloc[0]["case_id"]) / "case.json").read_text())
+    network = case_spec["scenario"]["sumo"]["network"]
+    eps = float(case_spec["scenario"]["value_function"]["eps"])
+    road = load_network_map(build_network(network)).road
+    showcase_label = ", ".join(f"{k} = {showcase.iloc[0][k]}" for k in pair_on)
+    failed = {k: v for k, v in store.manifest().items() if v.get("status") != "done"}
+
+    figures = [("V over time", figure_value_over_time(logs, eps)),
+               ("Time-lapse", figure_time_lapse(logs, road)),
+               ("Distributions", figure_distributions(summary))]
+    cols = [c for c in ["controller", *group_columns(summary), "n", "collided", "min_V", "min_V_lo", "min_V_hi",
+                        "time_V_negative", "min_distance", "intervention_fraction", "mean_lateral_deviation",
+                        "max_lateral_deviation", "weave_completed", "control_time_median"]
+            if c in by_controller.columns]
+    body = [f"<h1>Safety report: {html.escape(sweep_meta['name'])}</h1>",
+            f"<p>{len(summary)} of {len(case_ids)} cases complete"
+            + (f"; {len(failed)} not done: " + html.escape(", ".join(sorted(failed))) if failed else "")
+            + f". Sweep file: <code>{html.escape(sweep_meta['source'])}</code>.</p>",
+            "<h2>By controller</h2><p>Means over runs with bootstrap 95 % intervals (_lo, _hi); "
+            "collided and weave_completed are rates.</p>", _table_html(by_controller[cols]),
+            "<h2>Paired comparison against tracking-only MPC</h2><p>Mean difference (controller minus "
+            "tracking-only) over identical scenario and seed.</p>",
+            _table_html(paired) if not paired.empty else "<p>No tracking-only runs to pair with.</p>",
+            f"<h2>Showcase case</h2><p>{html.escape(showcase_label)}</p>"]
+    for title, img in figures:  # also as PNG files, for slides and quick looks
+        atomic_write_bytes(out / "figures" / f"{title.lower().replace(' ', '_').replace('-', '_')}.png",
+                           base64.b64decode(img))
+    body += [f"<h3>{t}</h3><img src='data:image/png;base64,{img}'/>" for t, img in figures]
+    body += ["<h2>All runs</h2>", _table_html(summary)]
+    page = ("<!doctype html><html><head><meta charset='utf-8'><title>weaving_cosim report</title><style>"
+            "body{font-family:sans-serif;margin:2em;max-width:1200px} table.t{border-collapse:collapse;"
+            "font-size:12px} table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}"
+            "img{max-width:100%}</style></head><body>" + "\n".join(body) + "</body></html>")
+    path = out / "report.html"
+    atomic_write_bytes(path, page.encode())
+    return path

@@ -1,0 +1,65 @@
+"""Aggregate safety statistics with bootstrap confidence intervals, and paired controller comparisons."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+
+def bootstrap_ci(values, n_boot: int = 2000, level: float = 0.95, seed: int = 0,
+                 statistic=np.mean) -> tuple[float, float, float]:
+    """(statistic, lower, upper): percentile bootstrap over the finite entries of ``values``."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return (np.nan, np.nan, np.nan)
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    rng = np.random.default_rng(seed)
+    boots = statistic(x[rng.integers(0, x.size, size=(n_boot, x.size))], axis=1)
+    alpha = (1 - level) / 2
+    lo, hi = np.quantile(boots, [alpha, 1 - alpha])
+    return float(statistic(x)), float(lo), float(hi)
+
+
+def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[str], n_boot: int = 2000,
+              level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """One row per group of ``by``: n, and for each metric its mean with a bootstrap CI
+    (columns ``<metric>``, ``<metric>_lo``, ``<metric>_hi``; booleans give rates)."""
+    missing = [c for c in [*by, *metrics] if c not in summary.columns]
+    if missing:
+        raise ValueError(f"summary table has no column(s) {missing}; it has {sorted(summary.columns)}")
+    rows = []
+    for key, group in summary.groupby(list(by), sort=True, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        row = dict(zip(by, key))
+        row["n"] = len(group)
+        for m in metrics:
+            row[m], row[f"{m}_lo"], row[f"{m}_hi"] = bootstrap_ci(group[m].astype(float), n_boot, level, seed)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def paired_comparison(summary: pd.DataFrame, factor: str, baseline: str, metrics: Sequence[str],
+                      pair_on: Sequence[str], n_boot: int = 2000, level: float = 0.95,
+                      seed: int = 0) -> pd.DataFrame:
+    """Per level of ``factor`` other than ``baseline``: mean difference (level - baseline) of each metric
+    over runs paired on ``pair_on`` (identical scenario and seed), with a bootstrap CI."""
+    missing = [c for c in [factor, *metrics, *pair_on] if c not in summary.columns]
+    if missing:
+        raise ValueError(f"summary table has no column(s) {missing}; it has {sorted(summary.columns)}")
+    if baseline not in set(summary[factor]):
+        raise ValueError(f"no run has {factor} = {baseline!r} (levels: {sorted(set(summary[factor]))})")
+    base = summary[summary[factor] == baseline].set_index(list(pair_on))
+    rows = []
+    for level_value in sorted(set(summary[factor]) - {baseline}, key=str):
+        other = summary[summary[factor] == level_value].set_index(list(pair_on))
+        common = base.index.intersection(other.index)
+        row = {factor: level_value, "baseline": baseline, "pairs": len(common)}
+        for m in metrics:
+            diff = other.loc[common, m].astype(float).to_numpy() - base.loc[common, m].astype(float).to_numpy()
+            row[f"{m}_diff"], row[f"{m}_diff_lo"], row[f"{m}_diff_hi"] = bootstrap_ci(diff, n_boot, level, seed)
+        rows.append(row)
+    return pd.DataFrame(rows)

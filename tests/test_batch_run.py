@@ -1,0 +1,116 @@
+"""Batch runs on the real SUMO: kill and resume, per-case timeout, corrupted results, Dask, report."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from analysis.report import write_report
+from weaving_cosim.batch import load_sweep, run_batch
+
+DATA = Path(__file__).parent / "data"
+# Columns that depend on wall-clock time, not on (scenario, seed).
+TIMING = ("real_time_factor", "wall_time", "time_", "control_time")
+
+
+def make_sweep(tmp_path: Path, seeds: int = 4, controllers=("tracking",), duration: float = 4.0) -> Path:
+    path = tmp_path / "sweep.toml"
+    ctrl = ", ".join(f'"{c}"' for c in controllers)
+    path.write_text(f'name = "t"\nbase = "{DATA / "batch_base.toml"}"\nseeds = {{ start = 1, count = {seeds} }}\n'
+                    f'[parameters]\n"robot.controller" = [{ctrl}]\n"duration" = [{duration}]\n')
+    return path
+
+
+def deterministic(summary: pd.DataFrame) -> pd.DataFrame:
+    cols = [c for c in summary.columns if not c.startswith(TIMING)]
+    return summary[cols].sort_values("case_id").reset_index(drop=True)
+
+
+def test_killed_batch_resumes_to_the_full_result_set(tmp_path):
+    sweep_path, out = make_sweep(tmp_path, seeds=4, duration=6.0), tmp_path / "out"
+    cmd = [sys.executable, "-m", "weaving_cosim.cli", "batch", str(sweep_path), "--out", str(out),
+           "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:  # wait for one finished case and one running
+            manifest = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
+            done = [k for k, v in manifest.items() if v.get("status") == "done"]
+            running = list(out.glob("cases/*/pid"))
+            if done and running:
+                break
+            assert proc.poll() is None, "batch ended before it could be killed"
+            time.sleep(0.1)
+        else:
+            pytest.fail("no case finished within 120 s")
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    time.sleep(0.5)
+    sweep = load_sweep(sweep_path)
+    result = run_batch(sweep, out, workers=2, progress=False)
+    assert result.failed == {}
+    assert 1 <= result.skipped < 4 and result.ran == 4 - result.skipped
+    assert sorted(result.summary["case_id"]) == sorted(c.case_id for c in sweep.cases)
+    on_disk = pd.read_parquet(out / "summary.parquet")
+    assert len(on_disk) == 4 and on_disk["case_id"].is_unique
+    assert not list(out.rglob("*.tmp")), "an interrupted write left a temporary file"
+    # Nothing left to do: a third run runs no case.
+    again = run_batch(sweep, out, workers=2, progress=False)
+    assert again.ran == 0 and again.skipped == 4
+
+
+def test_timeout_is_recorded_as_failure_then_corrupted_log_is_rerun(tmp_path):
+    sweep = load_sweep(make_sweep(tmp_path, seeds=2))
+    out = tmp_path / "out"
+    first = run_batch(sweep, out, workers=2, timeout=0.3, progress=False)
+    assert len(first.failed) == 2 and all("timed out" in e for e in first.failed.values())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert {v["status"] for v in manifest.values()} == {"failed"}
+    second = run_batch(sweep, out, workers=2, progress=False)
+    assert second.ran == 2 and not second.failed and len(second.summary) == 2
+    victim = sweep.cases[0].case_id
+    log = out / "cases" / victim / "log.parquet"
+    log.write_bytes(log.read_bytes()[: log.stat().st_size // 2])
+    third = run_batch(sweep, out, workers=2, progress=False)
+    assert third.ran == 1 and third.skipped == 1 and not third.failed
+    assert len(pd.read_parquet(log)) > 0
+    pd.testing.assert_frame_equal(deterministic(third.summary), deterministic(second.summary))
+
+
+def test_folder_of_another_sweep_is_refused_unless_forced(tmp_path):
+    out = tmp_path / "out"
+    run_batch(load_sweep(make_sweep(tmp_path, seeds=1, duration=1.0)), out, progress=False)
+    other = load_sweep(make_sweep(tmp_path, seeds=1, duration=2.0))
+    with pytest.raises(ValueError, match="different sweep"):
+        run_batch(other, out, progress=False)
+    assert run_batch(other, out, force=True, progress=False).ran == 1
+
+
+def test_dask_local_cluster_gives_the_same_summary_as_local_workers(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    sweep = load_sweep(make_sweep(tmp_path, seeds=2))
+    local = run_batch(sweep, tmp_path / "local", workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        remote = run_batch(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+    assert not local.failed and not remote.failed
+    pd.testing.assert_frame_equal(deterministic(local.summary), deterministic(remote.summary))
+
+
+def test_report_has_tables_and_figures(tmp_path):
+    out = tmp_path / "out"
+    run_batch(load_sweep(make_sweep(tmp_path, seeds=2)), out, progress=False)
+    page = write_report(out).read_text()
+    assert page.count("data:image/png;base64,") == 3
+    assert "By controller" in page and "tracking-only MPC" in page
+    table = pd.read_csv(out / "tables" / "by_controller.csv")
+    assert table.loc[0, "n"] == 2 and "min_distance_lo" in table.columns
+    assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
+        "distributions.png", "time_lapse.png", "v_over_time.png"]

@@ -1,0 +1,65 @@
+"""Sweep expansion and validation (no SUMO)."""
+
+from pathlib import Path
+
+import pytest
+
+from weaving_cosim.batch import load_sweep
+from weaving_cosim.batch.sweep import apply_overrides
+
+DATA = Path(__file__).parent / "data"
+
+
+def write_sweep(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'base = "{DATA / "batch_base.toml"}"\n' + body)
+    return path
+
+
+def test_product_and_zip_expansion_with_stable_case_ids(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, 'seeds = [1, 2]\n[parameters]\n"robot.speed" = [8.0, 9.0]\n'
+                                              '"robot.controller" = ["tracking", "safe", "switching"]\n'))
+    assert len(sweep.cases) == 2 * 3 * 2
+    assert len({c.case_id for c in sweep.cases}) == len(sweep.cases)
+    again = load_sweep(write_sweep(tmp_path, 'seeds = [1, 2]\n[parameters]\n"robot.speed" = [8.0, 9.0]\n'
+                                             '"robot.controller" = ["tracking", "safe", "switching"]\n'))
+    assert [c.case_id for c in again.cases] == [c.case_id for c in sweep.cases]
+    assert again.fingerprint() == sweep.fingerprint()
+    zipped = load_sweep(write_sweep(tmp_path, 'mode = "zip"\nseeds = { start = 5, count = 3 }\n[parameters]\n'
+                                              '"robot.speed" = [8.0, 9.0]\n"robot.lane_change_start" = [10.0, 20.0]\n'))
+    assert len(zipped.cases) == 2 * 3 and {c.seed for c in zipped.cases} == {5, 6, 7}
+    scenario = zipped.scenario(zipped.cases[-1])
+    assert scenario.robot.speed == 9.0 and scenario.robot.lane_change_start == 20.0 and scenario.seed == 7
+
+
+def test_behaviour_change_drops_parameters_of_the_old_behaviour(tmp_path):
+    base = load_sweep(write_sweep(tmp_path, "")).base
+    careless = apply_overrides(base, (("humans.0.behaviour", "careless"),))
+    assert careless["humans"][0]["params"] == {}
+    d = apply_overrides(careless, (("humans.0.behaviour", "careless"), ("humans.0.params.drift_time", 2.0)))
+    assert d["humans"][0]["params"] == {"drift_time": 2.0}
+
+
+@pytest.mark.parametrize("body, message", [
+    ('[parameters]\n"robot.spede" = [1.0]\n', "robot.spede.*not a key of the scenario schema"),
+    ('[parameters]\n"humans.3.speed" = [1.0]\n', "humans.3.speed.*not a key"),
+    ('[parameters]\n"robot.speed" = []\n', "non-empty list"),
+    ("seeds = []\n", "seeds"),
+    ('mode = "zip"\n[parameters]\n"robot.speed" = [8.0, 9.0]\n"seed" = [1]\n', "equal length"),
+    ('[parameters]\n"robot.speed" = [99.0]\n', "robot.speed.*must be a number in"),
+    ("colour = 1\n", "unknown key 'colour'"),
+])
+def test_bad_sweeps_are_rejected_naming_the_file_and_key(tmp_path, body, message):
+    path = write_sweep(tmp_path, body)
+    with pytest.raises(ValueError, match=message) as exc:
+        load_sweep(path)
+    assert str(path) in str(exc.value)
+
+
+def test_missing_base_and_missing_file(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('base = "nope.toml"\n')
+    with pytest.raises(ValueError, match="does not exist"):
+        load_sweep(path)
+    with pytest.raises(FileNotFoundError):
+        load_sweep(tmp_path / "absent.toml")

@@ -1,0 +1,188 @@
+"""Sweep files: a base scenario expanded over lists of values into cases.
+
+A sweep is a TOML file::
+
+    name = "demo"
+    base = "../scenarios/careless_merge.toml"   # relative to the sweep file
+    mode = "product"                             # product (cartesian) | zip
+    seeds = [1, 2, 3]                            # or { start = 1, count = 3 }
+    [parameters]
+    "robot.controller" = ["tracking", "safe", "switching"]
+    "humans.0.behaviour" = ["careless", "aggressive"]
+
+Every parameter is a dotted key of the base scenario's dict (``Scenario.to_dict()``, defaults filled in;
+list items by index).  Each case is (overrides, seed); its id is a hash of both, so it is the same
+wherever and whenever the sweep is expanded.  When an override changes ``humans.N.behaviour``, that
+human's behaviour parameters not defined for the new behaviour are dropped (explicit overrides of them
+still apply and are validated).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..scenario import BEHAVIOUR_PARAMS, Scenario, load_scenario, scenario_from_dict
+
+MODES = ("product", "zip")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a sweep: the base scenario with ``overrides`` applied and ``seed`` set."""
+
+    case_id: str
+    overrides: tuple[tuple[str, Any], ...]
+    seed: int
+
+    def label(self) -> str:
+        parts = [f"{k.split('.')[-1]}={v}" for k, v in self.overrides]
+        return ", ".join(parts + [f"seed={self.seed}"])
+
+    def to_json(self) -> dict:
+        return {"case_id": self.case_id, "overrides": [list(kv) for kv in self.overrides], "seed": self.seed}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: base scenario dict, the cases, and where it came from."""
+
+    name: str
+    source: str
+    base: dict
+    cases: tuple[Case, ...]
+
+    def fingerprint(self) -> str:
+        """Hash of the base scenario and every case: two sweeps with the same one write the same results."""
+        blob = json.dumps({"base": self.base, "cases": [c.to_json() for c in self.cases]}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def scenario(self, case: Case) -> Scenario:
+        """The validated scenario of ``case`` (errors name the sweep file and the case)."""
+        return case_scenario(self.base, case, f"{self.source} [case {case.case_id}: {case.label()}]")
+
+
+def case_id(overrides: tuple[tuple[str, Any], ...], seed: int) -> str:
+    blob = json.dumps({"overrides": [list(kv) for kv in overrides], "seed": seed}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+BEHAVIOUR_PARAM_NAMES = frozenset(name for params in BEHAVIOUR_PARAMS.values() for name in params)
+
+
+def _lookup(d: Any, key: str) -> tuple[Any, str | int]:
+    """(container, last part) of dotted ``key`` in nested dict/list ``d``; KeyError if absent.
+
+    ``humans.N.params.NAME`` may be absent when NAME is a parameter of some behaviour (a sweep may switch
+    the behaviour and set its parameters; the scenario validation then checks the pair)."""
+    parts = key.split(".")
+    node = d
+    for part in parts[:-1]:
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    last: str | int = int(parts[-1]) if isinstance(node, list) else parts[-1]
+    is_param = len(parts) == 4 and parts[0] == "humans" and parts[2] == "params"
+    if not (is_param and last in BEHAVIOUR_PARAM_NAMES):
+        node[last]  # noqa: B018 - raises KeyError/IndexError when the key does not exist
+    return node, last
+
+
+def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...]) -> dict:
+    """Copy of ``base`` with each dotted key set (see the module docstring for behaviour changes)."""
+    d = copy.deepcopy(base)
+    explicit = {k for k, _ in overrides}
+    for key, value in overrides:
+        node, last = _lookup(d, key)
+        node[last] = value
+    for i, human in enumerate(d.get("humans", [])):
+        allowed = BEHAVIOUR_PARAMS.get(human.get("behaviour"), {})
+        human["params"] = {k: v for k, v in human.get("params", {}).items()
+                           if k in allowed or f"humans.{i}.params.{k}" in explicit}
+    return d
+
+
+def case_scenario(base: dict, case: Case, source: str) -> Scenario:
+    d = apply_overrides(base, case.overrides)
+    d["seed"] = case.seed
+    return scenario_from_dict(d, source)
+
+
+def _seeds(value: Any, source: str) -> list[int]:
+    if isinstance(value, list) and value and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
+                                                 for s in value):
+        if len(set(value)) != len(value):
+            raise ValueError(f"{source}: key 'seeds' has duplicate seeds: {value}")
+        return value
+    if isinstance(value, dict) and set(value) == {"start", "count"} and all(
+            isinstance(value[k], int) and not isinstance(value[k], bool) for k in value) \
+            and value["start"] >= 0 and value["count"] >= 1:
+        return list(range(value["start"], value["start"] + value["count"]))
+    raise ValueError(f"{source}: key 'seeds' must be a non-empty list of non-negative integers or "
+                     f"{{ start = N, count = M }} with count >= 1, got {value!r}")
+
+
+def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
+    """Validate a sweep dict (``base`` resolved against ``base_dir``) and expand its cases."""
+    allowed = {"name", "base", "mode", "seeds", "parameters"}
+    unknown = sorted(set(d) - allowed)
+    if unknown:
+        raise ValueError(f"{source}: unknown key '{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
+    if not isinstance(d.get("base"), str):
+        raise ValueError(f"{source}: key 'base' must be the path of a scenario TOML file, got {d.get('base')!r}")
+    base_path = (base_dir / d["base"]).resolve()
+    if not base_path.is_file():
+        raise ValueError(f"{source}: key 'base': scenario file {base_path} does not exist")
+    base = load_scenario(base_path).to_dict()
+    mode = d.get("mode", "product")
+    if mode not in MODES:
+        raise ValueError(f"{source}: key 'mode' must be one of {', '.join(MODES)}, got {mode!r}")
+    seeds = _seeds(d.get("seeds", [base["seed"]]), source)
+    params = d.get("parameters", {})
+    if not isinstance(params, dict):
+        raise ValueError(f"{source}: key 'parameters' must be a table of dotted keys -> lists, got {params!r}")
+    for key, values in params.items():
+        try:
+            _lookup(base, key)
+        except (KeyError, IndexError, ValueError, TypeError):
+            raise ValueError(f"{source}: key 'parameters.\"{key}\"' is not a key of the scenario schema "
+                             f"(base {base_path.name}); use dotted keys like 'robot.controller' or "
+                             f"'humans.0.behaviour'") from None
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"{source}: key 'parameters.\"{key}\"' must be a non-empty list of values, got {values!r}")
+    keys = list(params)
+    if mode == "zip":
+        lengths = {k: len(v) for k, v in params.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"{source}: mode 'zip' needs lists of equal length, got {lengths}")
+        combos = list(zip(*params.values())) if keys else [()]
+    else:
+        combos = list(itertools.product(*params.values()))
+    cases = []
+    for combo in combos:
+        overrides = tuple(zip(keys, combo))
+        for seed in seeds:
+            cases.append(Case(case_id(overrides, seed), overrides, seed))
+    if not cases:
+        raise ValueError(f"{source}: the sweep expands to no cases")
+    sweep = Sweep(name=str(d.get("name") or Path(source).stem), source=source, base=base, cases=tuple(cases))
+    for case in sweep.cases:  # every case must validate before anything runs
+        sweep.scenario(case)
+    return sweep
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read, validate and expand a sweep TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"sweep file {path} does not exist")
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    return sweep_from_dict(data, str(path), path.parent)
