@@ -8,7 +8,7 @@
            latAlignment="arbitrary" maxSpeedLat="2.0"/>
     <vType id="human" vClass="passenger" length="3.797" width="1.87" minGap="2.0" maxSpeed="15.0"
            accel="2.6" decel="4.5" emergencyDecel="9.0" sigma="0.5" color="0,0,1" speedFactor="1.0"
-           latAlignment="arbitrary" maxSpeedLat="2.0" lcStrategic="1.0" lcCooperative="1.0"/>
+           latAlignment="center" maxSpeedLat="2.0" lcStrategic="1.0" lcCooperative="1.0"/>
     <vType id="car" vClass="passenger" length="4.5" width="1.8" minGap="2.5" maxSpeed="15.0"
            accel="2.6" decel="4.5" emergencyDecel="9.0" sigma="0.5" speedFactor="normc(1.0,0.08,0.8,1.1)"
            latAlignment="center" maxSpeedLat="1.5" lcSublane="1.0" color="0.8,0.8,0.8"/>

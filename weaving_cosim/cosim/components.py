@@ -23,7 +23,12 @@ def resolve_path(scenario: Scenario, path: str) -> Path:
 
 
 def make_value_function(scenario: Scenario):
-    """The scenario's ``ValueFunction`` (None when ``value_function.path`` is '' and nothing needs one)."""
+    """The scenario's ``ValueFunction`` (None when ``value_function.path`` is '' and nothing needs one).
+
+    ``path``: a cache file (absolute, or relative to the working directory or the scenario file), 'auto'
+    (the default HJI value function, built on first use), or 'analytic' (``control.testing.
+    AnalyticValueFunction``: a look-ahead clearance stand-in, not a reachability result).
+    """
     from ..reachability.value_function import ValueFunction
 
     src, path = scenario.source, scenario.value_function.path
@@ -35,6 +40,10 @@ def make_value_function(scenario: Scenario):
             raise ValueError(f"{src}: key 'value_function.path' is empty but {', '.join(needs)} needs a value "
                              "function (a cache file path, or 'auto')")
         return None
+    if path == "analytic":
+        from ..control.testing import AnalyticValueFunction
+
+        return AnalyticValueFunction()
     if path == "auto":
         from .. import reachability
 
@@ -50,27 +59,22 @@ def make_value_function(scenario: Scenario):
 
 
 def make_controller(scenario: Scenario, value_function):
-    """The controller named by ``robot.controller`` (``weaving_cosim.control``)."""
-    from .. import control
+    """The controller named by ``robot.controller`` (``weaving_cosim.control``), at the scenario's control
+    period and safety buffer eps; the tracking-only MPC still monitors V when a value function is given."""
+    from ..control import MPCSettings, SafeMPC, SwitchingController, TrackingMPC
 
+    settings = MPCSettings(period=scenario.robot.control_dt, eps=scenario.value_function.eps)
     name = scenario.robot.controller
-    cls_name = {"tracking": "TrackingMPC", "safe": "SafeMPC", "switching": "SwitchingController"}[name]
-    cls = getattr(control, cls_name, None)
-    if cls is None:
-        raise ValueError(f"{scenario.source}: key 'robot.controller' = {name!r} needs "
-                         f"weaving_cosim.control.{cls_name}, which is not available")
     if name == "tracking":
-        return cls()
-    return cls(value_function, eps=scenario.value_function.eps)
+        return TrackingMPC(settings=settings, value_function=value_function)
+    cls = SafeMPC if name == "safe" else SwitchingController
+    return cls(value_function, settings=settings)
 
 
 def make_planner(scenario: Scenario, road):
     """The interaction-aware planner (``weaving_cosim.planning``) for ``robot.planner = 'interaction'``."""
-    try:
-        from ..planning import InteractionPlanner
-    except ImportError as exc:
-        raise ValueError(f"{scenario.source}: key 'robot.planner' = 'interaction' needs "
-                         f"weaving_cosim.planning.InteractionPlanner ({exc})") from None
+    from ..planning import InteractionPlanner
+
     return InteractionPlanner(road=road, goal_lane=scenario.robot.goal_lane)
 
 

@@ -11,10 +11,14 @@ positions are box centres):
 - robot state ``x, y, psi, ux, uy, r`` and applied controls ``delta`` [rad], ``fx`` [N] (after actuator limits);
 - reference at ``t``: ``ref_x, ref_y, ref_heading, ref_v``;
 - per human ``<id>``: true state ``<id>_x, <id>_y, <id>_psi, <id>_v``, perceived position
-  ``<id>_seen_x, <id>_seen_y``, ``<id>_V`` (value function at the true relative state; NaN without a value
+  ``<id>_seen_x, <id>_seen_y``, ``<id>_V`` (value function at the true relative state, taken from the controller's
+  ``StepInfo.values`` when perception is perfect, as it evaluated the same state; NaN without a value
   function, +inf outside its grid), ``<id>_dist`` (signed box distance [m]);
-- ``ctrl_<key>``: every scalar entry of the controller's ``info`` dict (constraint activity, solver status,
-  solve time, ... as the controller reports them), and ``control_time`` [s] wall time of ``step``;
+- the controller's ``info`` (``control.StepInfo``: mode, OSQP status and iterations, solve/linearise
+  times, slack, fault counters) as ``ctrl_<field>``; its per-human arrays as ``<id>_ctrl_<field>``
+  (``<id>_ctrl_constrained``: the HJI constraint was active for that human; ``<id>_ctrl_values``: V the
+  controller saw, through perception); tuples as ``ctrl_<field>_<k>`` (``ctrl_tracking_errors_0..2`` =
+  ds, e, dpsi); ``control_time`` [s] wall time of ``step``;
 - ``min_dist`` [m] signed box distance to the nearest vehicle (humans and traffic), ``nearest``: its id,
   ``collided``: min_dist < 0 (our check), ``off_road``: a corner of the robot's box off the lanes;
 - ``sumo_collision`` (SUMO reported a collision involving the robot or a human in the step that ended at
@@ -24,8 +28,11 @@ positions are box centres):
 ``RunResult.summary`` keys: scenario, controller, collided, collision_time, collision_speed (robot speed
 [m/s] at the first collision), collision_with, sumo_collision, min_V, min_distance, weave_completed,
 weave_time, off_road, off_road_time, max_pose_error, real_time_factor, sim_time, wall_time, steps,
-max_vehicles, ended, and the wall-time breakdown time_sumo, time_control, time_dynamics, time_checks,
-time_log (all s).
+max_vehicles, ended, and the wall-time breakdown time_sumo (stepping SUMO, writing poses, reading
+subscriptions), time_plan, time_control, time_dynamics (robot and human sub-steps), time_checks (collision,
+road, V, log row), time_perception (human states, Kalman filter) [s]; max_vehicles_sumo: most vehicles
+in the whole SUMO simulation at once.  weave_completed: the robot's centre came
+within 0.5 m of the goal lane's centre line inside the weaving section (weave_time: the first such t).
 """
 
 from __future__ import annotations
@@ -35,7 +42,7 @@ import math
 import os
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -123,11 +130,22 @@ def fixed_reference(scenario: Scenario, netmap: NetworkMap, start_pose, t0: floa
                                          x0=x0, y0=y0, heading0=heading, t0=t0)
 
 
-def _scalar_info(info) -> dict:
+def info_columns(info, human_ids: list[str]) -> dict:
+    """Log columns from a controller's ``info`` (a dataclass such as ``control.StepInfo``, or a dict):
+    scalars -> ``ctrl_<name>``; per-human arrays -> ``<id>_ctrl_<name>``; short tuples -> ``ctrl_<name>_<k>``."""
+    if info is None:
+        return {}
+    items = info.items() if isinstance(info, dict) else ((f.name, getattr(info, f.name)) for f in fields(info))
     out = {}
-    for key, val in (info or {}).items():
-        if isinstance(val, (bool, np.bool_, int, float, np.integer, np.floating, str)):
+    for key, val in items:
+        if isinstance(val, (bool, int, float, str, np.generic)):
             out[f"ctrl_{key}"] = val.item() if isinstance(val, np.generic) else val
+        elif isinstance(val, np.ndarray) and val.ndim == 1 and val.size == len(human_ids):
+            for hid, v in zip(human_ids, val.tolist()):
+                out[f"{hid}_ctrl_{key}"] = v
+        elif isinstance(val, tuple) and len(val) <= 8 and all(isinstance(v, (int, float)) for v in val):
+            for k, v in enumerate(val):
+                out[f"ctrl_{key}_{k}"] = float(v)
     return out
 
 
@@ -180,7 +198,9 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     demand, value function, controller) is checked before SUMO starts; SUMO is closed in ``finally``.
 
     ``controller``/``planner``/``value_function`` override the objects the scenario names (tests, sweeps);
-    ``gui`` overrides ``sumo.gui``.
+    ``gui`` overrides ``sumo.gui``.  A planner (``planning.InteractionPlanner`` API: ``observe``, ``due``,
+    ``plan(t, robot, humans, road, human_ids) -> NominalTrajectory``) observes at every SUMO step and
+    replaces the controller's reference whenever it is due; without one the fixed lane change is used.
     """
     from .components import make_controller, make_planner, make_value_function, worst_case_policy
 
@@ -264,12 +284,12 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
         variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
         conn.vehicle.subscribe(ROBOT_ID, variables)
         conn.vehicle.subscribeContext(ROBOT_ID, tc.CMD_GET_VEHICLE_VARIABLE, sc.context_range, variables)
-        human_ids = {a.cfg.id for a in agents}
+        agent_ids = [a.cfg.id for a in agents]
+        human_ids = set(agent_ids)
         sizes: dict[str, tuple[float, float]] = {}
         traffic = np.empty((0, 6))  # x, y, psi, length, width, v (centres)
         traffic_ids: list[str] = []
         pending = {"pose_error": 0.0, "sumo_collision": False}
-        next_plan, replan_period = 0.0, float(getattr(planner, "replan_period", 0.3))
         for ag in agents:
             if ag.policy is None:
                 conn.vehicle.subscribe(ag.cfg.id, variables)
@@ -278,6 +298,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=n_steps, desc=scenario.name, unit="step", leave=False)
+        max_sumo = 0
         t_loop = time.perf_counter()
         for step in range(n_steps):
             t_step = step * sc.step_length
@@ -299,11 +320,14 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                         if k > 0:
                             ag.kf.predict(dt_c)
                         seen.append(ag.kf.estimate())
-                if planner is not None and t + 1e-9 >= next_plan:
-                    reference = planner.plan(t, robot.copy(), seen, road)
-                    controller.set_reference(reference)
-                    next_plan += replan_period
-                tick = timer.add("log", tick)
+                tick = timer.add("perception", tick)
+                if planner is not None and k == 0:  # observe every SUMO step, replan when due (0.3 s)
+                    if planner.due(t):
+                        reference = planner.plan(t, robot.copy(), seen, road, agent_ids)
+                        controller.set_reference(reference)
+                    else:
+                        planner.observe(t, robot.copy(), seen, road, agent_ids)
+                tick = timer.add("plan", tick)
                 u, info = controller.step(robot.copy(), seen, t)
                 control_time = time.perf_counter() - tick
                 tick = timer.add("control", tick)
@@ -318,7 +342,10 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                     others.append(trav)
                 dists = signed_distances(robot[:3], X1.length, X1.width,
                                          np.vstack(others) if others else np.empty((0, 5)))
-                ids = [a.cfg.id for a in agents] + traffic_ids
+                ids = agent_ids + traffic_ids
+                controller_values = getattr(info, "values", None)
+                if controller_values is not None and np.shape(controller_values) != (len(agents),):
+                    controller_values = None
                 row = {"t": t, "sumo_time": t_origin + t, "x": robot[0], "y": robot[1], "psi": robot[2],
                        "ux": robot[3], "uy": robot[4], "r": robot[5], "delta": delta, "fx": fx}
                 ref = reference.sample(t)
@@ -327,10 +354,14 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                     hid = ag.cfg.id
                     row.update({f"{hid}_x": s[0], f"{hid}_y": s[1], f"{hid}_psi": s[2], f"{hid}_v": s[3],
                                 f"{hid}_seen_x": sn[0], f"{hid}_seen_y": sn[1], f"{hid}_dist": dists[j]})
-                    row[f"{hid}_V"] = (float(value_function.value(relative_state(robot, s)))
-                                       if value_function is not None else math.nan)
+                    if value_function is None:
+                        row[f"{hid}_V"] = math.nan
+                    elif ag.kf is None and controller_values is not None:  # the controller saw the true state
+                        row[f"{hid}_V"] = float(controller_values[j])
+                    else:
+                        row[f"{hid}_V"] = float(value_function.evaluate(relative_state(robot, s)).value)
                 j_min = int(np.argmin(dists)) if len(dists) else -1
-                row.update(_scalar_info(info))
+                row.update(info_columns(info, agent_ids))
                 row.update(control_time=control_time, min_dist=dists[j_min] if j_min >= 0 else math.inf,
                            nearest=ids[j_min] if j_min >= 0 else "", collided=bool(len(dists) and dists[j_min] < 0),
                            off_road=off_road(netmap.area, robot[:3], X1.length, X1.width),
@@ -386,6 +417,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                 if ag.kf is not None:
                     ag.kf.predict(dt_c)
                     ag.kf.update(ag.state[:2] + rng.normal(0.0, scenario.perception.noise_std, 2))
+            max_sumo = max(max_sumo, conn.vehicle.getIDCount())
             timer.add("sumo", tick)
             if bar is not None:
                 bar.update()
@@ -396,6 +428,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
         close_sumo(conn)
     log = pd.DataFrame(rows)
     summary = summarize(scenario, log, road, loop_wall, time.perf_counter() - wall0, timer.totals, ended)
+    summary["max_vehicles_sumo"] = max_sumo
     result = RunResult(log, summary, scenario)
     if out_dir is not None:
         write_outputs(result, out_dir)
@@ -418,7 +451,8 @@ def summarize(scenario: Scenario, log: pd.DataFrame, road, loop_wall: float, tot
     out["min_V"] = float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None
     out["min_distance"] = float(log["min_dist"].min()) if len(log) else None
     goal_y = road.centre_y(rc.goal_lane)
-    done = log[(np.abs(log["y"] - goal_y) <= 0.5) & (log["x"] <= road.weave_end_x)] if len(log) else log
+    inside = (log["x"] >= road.weave_start_x) & (log["x"] <= road.weave_end_x) if len(log) else None
+    done = log[(np.abs(log["y"] - goal_y) <= 0.5) & inside] if len(log) else log
     out["weave_completed"] = bool(len(done))
     out["weave_time"] = float(done["t"].iloc[0]) if len(done) else None
     off = log[log["off_road"]] if len(log) else log
@@ -432,6 +466,6 @@ def summarize(scenario: Scenario, log: pd.DataFrame, road, loop_wall: float, tot
     out["wall_time"] = loop_wall
     out["wall_time_total"] = total_wall
     out["real_time_factor"] = sim_time / loop_wall if loop_wall > 0 else None
-    for key in ("sumo", "control", "dynamics", "checks", "log"):
+    for key in ("sumo", "plan", "control", "dynamics", "checks", "perception"):
         out[f"time_{key}"] = float(timings.get(key, 0.0))
     return out
