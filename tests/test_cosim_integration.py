@@ -171,3 +171,61 @@ def test_sumo_closed_on_exception_and_interrupt(exc):
     # and a new run starts cleanly
     d["duration"] = 1.0
     assert run_scenario(scenario_from_dict(d, "again.toml"), controller=PathFollower()).summary["steps"] == 100
+
+
+def test_sumo_traffic_reacts_to_a_plugin_driven_human():
+    """A plugin-driven human (careless, never drifting) crawls at 4 m/s in the left lane; a SUMO-driven car
+    behind it in that lane slows down toward its speed, never closing the gap, before it changes lanes."""
+    d = weave_dict(edge="main_in", lane=0, position=100.0, goal_lane=1, speed=9.0)
+    d["sumo"]["demand"] = "none"
+    d["duration"] = 12.0
+    d["humans"] = [{"id": "slow", "edge": "main_in", "lane": 1, "position": 330.0, "speed": 4.0,
+                    "behaviour": "careless", "params": {"drift_time": 1000.0}},
+                   {"id": "car", "edge": "main_in", "lane": 1, "position": 300.0, "speed": 9.0, "behaviour": "sumo",
+                    "route": ["main_in", "weave", "main_out"]}]
+    log = run_scenario(scenario_from_dict(d, "react.toml"), controller=PathFollower()).log
+    assert log["slow_v"].to_numpy() == pytest.approx(4.0, abs=1e-6)
+    same_lane = np.abs(log["car_y"] - log["slow_y"]) < 1.0
+    behind = log[same_lane]
+    assert len(behind) > 300 and behind["car_v"].min() < 5.0  # it braked for the plugin's car
+    assert (behind["slow_x"] - behind["car_x"] - X1.length).min() > 0.5  # without closing the gap
+    assert log.loc[log["t"] < 1.0, "car_v"].min() > 8.5
+
+
+def test_traci_path_used_for_gui(monkeypatch):
+    """``gui=True`` goes through TraCI (socket) instead of libsumo; run it with the plain sumo binary."""
+    real = sumo_io.sumo_binary
+    monkeypatch.setattr(sumo_io, "sumo_binary", lambda name: real("sumo" if name == "sumo-gui" else name))
+    d = weave_dict()
+    d["duration"] = 2.0
+    res = run_scenario(scenario_from_dict(d, "gui.toml"), controller=PathFollower(), gui=True)
+    assert res.summary["steps"] == 200 and res.summary["max_pose_error"] < 0.05
+    import traci
+    with pytest.raises(traci.exceptions.FatalTraCIError):
+        traci.simulation.getTime()  # closed
+
+
+def test_noisy_perception_through_kalman_filter():
+    d = weave_dict()
+    d["sumo"]["demand"] = "none"
+    d["duration"] = 10.0
+    d["perception"] = {"noise_std": 0.3, "process_noise": 1.0}
+    log = run_scenario(scenario_from_dict(d, "kf.toml"), controller=PathFollower()).log
+    err = np.hypot(log["follower_seen_x"] - log["follower_x"], log["follower_seen_y"] - log["follower_y"])
+    assert err.iloc[200:].mean() < 0.3  # smoother than one measurement (mean |noise| 0.38 m)
+    assert err.max() > 0.0 and np.isfinite(err).all()
+
+
+def test_adversarial_human_closes_in_on_the_robot():
+    """Side by side 3.7 m apart, the adversarial human (HJI worst case on the analytic stand-in V) drives
+    into the robot, which only tracks its lane."""
+    d = weave_dict(edge="main_in", lane=0, position=300.0, goal_lane=1, speed=8.0)
+    d["sumo"]["demand"] = "none"
+    d["duration"] = 6.0
+    d["value_function"] = {"path": "analytic"}
+    d["humans"] = [{"id": "adv", "edge": "main_in", "lane": 1, "position": 300.0, "speed": 8.0,
+                    "behaviour": "adversarial"}]
+    res = run_scenario(scenario_from_dict(d, "adv.toml"), controller=PathFollower())
+    log = res.log
+    assert log["adv_dist"].iloc[0] == pytest.approx(3.7 - X1.width, abs=1e-6)
+    assert log["adv_V"].iloc[-1] < log["adv_V"].iloc[0] and res.summary["min_distance"] < 0.5

@@ -161,3 +161,41 @@ def test_careless_human_drifts_at_the_scripted_lateral_speed():
     vy = np.diff(ys) / 0.01
     assert vy.min() == pytest.approx(-1.0, abs=0.05)  # the scripted lateral speed, toward the robot
     assert ys[-1] == pytest.approx(road.centre_y(0), abs=0.15)
+
+
+def test_aggressive_human_alternates_cut_in_and_return():
+    from weaving_cosim.cosim.humans import Aggressive
+
+    road = load_network_map(build_network("merge")).road
+    policy = Aggressive(period=2.0, lateral_speed=1.5, gain_speed=0.5, own_lane=1)
+    human = np.array([0.0, road.centre_y(1), 0.0, 8.0])
+    robot = np.array([5.0, road.centre_y(0), 0.0, 8.0, 0.0, 0.0])
+    omega_in, a_in = policy.control(0.5, human, robot, road, {})
+    assert omega_in < 0  # turning right, toward the robot's lane
+    assert a_in == pytest.approx(0.8 * (8.0 + 0.5 * 5.0 - 8.0))  # closing the gap to the robot
+    shifted = human + [0.0, -2.0, 0.0, 0.0]
+    omega_out, _ = policy.control(2.5, shifted, robot, road, {})
+    assert omega_out > 0  # second half-period: back to its own lane
+
+
+def test_adversarial_human_plays_the_worst_case_input():
+    """u_H* minimises grad V . f over the human's input set: no feasible sampled input does lower."""
+    from weaving_cosim.control.testing import AnalyticValueFunction
+    from weaving_cosim.cosim.components import worst_case_policy
+    from weaving_cosim.reachability import relative_dynamics, relative_state
+
+    vf = AnalyticValueFunction()
+    policy = worst_case_policy(vf)
+    robot = np.array([0.0, 0.0, 0.0, 8.0, 0.1, 0.02])
+    human = np.array([2.0, 3.0, -0.05, 8.5])
+    u_star = policy(robot, human)
+    x_rel = relative_state(robot, human)
+    grad = vf.evaluate(x_rel).gradient
+    rng = np.random.default_rng(2)
+    samples = np.column_stack([rng.uniform(-1, 1, 400), rng.uniform(-9, 4, 400)])
+    feasible = samples[Unicycle().is_feasible(samples, human[3])]
+    u_r = np.array([0.01, 500.0])
+    h_star = grad @ relative_dynamics(x_rel, u_r, u_star)
+    h_all = relative_dynamics(np.broadcast_to(x_rel, (len(feasible), 7)), u_r, feasible) @ grad
+    assert len(feasible) > 50 and h_star <= h_all.min() + 1e-9
+    assert policy(robot, human + [40.0, 0.0, 0.0, 0.0]) is None  # outside the grid box: no gradient
