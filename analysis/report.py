@@ -25,6 +25,7 @@ METRICS = ("collided", "min_V", "time_V_negative", "min_distance", "intervention
            "lane_excursion", "weave_completed", "control_time_median")
 CONTROLLER_ORDER = ("tracking", "safe", "switching")
 CONTROLLER_LABEL = {"tracking": "tracking-only MPC", "safe": "MPC+HJI", "switching": "switching"}
+CONTROLLER_COLOR = {"tracking": "tab:red", "safe": "tab:blue", "switching": "tab:orange"}
 
 
 def _png(fig) -> str:
@@ -45,7 +46,10 @@ def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
     """Per controller (and sweep factor): runs, collisions, mean min V, mean |lateral deviation|, ..."""
     by = ["controller", *group_columns(summary)]
     metrics = [m for m in METRICS if m in summary.columns]
-    return aggregate(summary, by, metrics)
+    table = aggregate(summary, by, metrics)
+    rank = table["controller"].map(lambda c: CONTROLLER_ORDER.index(c) if c in CONTROLLER_ORDER else 99)
+    return table.assign(_rank=rank).sort_values(["_rank", *by[1:]], kind="stable").drop(columns="_rank") \
+        .reset_index(drop=True)
 
 
 def _showcase_case(summary: pd.DataFrame) -> pd.DataFrame:
@@ -70,7 +74,7 @@ def figure_value_over_time(logs: dict[str, pd.DataFrame], eps: float = 0.05) -> 
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for controller, log in logs.items():
         v = min_value(log).replace([np.inf], np.nan)
-        ax.plot(log["t"], v, label=CONTROLLER_LABEL.get(controller, controller))
+        ax.plot(log["t"], v, color=CONTROLLER_COLOR.get(controller), label=CONTROLLER_LABEL.get(controller, controller))
     ax.axhline(0.0, color="k", lw=0.8)
     ax.axhline(eps, color="k", lw=0.8, ls="--", label=f"eps = {eps:g}")
     ax.set_xlabel("t [s]")
@@ -93,9 +97,8 @@ def figure_time_lapse(logs: dict[str, pd.DataFrame], road=None, every: float = 1
     first = next(iter(logs.values()))
     for h in human_ids(first):
         ax.plot(first[f"{h}_x"], first[f"{h}_y"], color="tab:green", lw=1.5, label=f"human ({h})")
-    colors = dict(zip(CONTROLLER_ORDER, ("tab:red", "tab:blue", "tab:orange")))
     for controller, log in logs.items():
-        color = colors.get(controller, None)
+        color = CONTROLLER_COLOR.get(controller)
         ax.plot(log["x"], log["y"], color=color, lw=1.5, label=CONTROLLER_LABEL.get(controller, controller))
         ax.plot(log["ref_x"], log["ref_y"], color=color, lw=0.8, ls=":")
         stride = max(1, int(round(every / max(float(np.median(np.diff(log["t"]))), 1e-6))))
