@@ -16,13 +16,6 @@ from ..geometry import box_signed_distance_scalar
 from .road import DrivableArea
 
 
-def box_corners(x: float, y: float, psi: float, length: float, width: float) -> np.ndarray:
-    """The four corners (4, 2) [m] of a box centred at (x, y) with heading psi [rad]."""
-    c, s = np.cos(psi), np.sin(psi)
-    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [0.5 * length, 0.5 * width]
-    return np.array([x, y]) + local @ np.array([[c, s], [-s, c]])
-
-
 @njit(cache=True)
 def _distances_kernel(x, y, psi, length, width, others, out):
     c = math.cos(psi)
@@ -41,6 +34,25 @@ def signed_distances(robot_pose, length: float, width: float, others) -> np.ndar
     out = np.empty(others.shape[0])
     x, y, psi = map(float, robot_pose)
     _distances_kernel(x, y, psi, float(length), float(width), others, out)
+    return out
+
+
+@njit(cache=True)
+def _corners_kernel(x, y, psi, length, width, out):
+    c = math.cos(psi)
+    s = math.sin(psi)
+    hl, hw = 0.5 * length, 0.5 * width
+    k = 0
+    for sx, sy in ((1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)):
+        out[k, 0] = x + sx * hl * c - sy * hw * s
+        out[k, 1] = y + sx * hl * s + sy * hw * c
+        k += 1
+
+
+def box_corners(x: float, y: float, psi: float, length: float, width: float) -> np.ndarray:
+    """The four corners (4, 2) [m] of a box centred at (x, y) with heading psi [rad]."""
+    out = np.empty((4, 2))
+    _corners_kernel(float(x), float(y), float(psi), float(length), float(width), out)
     return out
 
 

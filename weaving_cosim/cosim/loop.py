@@ -37,6 +37,7 @@ within 0.5 m of the goal lane's centre line inside the weaving section (weave_ti
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -48,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.relative_dynamics import relative_state
 from ..scenario import Scenario
 from ..vehicles.bicycle import clip_input_kernel
@@ -130,12 +132,17 @@ def fixed_reference(scenario: Scenario, netmap: NetworkMap, start_pose, t0: floa
                                          x0=x0, y0=y0, heading0=heading, t0=t0)
 
 
+@functools.lru_cache(maxsize=None)
+def _field_names(cls) -> tuple[str, ...]:
+    return tuple(f.name for f in fields(cls))
+
+
 def info_columns(info, human_ids: list[str]) -> dict:
     """Log columns from a controller's ``info`` (a dataclass such as ``control.StepInfo``, or a dict):
     scalars -> ``ctrl_<name>``; per-human arrays -> ``<id>_ctrl_<name>``; short tuples -> ``ctrl_<name>_<k>``."""
     if info is None:
         return {}
-    items = info.items() if isinstance(info, dict) else ((f.name, getattr(info, f.name)) for f in fields(info))
+    items = info.items() if isinstance(info, dict) else ((name, getattr(info, name)) for name in _field_names(type(info)))
     out = {}
     for key, val in items:
         if isinstance(val, (bool, int, float, str, np.generic)):
@@ -299,6 +306,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
             from tqdm import tqdm
             bar = tqdm(total=n_steps, desc=scenario.name, unit="step", leave=False)
         max_sumo = 0
+        t_buf, ref_buf = np.empty(1), np.empty((1, 8))
         t_loop = time.perf_counter()
         for step in range(n_steps):
             t_step = step * sc.step_length
@@ -348,8 +356,10 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                     controller_values = None
                 row = {"t": t, "sumo_time": t_origin + t, "x": robot[0], "y": robot[1], "psi": robot[2],
                        "ux": robot[3], "uy": robot[4], "r": robot[5], "delta": delta, "fx": fx}
-                ref = reference.sample(t)
-                row.update(ref_x=ref.x, ref_y=ref.y, ref_heading=ref.heading, ref_v=ref.v)
+                t_buf[0] = t
+                reference.sample_into(t_buf, ref_buf)
+                row.update(ref_x=ref_buf[0, I_X], ref_y=ref_buf[0, I_Y], ref_heading=ref_buf[0, I_HEADING],
+                           ref_v=ref_buf[0, I_V])
                 for j, (ag, s, sn) in enumerate(zip(agents, humans_true, seen)):
                     hid = ag.cfg.id
                     row.update({f"{hid}_x": s[0], f"{hid}_y": s[1], f"{hid}_psi": s[2], f"{hid}_v": s[3],

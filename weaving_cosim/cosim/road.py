@@ -65,8 +65,8 @@ class DrivableArea:
 
     def contains(self, points) -> np.ndarray:
         """Whether each point (..., 2) lies on some lane (distance to a centre segment <= half width)."""
-        p = np.asarray(points, dtype=float)
-        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        p = points if isinstance(points, np.ndarray) and points.dtype == np.float64 else np.asarray(points, float)
+        flat = p.reshape(-1, 2) if p.flags.c_contiguous else np.ascontiguousarray(p.reshape(-1, 2))
         out = np.empty(flat.shape[0], dtype=np.bool_)
         _contains_kernel(self.starts, self.ends, self.half_width, flat, out)
         return out.reshape(p.shape[:-1])
