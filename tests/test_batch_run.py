@@ -114,3 +114,10 @@ def test_report_has_tables_and_figures(tmp_path):
     assert table.loc[0, "n"] == 2 and "min_distance_lo" in table.columns
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "distributions.png", "time_lapse.png", "v_over_time.png"]
+
+
+def test_missing_value_function_fails_before_any_case_runs(tmp_path):
+    sweep = load_sweep(make_sweep(tmp_path, seeds=1, controllers=("tracking", "safe")))
+    with pytest.raises(ValueError, match="value_function.path"):
+        run_batch(sweep, tmp_path / "out", progress=False)
+    assert not list((tmp_path / "out").glob("cases/*/summary.json"))

@@ -79,6 +79,24 @@ def prepare_case(store: ResultStore, sweep: Sweep, case) -> Path:
     return d
 
 
+def prebuild(sweep: Sweep, cases) -> None:
+    """Build, once and here, the networks and value functions the cases need (cached on disk), so that
+    workers neither build them concurrently nor each fail late on a missing one."""
+    from ..cosim import build_network
+    from ..cosim.components import make_value_function
+
+    networks, value_functions = set(), {}
+    for case in cases:
+        scenario = sweep.scenario(case)
+        networks.add(scenario.sumo.network)
+        key = (scenario.value_function.path, scenario.robot.controller, tuple(h.behaviour for h in scenario.humans))
+        value_functions.setdefault(key, scenario)
+    for name in sorted(networks):
+        build_network(name)
+    for scenario in value_functions.values():
+        make_value_function(scenario)
+
+
 def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: str | None = None,
               timeout: float | None = 600.0, force: bool = False, progress: bool = True) -> BatchResult:
     """Run the missing or failed cases of ``sweep`` into ``out_dir``; see the module docstring."""
@@ -100,6 +118,7 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
         if problem != "no summary":
             print(f"case {case.case_id}: {problem}; running it again", file=sys.stderr)
         todo.append(case)
+    prebuild(sweep, todo)
     failed: dict[str, str] = {}
     bar = tqdm(total=len(todo), desc=f"batch {sweep.name}", unit="case", disable=not progress,
                initial=0, dynamic_ncols=True)

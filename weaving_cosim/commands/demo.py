@@ -26,7 +26,6 @@ def run(args: argparse.Namespace) -> int:
     from analysis.report import headline_table, write_report
 
     from ..batch import run_batch, sweep_from_dict
-    from ..cosim.components import make_value_function
 
     with DEMO_SWEEP.open("rb") as fh:
         spec = tomllib.load(fh)
@@ -36,8 +35,6 @@ def run(args: argparse.Namespace) -> int:
         spec["seeds"] = {"start": 1, "count": args.seeds}
     sweep = sweep_from_dict(spec, str(DEMO_SWEEP), DEMO_SWEEP.parent)
     print(f"demo: {len(sweep.cases)} cases ({sweep.source})")
-    # Build the value function once here (progress bar, cached) rather than in every worker.
-    make_value_function(sweep.scenario(sweep.cases[0]))
     result = run_batch(sweep, args.out, workers=args.workers, force=args.force)
     report = write_report(args.out)
     table = headline_table(result.summary)
