@@ -18,11 +18,13 @@ HumanPolicy = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class ClosedLoopLog:
-    """Time series of a closed-loop run: t (N,), robot (N, 6) global, humans (N, H, 4) global."""
+    """Time series of a closed-loop run: t (N,), robot (N, 6) global, humans (N, H, 4) global, and the
+    ``PlanInfo`` of every replan."""
 
     t: np.ndarray
     robot: np.ndarray
     humans: np.ndarray
+    infos: tuple
 
 
 def run_closed_loop(planner: InteractionPlanner, road: PlannerRoad, robot0, humans0, policies: list[HumanPolicy],
@@ -33,7 +35,7 @@ def run_closed_loop(planner: InteractionPlanner, road: PlannerRoad, robot0, huma
     humans = np.asarray(humans0, dtype=float).reshape(-1, 4)
     if len(policies) != len(humans):
         raise ValueError(f"need one policy per human: {len(policies)} policies for {len(humans)} humans")
-    ts, rs, hs = [], [], []
+    ts, rs, hs, infos = [], [], [], []
     n = int(round(duration / dt))
     for k in range(n + 1):
         t = k * dt
@@ -44,10 +46,11 @@ def run_closed_loop(planner: InteractionPlanner, road: PlannerRoad, robot0, huma
             break
         if planner.due(t):
             planner.plan(t, robot, humans, road)
+            infos.append(planner.last_info)
         else:
             planner.observe(t, robot, humans, road)
         ref = planner.trajectory.sample(t + dt)
         new_humans = np.array([pol(t, h, robot) for pol, h in zip(policies, humans)]).reshape(-1, 4)
         robot = np.array([ref.x, ref.y, ref.heading, ref.v, 0.0, ref.v * ref.curvature])
         humans = new_humans
-    return ClosedLoopLog(t=np.array(ts), robot=np.array(rs), humans=np.array(hs))
+    return ClosedLoopLog(t=np.array(ts), robot=np.array(rs), humans=np.array(hs), infos=tuple(infos))

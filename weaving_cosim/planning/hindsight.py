@@ -6,9 +6,9 @@ With R[j, c] the return of candidate sequence c under human sample j (candidates
     a_p = argmax_a  mean_j  max_{c in subtree(a_1 .. a_{p-1}, a)}  R[j, c]
 
 i.e. the mean over samples of the best continuation in hindsight, recursively inside the chosen subtree.
-Candidates that collide in *every* sample are excluded whenever some candidate is collision-free in at
-least one sample (a guard on top of the collision penalty, so an all-colliding plan is never chosen
-while a collision-free one exists).
+Guard (on top of the collision penalty): only candidates that collide in the fewest samples are
+eligible.  So a plan whose every sampled outcome collides is never chosen while any candidate avoids
+collision in some sample, and a plan collision-free in all samples is chosen whenever one exists.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ class HindsightChoice(NamedTuple):
     values: np.ndarray
     """Hindsight value of each action at ply 0 (-inf for excluded subtrees)."""
     n_excluded: int
-    """Candidates excluded by the all-samples-collide guard."""
+    """Candidates excluded by the guard (colliding in more samples than the fewest)."""
 
 
 def hindsight_choice(returns: np.ndarray, branching: int, n_plies: int,
@@ -44,10 +44,10 @@ def hindsight_choice(returns: np.ndarray, branching: int, n_plies: int,
         col = np.asarray(collided, dtype=bool)
         if col.shape != r.shape:
             raise ValueError(f"collided must have shape {r.shape}, got {col.shape}")
-        all_hit = col.all(axis=0)
-        if not all_hit.all():
-            n_excluded = int(all_hit.sum())
-            r = np.where(all_hit[None, :], -np.inf, r)
+        hits = col.sum(axis=0)
+        worse = hits > hits.min()
+        n_excluded = int(worse.sum())
+        r = np.where(worse[None, :], -np.inf, r)
     tree = r.reshape((r.shape[0],) + (branching,) * n_plies)
     actions = []
     first_values = None

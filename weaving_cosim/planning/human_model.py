@@ -76,9 +76,9 @@ class HumanModelParams:
     """Process noise of the acceleration [m/s^2]."""
     sigma_vy: float = 0.15
     """Process noise of the lateral speed command [m/s]."""
-    obs_sigma_a: float = 0.6
+    obs_sigma_a: float = 1.0
     """Std of an observed acceleration about an intent's prediction [m/s^2] (intent filter)."""
-    obs_sigma_vy: float = 0.25
+    obs_sigma_vy: float = 0.3
     """Std of an observed lateral speed about an intent's prediction [m/s] (intent filter)."""
     switch_rate: float = 0.1
     """Intent switching rate [1/s] of the filter's Markov chain."""

@@ -100,7 +100,7 @@ class PlanInfo:
     value: float
     """Hindsight value of the chosen first ply."""
     n_excluded: int
-    """Candidates dropped because every sample collides."""
+    """Candidates dropped for colliding in more samples than the fewest-colliding one."""
     p_collision: float
     """Fraction of samples in which the chosen plan collides."""
     compute_time: float
