@@ -122,7 +122,7 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
     failed: dict[str, str] = {}
     bar = tqdm(total=len(todo), desc=f"batch {sweep.name}", unit="case", disable=not progress,
                initial=0, dynamic_ncols=True)
-    client = None
+    client = pool = None
     try:
         if scheduler:
             from dask.distributed import Client  # optional extra: pip install 'weaving-cosim[dask]'
@@ -136,7 +136,7 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
         for case in todo:
             d = prepare_case(store, sweep, case)
             attempts = manifest.get(case.case_id, {}).get("attempts", 0) + 1
-            store.update(case.case_id, status="running", error="", attempts=attempts)
+            store.update(case.case_id, status="queued", error="", attempts=attempts)
             kwargs = {"pure": False} if client is not None else {}
             futures[submit(execute_case, str(d), timeout, **kwargs)] = case
         completed = as_completed(futures) if client is None else _dask_as_completed(futures)
@@ -150,10 +150,10 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
                 failed[case.case_id] = outcome["error"]
                 bar.write(f"case {case.case_id} ({case.label()}) failed: {outcome['error']}")
             bar.update(1)
-        if client is None:
-            pool.shutdown()
-    finally:
+    finally:  # on Ctrl-C: start no further case (running ones get the same SIGINT and stop)
         bar.close()
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
         if client is not None:
             client.close()
     summary = store.summaries([c.case_id for c in sweep.cases])

@@ -3,7 +3,7 @@
 Layout of an output folder::
 
     sweep.json              the sweep's fingerprint, name and cases (a folder holds one sweep)
-    manifest.json           case_id -> {status: done | failed | running, error, seconds, attempts}
+    manifest.json           case_id -> {status: done | failed | queued, error, seconds, attempts}
     cases/<case_id>/case.json      the case and its fully resolved scenario
     cases/<case_id>/log.parquet    per-step log
     cases/<case_id>/summary.json   summary row (written last: its presence marks the case done)
