@@ -22,7 +22,7 @@ def test_robot_reward_hand_computed():
     lib = ActionLibrary()
     # constant speed 12 m/s in the goal lane's neighbour: lane, speed and (none) effort terms
     tr = rollout(lib, (50.0, 0.0, 12.0, 0.0, 0.0), np.zeros((1, 15)), np.zeros((1, 15)))
-    r = robot_reward(w, tr, ROAD, goal_y=3.7, dt=lib.dt, a_prev=0.0)
+    r = robot_reward(w, tr, ROAD, goal_y=3.7, lane_y=0.0, dt=lib.dt, a_prev=0.0)
     s = tr.s[0, 1:]
     u = 1 + 3.0 * np.clip(s / 100.0, 0, 1) ** 2
     exp = sum(0.9 ** k * (-2.0 * u[k] * 1.0 - 0.5 * (12.0 - 10.0) ** 2) for k in range(15))
@@ -31,7 +31,7 @@ def test_robot_reward_hand_computed():
     acc = np.zeros((1, 15))
     acc[0, 4] = 2.0
     tr2 = rollout(lib, (50.0, 3.7, 8.0, 0.0, 0.0), acc, np.full((1, 15), 3.7))
-    r2 = robot_reward(w, tr2, ROAD, goal_y=3.7, dt=lib.dt, a_prev=0.0)
+    r2 = robot_reward(w, tr2, ROAD, goal_y=3.7, lane_y=3.7, dt=lib.dt, a_prev=0.0)
     exp2 = -0.1 * 4.0 * 0.9 ** 4 - 0.01 * 400.0 * (0.9 ** 4 + 0.9 ** 5)
     assert r2[0] == pytest.approx(exp2)
 
@@ -74,7 +74,16 @@ def test_obstacle_reward_flags_the_colliding_candidate():
     assert r[0] < r[1] - w.w_collision * 0.5
 
 
-@pytest.mark.parametrize("name", ["w_proximity", "w_collision", "w_crossover", "w_lane", "urgency_gain",
+def test_no_lane_change_outside_the_section():
+    w = RewardWeights(w_lane=0.0, w_speed=0.0, w_accel=0.0, w_jerk=0.0, w_outside=3.0, discount=1.0)
+    lib = ActionLibrary()
+    tr = rollout(lib, (-20.0, 0.0, 10.0, 0.0, 0.0), np.zeros((1, 15)), np.full((1, 15), 3.7))
+    r = robot_reward(w, tr, ROAD, goal_y=3.7, lane_y=0.0, dt=lib.dt, a_prev=0.0)
+    s, y = tr.s[0, 1:], tr.y[0, 1:]
+    assert r[0] == pytest.approx(-3.0 * np.sum((s < 0) * (y / 3.7) ** 2)) and r[0] < 0
+
+
+@pytest.mark.parametrize("name", ["w_proximity", "w_collision", "w_crossover", "w_lane", "urgency_gain", "w_outside",
                                   "w_speed", "w_accel", "w_jerk"])
 def test_negative_weight_is_a_clear_error(name):
     with pytest.raises(ValueError, match=rf"RewardWeights\.{name} must be >= 0"):

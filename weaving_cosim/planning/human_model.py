@@ -52,7 +52,7 @@ class HumanModelParams:
     """Acceleration of a human going ahead [m/s^2]."""
     merge_gap: float = 7.0
     """Centre-to-centre longitudinal offset [m] past which the human merges."""
-    anticipation: float = 0.5
+    anticipation: float = 0.3
     """How far ahead [s] along the robot's plan the human looks when accepting a gap."""
     lateral_gain: float = 1.0
     """k_y [1/s]."""
@@ -154,7 +154,7 @@ def human_advance(s, y, v, vy, a, vy_cmd, dt, tau):
 def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, lane_width, length, width, p,
                  dt, wv, disc, branching, n_plies, first_step, store, out):
     """Every sample j against every candidate c, sharing work along the action tree: candidates are
-    lexicographic, so c and c - 1 agree on their first L plies, and steps k < first_step[L + 1] (whose
+    lexicographic, so c and c - 1 agree on their first L plies, and steps k < first_step[L] (whose
     human and robot states depend on those plies only) are reused from candidate c - 1.
 
     Returns the discounted interaction reward and the collided flag (S, C); fills ``out`` (S, C, T + 1, 4)

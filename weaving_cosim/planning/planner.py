@@ -258,7 +258,7 @@ class InteractionPlanner:
         committed = self._committed if self._committed is not None else (0.0, road.lane_y[own])
         seq, accel, ytgt = candidate_commands(lib, committed, targets)
         traj = rollout(lib, r0, accel, ytgt)
-        returns = robot_reward(st.reward, traj, road, goal_y, lib.dt, committed[0])[None, :]
+        returns = robot_reward(st.reward, traj, road, goal_y, targets[0], lib.dt, committed[0])[None, :]
         collided = np.zeros((1, seq.shape[0]), dtype=bool)
 
         near, ignored = self._select_humans(r0, humans, keys, road)

@@ -7,10 +7,11 @@ centre offset (ds, dy) from the robot:
       - w_collision [boxes overlap]
       + w_crossover u(s) min(|ds| / (length + crossover_gap), 1)    separation that lets the cars swap
       - w_lane u(s) ((y - y_goal) / lane_width)^2                   lane goal with urgency
+      - w_outside [s outside the section] ((y - y_lane) / lane_width)^2  no lane change outside it
       - w_speed (max(v - v_max, 0)^2 + max(v_min - v, 0)^2)          speed band
       - w_accel (a^2 + y''^2) - w_jerk ((a_k - a_{k-1}) / dt)^2      effort
 
-with urgency u(s) = 1 + urgency_gain * clip((s - weave_start) / (weave_end - weave_start), 0, 1)^2 and
+with y_lane the centre of the robot's lane at planning time, urgency u(s) = 1 + urgency_gain * clip((s - weave_start) / (weave_end - weave_start), 0, 1)^2 and
 sigma_s = max(sigma_s_min, headway v).  The crossover bonus (against the interacting human only) pays
 for the longitudinal separation without which the two cars cannot swap lanes.  The robot-only terms are the same for every human sample and are computed once per
 candidate; the interaction terms per sample (``interaction_step``).
@@ -37,12 +38,13 @@ class RewardWeights:
     w_crossover: float = 2.0
     w_lane: float = 1.0
     urgency_gain: float = 10.0
+    w_outside: float = 50.0
     w_speed: float = 1.0
     w_accel: float = 0.01
     w_jerk: float = 0.001
     v_min: float = 6.0
-    """Speed band [m/s] (defaults suit the paper's ~8 m/s test-track scale and SUMO runs at 8-12 m/s)."""
-    v_max: float = 14.0
+    """Speed band [m/s] (defaults: the paper's ~8 m/s test-track scale, the HJI grid's 12 m/s top speed)."""
+    v_max: float = 12.0
     crossover_gap: float = 4.0
     """Bumper-to-bumper gap [m] beyond which the crossover bonus is full."""
     sigma_s_min: float = 2.0
@@ -88,14 +90,15 @@ def urgency(w: RewardWeights, road: PlannerRoad, s: np.ndarray) -> np.ndarray:
     return 1.0 + w.urgency_gain * frac ** 2
 
 
-def robot_reward(w: RewardWeights, traj: RobotRollout, road: PlannerRoad, goal_y: float, dt: float,
+def robot_reward(w: RewardWeights, traj: RobotRollout, road: PlannerRoad, goal_y: float, lane_y: float, dt: float,
                  a_prev: float) -> np.ndarray:
-    """Discounted sum of the robot-only terms per candidate, (C,); ``a_prev`` [m/s^2] is the acceleration
-    applied just before the plan (for the first jerk term)."""
-    y, v, ay, a = traj.y[:, 1:], traj.v[:, 1:], traj.ay[:, 1:], traj.a
+    """Discounted sum of the robot-only terms per candidate, (C,); ``lane_y`` is the centre of the robot's
+    lane at planning time, ``a_prev`` [m/s^2] the acceleration applied just before the plan (first jerk)."""
+    s, y, v, ay, a = traj.s[:, 1:], traj.y[:, 1:], traj.v[:, 1:], traj.ay[:, 1:], traj.a
     off = (y - goal_y) / road.lane_width
+    outside = (s < road.weave_start_x) | (s > road.weave_end_x)
     jerk = np.diff(a, axis=1, prepend=a_prev) / dt
-    r = (-w.w_lane * urgency(w, road, traj.s[:, 1:]) * off ** 2
+    r = (-w.w_lane * urgency(w, road, s) * off ** 2 - w.w_outside * outside * ((y - lane_y) / road.lane_width) ** 2
          - w.w_speed * (np.maximum(v - w.v_max, 0.0) ** 2 + np.maximum(w.v_min - v, 0.0) ** 2)
          - w.w_accel * (a ** 2 + ay ** 2) - w.w_jerk * jerk ** 2)
     return r @ discounts(w, r.shape[1])
