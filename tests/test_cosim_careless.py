@@ -1,0 +1,44 @@
+"""The paper's careless-human finding in the SUMO co-simulation: the human drifts into the robot's lane
+at 1 m/s inside the weaving section.  Tracking-only MPC collides (or lets V drop below 0); MPC + HJI
+(SafeMPC) does not collide.
+
+Value function: the scenario's (``value_function.path``); the shipped scenarios use the analytic
+look-ahead stand-in (``control.testing.AnalyticValueFunction``) until the HJI cache is built.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import pytest
+
+from weaving_cosim.cosim import run_scenario
+from weaving_cosim.scenario import load_scenario, scenario_from_dict
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "sumo_scenarios" / "scenarios"
+
+
+def run(name: str, controller: str) -> dict:
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    d = sc.to_dict()
+    d["robot"]["controller"] = controller
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the MPC warns on each fallback step, OSQP on each solve
+        return run_scenario(scenario_from_dict(d, sc.source)).summary
+
+
+def check_finding(name: str) -> None:
+    tracking, safe = run(name, "tracking"), run(name, "safe")
+    assert tracking["collided"] or tracking["min_V"] < 0
+    assert tracking["collided"] and tracking["sumo_collision"]  # both checks see it
+    assert not safe["collided"] and not safe["sumo_collision"] and safe["min_distance"] > 0.0
+
+
+def test_careless_human_merge():
+    check_finding("merge_careless")
+
+
+@pytest.mark.slow
+def test_careless_human_weave():
+    check_finding("weave_careless")
