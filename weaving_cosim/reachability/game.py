@@ -43,7 +43,7 @@ N_DELTA = 41
 """Steering samples of the ``steer_terms=True`` search."""
 FX_INTERVALS = 24
 """Initial Fx intervals of the branch and bound (brake side 3/4, drive side 1/4)."""
-GAP_TOL = 1e-4
+GAP_TOL = 1e-3
 """Branch-and-bound stops when the certified gap <= GAP_TOL (|p3| + |p4| + |p6|)."""
 MAX_SPLITS = 200
 
@@ -92,7 +92,7 @@ def front_slip_tan(ux, uy, r, delta, p):
 
 
 @njit(cache=True)
-def _headroom_range(f1, f2, front, p):
+def headroom_range(f1, f2, front, p):
     """Exact range (Ymin, Ymax) of the axle's Fy_max = sqrt((mu Fz)^2 - Fx_axle^2)_+ over Fx in [f1, f2]
     (an interval on one side of Fx = 0)."""
     wheelbase = p[P_A] + p[P_B]
@@ -125,26 +125,29 @@ def _robot_objective(p3, p4, p6, ux, uy, r, delta, fx, p, steer_terms):
 
 
 @njit(cache=True)
-def _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, tf, tr, p, steer_terms):
-    """Upper bound of the robot objective over Fx in [f1, f2] (same sign) at fixed delta."""
+def _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, steer_terms):
+    """Upper bound of the robot objective over Fx in [f1, f2] (same sign) at fixed delta, given its end
+    values j1, j2.  J = a_F Fx + a_f Fyf + a_r Fyr + const there, so J <= const + max a_F Fx + max a_f Fyf
+    + max a_r Fyr, and also J <= max(j1, j2) + |a_f| range(Fyf) + |a_r| range(Fyr) (a_F Fx is linear)."""
     m, izz = p[P_M], p[P_IZZ]
     sf = p[P_BRAKE_FRONT] if f1 + f2 < 0.0 else 0.0
     c, s = (math.cos(delta), math.sin(delta)) if steer_terms else (1.0, 0.0)
     kf = p4 / m + p6 * p[P_A] / izz  # weight of the front lateral-direction force
     kr = p4 / m - p6 * p[P_B] / izz
-    # J = aF Fx + af Fyf + ar Fyr + const  (linear for fixed delta and sign of Fx)
     a_fx = p3 * (sf * c + (1.0 - sf)) / m + kf * sf * s
     a_f = -p3 * s / m + kf * c
     const = p3 * (-(p[P_DRAG0] + p[P_DRAG1] * ux) / m + r * uy) - p4 * r * ux
-    lo_f, hi_f = _headroom_range(f1, f2, True, p)
-    lo_r, hi_r = _headroom_range(f1, f2, False, p)
+    lo_f, hi_f = headroom_range(f1, f2, True, p)
+    lo_r, hi_r = headroom_range(f1, f2, False, p)
     mu = p[P_MU]
     fyf_lo = fiala_force_tan(tf, lo_f / mu, 0.0, p[P_CAF], mu)
     fyf_hi = fiala_force_tan(tf, hi_f / mu, 0.0, p[P_CAF], mu)
     fyr_lo = fiala_force_tan(tr, lo_r / mu, 0.0, p[P_CAR], mu)
     fyr_hi = fiala_force_tan(tr, hi_r / mu, 0.0, p[P_CAR], mu)
-    return (const + max(a_fx * f1, a_fx * f2) + max(a_f * fyf_lo, a_f * fyf_hi)
-            + max(kr * fyr_lo, kr * fyr_hi))
+    box = (const + max(a_fx * f1, a_fx * f2) + max(a_f * fyf_lo, a_f * fyf_hi)
+           + max(kr * fyr_lo, kr * fyr_hi))
+    chord = max(j1, j2) + abs(a_f) * abs(fyf_hi - fyf_lo) + abs(kr) * abs(fyr_hi - fyr_lo)
+    return min(box, chord)
 
 
 @njit(cache=True)
@@ -169,14 +172,17 @@ def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
     for i in range(n_drive):
         lo[n_brake + i] = f_hi * i / n_drive
         hi[n_brake + i] = f_hi * (i + 1) / n_drive
+    jl = np.empty(cap)
+    jh = np.empty(cap)
     n = FX_INTERVALS
     best_f, best = f_lo, -math.inf
     for i in range(n):
-        for f in (lo[i], hi[i]):
-            val = _robot_objective(p3, p4, p6, ux, uy, r, delta, f, p, steer_terms)
+        jl[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, lo[i], p, steer_terms)
+        jh[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, hi[i], p, steer_terms)
+        for f, val in ((lo[i], jl[i]), (hi[i], jh[i])):
             if val > best:
                 best, best_f = val, f
-        ub[i] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[i], hi[i], tf, tr, p, steer_terms)
+        ub[i] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[i], hi[i], jl[i], jh[i], tf, tr, p, steer_terms)
     for _ in range(MAX_SPLITS):
         j = 0
         for i in range(1, n):
@@ -188,10 +194,10 @@ def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
         val = _robot_objective(p3, p4, p6, ux, uy, r, delta, mid, p, steer_terms)
         if val > best:
             best, best_f = val, mid
-        lo[n], hi[n] = mid, hi[j]
-        hi[j] = mid
-        ub[j] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[j], hi[j], tf, tr, p, steer_terms)
-        ub[n] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[n], hi[n], tf, tr, p, steer_terms)
+        lo[n], hi[n], jl[n], jh[n] = mid, hi[j], val, jh[j]
+        hi[j], jh[j] = mid, val
+        ub[j] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[j], hi[j], jl[j], jh[j], tf, tr, p, steer_terms)
+        ub[n] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[n], hi[n], jl[n], jh[n], tf, tr, p, steer_terms)
         n += 1
     gap = -math.inf
     for i in range(n):

@@ -1,0 +1,130 @@
+"""Grid presets and the cached build of the vehicle game's value function.
+
+``build_value_function`` solves the game on first use (tqdm progress bar) and writes the result to
+``cache_dir`` under a name holding a hash of every input (grid, vehicle parameters, human limits,
+steer_terms, solver settings, boundary treatment, table resolution and the source of the code that
+determines V); later calls with the same inputs return the cached file after verifying its checksum.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .cache_file import VERSION, read_value_file, write_value_file
+from .grid import Grid
+from .solver import SolverSettings, solve
+from .value_function import ValueFunction
+from .vehicle_game import DIRECTION_RES, VehicleGame
+
+RANGES = ((-15.0, 15.0), (-5.0, 5.0), (-math.pi / 2, math.pi / 2), (1.0, 12.0), (-2.0, 2.0), (1.0, 12.0), (-1.0, 1.0))
+"""The paper's box over (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r) [m, m, rad, m/s, m/s, m/s, rad/s]."""
+AXIS_NAMES = ("x_rel", "y_rel", "psi_rel", "ux", "uy", "v_h", "r")
+
+
+def vehicle_grid(shape) -> Grid:
+    """The paper's box with the given 7 sizes."""
+    shape = tuple(shape)
+    if len(shape) != 7:
+        raise ValueError(f"the vehicle grid needs 7 sizes (x, y, psi, Ux, Uy, v_H, r), got {len(shape)}: {shape}")
+    return Grid(tuple(r[0] for r in RANGES), tuple(r[1] for r in RANGES), shape, (False,) * 7, AXIS_NAMES)
+
+
+@dataclass(frozen=True)
+class Preset:
+    grid: Grid
+    settings: SolverSettings
+    note: str
+
+
+PRESETS = {
+    "coarse": Preset(vehicle_grid((9, 9, 7, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
+                     "70,875 nodes, ENO2/RK2 to 2 s: the test suite's grid (well under a minute)"),
+    "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=5.0, tol=1e-3),
+                     "368,550 nodes, ENO2/RK2 to 5 s: a few minutes"),
+    "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
+                    "9,979,281 nodes (the paper's grid), ENO2/RK2 to 5 s or convergence"),
+}
+
+_SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",
+            "reachability/game.py", "reachability/grid.py", "reachability/relative_dynamics.py",
+            "vehicles/bicycle.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
+
+
+def code_hash() -> str:
+    """SHA-256 (16 hex digits) of the sources that determine V."""
+    root = Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for rel in _SOURCES:
+        digest.update(rel.encode())
+        digest.update((root / rel).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def resolve(preset_or_grid, settings: SolverSettings | None) -> tuple[str, Grid, SolverSettings]:
+    """(name, grid, settings) from a preset name, a Grid or a 7-sequence of sizes."""
+    if isinstance(preset_or_grid, str):
+        if preset_or_grid not in PRESETS:
+            raise ValueError(f"unknown grid preset {preset_or_grid!r}; choose one of {sorted(PRESETS)}")
+        preset = PRESETS[preset_or_grid]
+        return preset_or_grid, preset.grid, settings or preset.settings
+    grid = preset_or_grid if isinstance(preset_or_grid, Grid) else vehicle_grid(preset_or_grid)
+    return "custom", grid, settings or SolverSettings()
+
+
+def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
+    """Hash of every input of the build (see the module doc)."""
+    spec = {"version": VERSION, "grid": grid.to_dict(), "dynamics": game.description(),
+            "settings": settings.to_dict(), "boundary": list(game.boundary(grid)), "table_res": DIRECTION_RES,
+            "code": code_hash()}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def cache_path(preset_or_grid="paper", game: VehicleGame = VehicleGame(), settings: SolverSettings | None = None,
+               cache_dir="hji_cache") -> Path:
+    name, grid, settings = resolve(preset_or_grid, settings)
+    return Path(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
+
+
+def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
+                         settings: SolverSettings | None = None, cache_dir="hji_cache", progress: bool = True,
+                         force: bool = False) -> Path:
+    """Path of the cached value function for these inputs, solving and writing it first if needed.
+
+    ``preset_or_grid``: a name of ``PRESETS``, a 7-D ``Grid`` or 7 sizes over the paper's box.  A cached
+    file that fails verification raises (delete it or pass ``force=True`` to rebuild)."""
+    if not isinstance(game, VehicleGame):
+        raise ValueError(f"game must be a VehicleGame, got {type(game).__name__}")
+    name, grid, settings = resolve(preset_or_grid, settings)
+    path = cache_path(name if name != "custom" else grid, game, settings, cache_dir)
+    if path.exists() and not force:
+        read_value_file(path)  # verify (checksum, format) before handing it out
+        return path
+    start = time.perf_counter()
+    table = game.table(grid)
+    table_time = time.perf_counter() - start
+    v0 = game.terminal_value(grid)
+    result = solve(grid, game.dynamics(grid, table), v0, settings, boundary=game.boundary(grid), progress=progress)
+    meta = {"grid": grid.to_dict(), "dynamics": game.description(), "solver": settings.to_dict(),
+            "boundary": list(game.boundary(grid)), "convergence": result.record(),
+            "robot_table": {"res": table.res, "certified": table.certified,
+                            "gap_per_unit_gradient_max": float(np.max(table.gap)), "build_time_s": table_time},
+            "terminal_min": float(v0.min()), "preset": name, "key": path.stem.split("-")[-1], "code": code_hash(),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    return write_value_file(path, result.values, meta)
+
+
+def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
+                        settings: SolverSettings | None = None, cache_dir="hji_cache", out_of_grid: str = "inf",
+                        progress: bool = True) -> ValueFunction:
+    """``ValueFunction.load(build_value_function(...))``, checked against ``game``'s model."""
+    path = build_value_function(preset_or_grid, game, settings, cache_dir, progress)
+    return ValueFunction.load(path, out_of_grid, params=game.params, human_limits=game.human_limits,
+                              steer_terms=game.steer_terms)
