@@ -43,11 +43,13 @@ class ClosedLoopResult:
 def simulate_closed_loop(controller, robot0, humans0: Sequence = (), duration: float = 5.0,
                          human_policy: Callable[[float, np.ndarray], np.ndarray] | None = None, t0: float = 0.0,
                          dt: float = 0.01, params: VehicleParams = X1, human_limits: HumanLimits = X1_HUMAN,
-                         substeps: int = 2, progress: bool = False) -> ClosedLoopResult:
+                         substeps: int = 2, steer_slew: bool = True, progress: bool = False) -> ClosedLoopResult:
     """Run ``controller.step(robot, humans, t)`` for ``duration`` s.
 
     ``human_policy(t, humans (k, 4)) -> (k, 2)`` inputs (omega [rad/s], a [m/s^2]); None = constant speed
-    and heading.  The plant keeps the steering within ``params.delta_rate_max`` of the last applied value.
+    and heading.  With ``steer_slew`` the plant keeps the steering within ``params.delta_rate_max`` of the
+    last applied value (the X1's actuator); without it steering follows the command at once (the paper's
+    simulated comparison, where only the MPCs model the slew rate).
     """
     if not (np.isfinite(duration) and duration > 0 and np.isfinite(dt) and dt > 0):
         raise ValueError(f"duration and dt must be finite and > 0 s, got {duration!r}, {dt!r}")
@@ -62,7 +64,7 @@ def simulate_closed_loop(controller, robot0, humans0: Sequence = (), duration: f
         t = t0 + i * dt
         u, info = controller.step(robot, humans, t)
         u = plant.clip_control(u, robot[3])
-        if delta_applied is not None:
+        if steer_slew and delta_applied is not None:
             step = params.delta_rate_max * dt
             u[0] = np.clip(u[0], delta_applied - step, delta_applied + step)
         delta_applied = u[0]

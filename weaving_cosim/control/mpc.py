@@ -8,8 +8,9 @@ is linearised about the previous solution shifted to the new node times (the nom
 first step or after ``set_reference``).  ``TrackingMPC`` and ``SafeMPC`` solve the very same QP; SafeMPC
 fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so with every
 V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or linearisation):
-keep the previous control; from the second consecutive fault on, a safe fallback (optimal avoidance if
-a value function is present and a human is in its grid, else braking) and a warning.
+keep the previous control and relinearise about the nominal next step; from the second consecutive fault
+on, a safe fallback (optimal avoidance if a value function is present and some in-grid human has
+V <= eps, else braking with the steering held) and a warning.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ class StepInfo:
     n_constraint_rows: int
     hji_slack: np.ndarray
     """Per human: largest sigma_HJI of its rows (0 if unconstrained)."""
+    hji_shortfall: np.ndarray
+    """Per human: how far -b exceeded the best M u_j the actuators can reach (the row was capped there)."""
     env_slack: float
     """Largest envelope slack over the horizon."""
     failures: int
@@ -136,6 +139,15 @@ def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
     return x_rel, value_function.evaluate(x_rel)
 
 
+def _critical(query, eps: float) -> bool:
+    """Some human inside the grid has V <= eps."""
+    if query is None:
+        return False
+    values = np.asarray(query.value, dtype=float)
+    ok = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values)
+    return bool(ok.any() and values[ok].min() <= eps)
+
+
 def avoidance_input(value_function, x_rel, query) -> np.ndarray | None:
     """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the in-grid human of least V
     (``reachability.game.optimal_robot_input`` with the value function's model), or None if there is none."""
@@ -174,6 +186,7 @@ class TrackingMPC:
         self._hji_m = np.zeros((n_rows, 2))
         self._hji_lower = np.full(n_rows, -np.inf)
         self._traj: NominalTrajectory | None = None
+        self._shortfall = np.zeros(0)
         self.reset()
         if reference is not None:
             self.set_reference(reference)
@@ -218,12 +231,12 @@ class TrackingMPC:
         fx = np.clip(p.drag_0 + p.drag_1 * v + p.mass * accel, p.fx_min, p.fx_max)
         return np.stack([delta, fx], axis=-1)
 
-    def actuate(self, control, ux: float) -> np.ndarray:
-        """``control`` within the actuator limits: |delta| <= delta_max and within the slew rate of the
-        applied steering over one period, fx_min <= Fx <= min(fx_max, P_max / Ux)."""
+    def actuate(self, control, ux: float, slew: bool = True) -> np.ndarray:
+        """``control`` within the actuator limits: |delta| <= delta_max (and, with ``slew``, within the slew
+        rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux)."""
         p = self.params
         delta, fx = float(control[0]), float(control[1])
-        if self._u_applied is not None:
+        if slew and self._u_applied is not None:
             step = p.delta_rate_max * self.settings.period
             delta = min(max(delta, self._u_applied[0] - step), self._u_applied[0] + step)
         delta = min(max(delta, -p.delta_max), p.delta_max)
@@ -292,8 +305,9 @@ class TrackingMPC:
             self._failures += 1
             self._failure_count += 1
             self._reset_dual = True
+            self._prev = None  # relinearise about the nominal steady state next time
             if self._failures >= 2:
-                avoid = avoidance_input(self.value_function, x_rel, query)
+                avoid = avoidance_input(self.value_function, x_rel, query) if _critical(query, s.eps) else None
                 if avoid is not None:
                     u_cmd, mode = avoid, "fallback-avoid"
                 else:
@@ -316,7 +330,8 @@ class TrackingMPC:
             hji_slack[self._slot_humans] = per_slot[: self._slot_humans.size]
         info = StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
                         constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
-                        hji_slack=hji_slack, env_slack=float(sol.env_slack.max()) if ok else float("nan"),
+                        hji_slack=hji_slack,
+                        hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k), env_slack=float(sol.env_slack.max()) if ok else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
                         fallback_count=self._fallback_count, reference_extended=bool(extended),
                         tracking_errors=(float(ds), float(e), float(dpsi)),
@@ -329,6 +344,15 @@ class TrackingMPC:
 class SafeMPC(TrackingMPC):
     """MPC + HJI (Leung et al.): for each human with V(x_rel) <= eps inside the grid (the most critical
     ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
+
+    Where -b exceeds what the actuators can reach by step j (steering slew rate, steering and force
+    limits), the bound is capped at ``hji_reach_fraction`` of the way from M u_prev to the best reachable
+    M u_j (``StepInfo.hji_shortfall`` reports the excess).  For any W_HJI large enough to matter the
+    paper's L1 slack gives the most the actuators can do; the cap asks for nearly that while keeping the
+    duals at the scale of the tracking cost and the row off the corner of the input box: with the slack
+    alone (duals ~ W_HJI |M| ~ 1e4-1e5) or a cap at 100 % (a degenerate vertex) ADMM needed thousands of
+    iterations.  sigma_HJI (weight W_HJI) still covers what the cap does not (the power limit at the
+    predicted speed).
 
     ``value_function`` needs ``evaluate(x_rel) -> query(value, gradient, in_grid)``, ``params``,
     ``human_limits`` and ``steer_terms`` (``reachability.value_function.ValueFunction``).
@@ -343,18 +367,35 @@ class SafeMPC(TrackingMPC):
             raise ValueError("value_function.params must be the VehicleParams the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
         self._slot_humans = np.zeros(0, dtype=np.int64)
+        self._shortfall = np.zeros(0)
+
+    def _capped_lower(self, m: np.ndarray, b: np.ndarray, u_prev: np.ndarray, ux: float) -> np.ndarray:
+        """Row lower bounds (k, n_hji_steps): -b, capped at M u_prev + reach_fraction (best_j - M u_prev),
+        best_j = max M u_j over the inputs reachable by step j (steering within delta_rate_max
+        (period + j dt_short) of the applied one, force limits at Ux)."""
+        p, s = self.params, self.settings
+        reach = p.delta_rate_max * (s.period + s.dt_short * np.arange(s.n_hji_steps))
+        d_lo = np.maximum(-p.delta_max, u_prev[0] - reach)
+        d_hi = np.minimum(p.delta_max, u_prev[0] + reach)
+        fx_hi = min(p.fx_max, p.p_max / ux)
+        best = (np.maximum(m[:, :1] * d_lo, m[:, :1] * d_hi)
+                + np.maximum(m[:, 1:] * p.fx_min, m[:, 1:] * fx_hi))
+        now = (m @ u_prev)[:, None]
+        return np.minimum(-b[:, None], now + s.hji_reach_fraction * (best - now))
 
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         self._hji_m[:] = 0.0
         self._hji_lower[:] = -np.inf
         if query is None:
             self._slot_humans = np.zeros(0, dtype=np.int64)
+            self._shortfall = np.zeros(0)
             return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
         values = np.asarray(query.value, dtype=float)
         critical = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values) & (values <= self.settings.eps)
         idx = np.flatnonzero(critical)
         idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
         self._slot_humans = idx
+        self._shortfall = np.zeros(values.shape[0])
         constrained = np.zeros(values.shape[0], dtype=bool)
         if idx.size == 0:
             return constrained
@@ -365,24 +406,29 @@ class SafeMPC(TrackingMPC):
         m = np.empty((idx.size, 2))
         b = np.empty(idx.size)
         hji_rows_kernel(xr, grad, u_h, u_prev, vf.params.packed(), bool(vf.steer_terms), m, b)
+        lower = self._capped_lower(m, b, u_prev, float(x_rel[idx[0], 3]))
         n_j = self.settings.n_hji_steps
+        self._shortfall = np.zeros(values.shape[0])
+        self._shortfall[idx] = np.maximum(-b[:, None] - lower, 0.0).max(axis=1)
         for slot in range(idx.size):
             self._hji_m[slot * n_j:(slot + 1) * n_j] = m[slot]
-            self._hji_lower[slot * n_j:(slot + 1) * n_j] = -b[slot]
+            self._hji_lower[slot * n_j:(slot + 1) * n_j] = lower[slot]
         constrained[idx] = True
         return constrained
 
 
 class SwitchingController:
     """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
-    argmax_uR min_uH grad V . f when min V <= eps (in grid); the applied input is kept within the
-    actuator's steering slew rate and limits."""
+    argmax_uR min_uH grad V . f when min V <= eps (in grid).  The avoidance input is clipped to the
+    steering and force limits and, with ``slew_limit``, to the steering slew rate (False: applied as is,
+    as in the paper)."""
 
     def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
-                 settings: MPCSettings = MPCSettings()):
+                 settings: MPCSettings = MPCSettings(), slew_limit: bool = True):
         self.mpc = TrackingMPC(reference, params=params, settings=settings, value_function=value_function)
         self.value_function = value_function
         self.settings = settings
+        self.slew_limit = bool(slew_limit)
 
     def set_reference(self, traj: NominalTrajectory) -> None:
         self.mpc.set_reference(traj)
@@ -400,8 +446,8 @@ class SwitchingController:
         robot = _as_robot(robot_state)
         x_rel, query = evaluate_humans(self.value_function, robot, _as_humans(humans))
         avoid = avoidance_input(self.value_function, x_rel, query)
-        if u_before is not None:
+        if u_before is not None and self.slew_limit:
             self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
-        u = self.mpc.actuate(avoid, robot[3])
+        u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit)
         self.mpc.set_applied_control(u)
         return u, replace(info, mode="avoid")

@@ -10,10 +10,14 @@ f ~ fbar_k + A_k (q - qbar_k) + B_k (u - ubar_k) =: A_k q + B_k u + c_k:
                                    = h/2 (c_k + c_{k+1})
 
 Other rows: q_0 = q_now; ux_min <= Ux_k <= ux_max; input bounds (delta_0 also within the slew rate of the
-previously applied steering); linearised power limit Fx + P/Ubar^2 Ux <= 2 P / Ubar; slew rate
+previously applied steering); power limit as the tangent of P / Ux at Ubar = max(Ux_bar, P / Fx_max),
+Fx + P/Ubar^2 Ux <= 2 P / Ubar (conservative, and feasible whenever Ux < 4 Ubar... see kernel); slew rate
 |delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
 G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar); slacks >= 0; HJI rows
-M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).
+M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides the paper's cost,
+a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its linearisation point
+(without it, far from the plan the step jumped into saturated-tire states whose linearisation made the
+next QP infeasible).
 
 The sparsity pattern is fixed at construction.  ``Layout`` maps every block to its slice of the
 constraint/cost triplet lists and every row group to its row range; the values are refilled in place
@@ -160,7 +164,7 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
     n = tau.shape[0] - 1
     q_ds, q_dpsi, q_e, r_dd, r_df, w_beta, w_r = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
     s_d, s_f, ux_min, ux_max, period, rate = w[7], w[8], w[9], w[10], w[11], w[12]
-    d_max, tan_sl, w_hji = w[13], w[14], w[15]
+    d_max, tan_sl, w_hji, w_prox = w[13], w[14], w[15], w[16]
     f = np.empty((n + 1, 6))
     a_m = np.empty((n + 1, 6, 6))
     b_m = np.empty((n + 1, 6, 2))
@@ -203,8 +207,10 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
         l[rows[0] + i] = q_now[i]
         u[rows[0] + i] = q_now[i]
     p_pow = p[P_P_MAX]
+    u_corner = p_pow / p[P_FX_MAX]  # below this speed the force limit binds before the power limit
     for k in range(n + 1):
-        ub = max(qbar[k, 1], ux_min)
+        # tangent of P / Ux at max(Ubar, u_corner): a global under-estimator that stays above fx_min
+        ub = max(qbar[k, 1], u_corner)
         if k == 0:
             ub = max(q_now[1], 1e-3)
         a_pow[2 * k + 1] = p_pow / (s_f * ub * ub)
@@ -247,12 +253,15 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
             val = 2.0 * r_w / h_here
             if k < n:
                 val += 2.0 * r_w / (tau[k + 1] - tau[k])
-            p_udiag[2 * k + c_i] = val
+            p_udiag[2 * k + c_i] = val + 2.0 * w_prox
             if k >= 1:
                 p_uoff[2 * (k - 1) + c_i] = -2.0 * r_w / h_here
     q_lin[:] = 0.0
-    q_lin[var[0]] = -2.0 * r_dd / period * u_prev[0] / s_d
-    q_lin[var[0] + 1] = -2.0 * r_df / period * u_prev[1] / s_f
+    for k in range(n + 1):  # proximal term w_prox |u~_k - ubar~_k|^2 about the linearisation inputs
+        q_lin[var[0] + 2 * k] = -2.0 * w_prox * ubar[k, 0] / s_d
+        q_lin[var[0] + 2 * k + 1] = -2.0 * w_prox * ubar[k, 1] / s_f
+    q_lin[var[0]] += -2.0 * r_dd / period * u_prev[0] / s_d
+    q_lin[var[0] + 1] += -2.0 * r_df / period * u_prev[1] / s_f
     for k in range(1, n + 1):
         h = tau[k] - tau[k - 1]
         q_lin[var[1] + 2 * (k - 1)] = h * w_beta
@@ -311,7 +320,7 @@ class TrackingQP:
         self._scale = np.array([s.delta_scale, s.fx_scale])
         self._weights = np.array([s.q_ds, s.q_dpsi, s.q_e, s.r_ddelta, s.r_dfx, s.w_beta, s.w_r, s.delta_scale,
                                   s.fx_scale, s.ux_min, s.ux_max, s.period, params.delta_rate_max,
-                                  params.delta_max, rear_slip_limit(params), s.w_hji])
+                                  params.delta_max, rear_slip_limit(params), s.w_hji, s.w_prox])
         self._rows = np.array([lay.rows[k][0] for k in ("init", "dyn", "ux", "ubound", "power", "rate", "env")])
         self._var = np.array([lay.var_u, lay.var_env_slack, lay.var_hji_slack, lay.n_hji_rows])
         self._packed = params.packed()

@@ -33,6 +33,9 @@ class MPCSettings:
     w_beta: float = 286.5
     w_r: float = 50.0
     w_hji: float = 500.0
+    w_prox: float = 1.0
+    """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
+    the paper; a trust region for the single SQP iteration)."""
     delta_scale: float = 0.314
     """Steering normalisation [rad]."""
     fx_scale: float = 16793.7
@@ -44,15 +47,17 @@ class MPCSettings:
     """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
     n_hji_steps: int = 3
     """Number of inputs u_0 .. u_{n-1} that carry the HJI row."""
+    hji_reach_fraction: float = 0.9
+    """An unreachable HJI row is capped at this fraction of the reachable improvement (see ``SafeMPC``)."""
     max_humans: int = 4
     """HJI row slots (the most critical humans get them)."""
     steer_terms: bool = True
     """Keep the cos/sin(delta) terms in the MPC's bicycle model."""
     brake_fx: float = -8000.0
     """Fallback braking force [N] when no value function is available."""
-    osqp_eps_abs: float = 1e-4
-    osqp_eps_rel: float = 1e-4
-    osqp_max_iter: int = 2000
+    osqp_eps_abs: float = 1e-3
+    osqp_eps_rel: float = 1e-3
+    osqp_max_iter: int = 4000
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -69,11 +74,13 @@ class MPCSettings:
             val = getattr(self, name)
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
-        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "eps"):
+        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "eps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.n_hji_steps > self.n_short + self.n_long + 1:
-            raise ValueError("MPCSettings.n_hji_steps must not exceed the number of horizon inputs")
+        if self.n_hji_steps > self.n_short + 1:
+            raise ValueError("MPCSettings.n_hji_steps must be <= n_short + 1 (the rows act on short-step inputs)")
+        if not 0.0 < self.hji_reach_fraction < 1.0:
+            raise ValueError(f"MPCSettings.hji_reach_fraction must be in (0, 1), got {self.hji_reach_fraction!r}")
         if self.ux_min >= self.ux_max:
             raise ValueError(f"MPCSettings: ux_min {self.ux_min} must be < ux_max {self.ux_max}")
         if self.brake_fx >= 0:
