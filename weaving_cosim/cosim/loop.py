@@ -93,31 +93,6 @@ class _Agent:
     width: float = X1.width
 
 
-def default_route(netmap: NetworkMap, net_file: Path, edge: str, lane: int) -> list[str]:
-    """Edges followed from ``edge`` by its lane ``lane``'s first connection at every junction."""
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file))
-    route = [edge]
-    ln = net.getEdge(edge).getLane(lane)
-    while ln.getOutgoing() and len(route) < 50:
-        ln = ln.getOutgoing()[0].getToLane()
-        route.append(ln.getEdge().getID())
-    return route
-
-
-def check_route(net_file: Path, route: list[str], where: str) -> None:
-    """ValueError naming ``where`` unless consecutive edges of ``route`` are connected."""
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file))
-    for a, b in zip(route, route[1:]):
-        if not net.hasEdge(a) or not net.hasEdge(b):
-            raise ValueError(f"{where}: route edge {a if not net.hasEdge(a) else b!r} is not in the network")
-        if net.getEdge(b) not in net.getEdge(a).getOutgoing():
-            raise ValueError(f"{where}: route edges {a!r} -> {b!r} are not connected")
-
-
 def fixed_reference(scenario: Scenario, netmap: NetworkMap, start_pose, t0: float = 0.0):
     """Lane-change reference from the robot's start to its goal lane (``NominalTrajectory.lane_change``)."""
     from ..control.trajectory import NominalTrajectory
@@ -222,15 +197,15 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     if not 0 <= rc.goal_lane < road.n_lanes:
         raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
                          f"(0..{road.n_lanes - 1}), got {rc.goal_lane}")
-    robot_route = default_route(netmap, net_file, rc.edge, rc.lane)
+    robot_route = netmap.default_route(rc.edge, rc.lane)
     human_poses, human_routes = [], []
     for i, h in enumerate(scenario.humans):
         where = f"{src}: humans.{i} ({h.id})"
         human_poses.append(netmap.lane_pose(h.edge, h.lane, h.position, where))
-        route = list(h.route) or default_route(netmap, net_file, h.edge, h.lane)
+        route = list(h.route) or netmap.default_route(h.edge, h.lane)
         if route[0] != h.edge:
             raise ValueError(f"{where}: key 'humans.{i}.route' must start at its edge {h.edge!r}, got {route}")
-        check_route(net_file, route, where)
+        netmap.check_route(route, where)
         human_routes.append(route)
     if value_function is None:
         value_function = make_value_function(scenario)

@@ -91,12 +91,32 @@ def _contains_kernel(starts, ends, half_width, points, out):
 
 @dataclass(frozen=True, eq=False)
 class NetworkMap:
-    """Lanes of a network: ``lanes[edge]`` is the list of (centre polyline (k, 2), width) per lane index."""
+    """Lanes of a network: ``lanes[edge]`` is the list of (centre polyline (k, 2), width) per lane index;
+    ``net`` the sumolib network (connections, for routes)."""
 
     path: Path
     lanes: dict[str, list[tuple[np.ndarray, float]]]
     road: WeavingRoad
     area: DrivableArea
+    net: object
+
+    def default_route(self, edge: str, lane: int) -> list[str]:
+        """Edges followed from ``edge`` by its lane ``lane``'s first connection at every junction."""
+        route = [edge]
+        ln = self.net.getEdge(edge).getLane(lane)
+        while ln.getOutgoing() and len(route) < 50:
+            ln = ln.getOutgoing()[0].getToLane()
+            route.append(ln.getEdge().getID())
+        return route
+
+    def check_route(self, route: list[str], where: str) -> None:
+        """ValueError naming ``where`` unless every edge exists and consecutive edges are connected."""
+        for e in route:
+            if e not in self.lanes:
+                raise ValueError(f"{where}: route edge {e!r} is not in network {self.path.name}")
+        for a, b in zip(route, route[1:]):
+            if self.net.getEdge(b) not in self.net.getEdge(a).getOutgoing():
+                raise ValueError(f"{where}: route edges {a!r} -> {b!r} are not connected")
 
     def check_lane(self, edge: str, lane: int, where: str) -> None:
         """Raise ValueError naming ``where`` if ``edge``/``lane`` is not in the network."""
@@ -155,4 +175,4 @@ def load_network_map(net_path: str | Path, weave_edge: str = "weave") -> Network
     road = WeavingRoad(edge=weave_edge, lane_y=tuple(float(s[0, 1]) for s in shapes), lane_width=widths.pop(),
                        weave_start_x=float(shapes[0][0, 0]), weave_end_x=float(shapes[0][1, 0]))
     area = DrivableArea(np.concatenate(starts), np.concatenate(ends), np.concatenate(half))
-    return NetworkMap(path=net_path, lanes=lanes, road=road, area=area)
+    return NetworkMap(path=net_path, lanes=lanes, road=road, area=area, net=net)
