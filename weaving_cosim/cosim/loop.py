@@ -164,6 +164,60 @@ def _place(conn, vid: str, pose, length: float, speed: float, plugin: bool, keep
         conn.vehicle.setSpeed(vid, float(speed))
 
 
+class _World:
+    """What the plugin reads back from SUMO after a step, through subscriptions: the robot's pose (to
+    check the coupling), SUMO's collisions, the traffic in the context range and the SUMO-driven humans;
+    noisy position measurements of every human go to its Kalman filter."""
+
+    def __init__(self, conn, agents: list[_Agent], context_range: float, noise_std: float, rng):
+        import traci.constants as tc
+
+        self.conn, self.agents, self.noise_std, self.rng = conn, agents, noise_std, rng
+        self.k_pos, self.k_angle, self.k_speed = tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED
+        variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
+        conn.vehicle.subscribe(ROBOT_ID, variables)
+        conn.vehicle.subscribeContext(ROBOT_ID, tc.CMD_GET_VEHICLE_VARIABLE, context_range, variables)
+        for ag in agents:
+            if ag.policy is None:
+                conn.vehicle.subscribe(ag.cfg.id, variables)
+        self.involved = {ROBOT_ID} | {a.cfg.id for a in agents}
+        self.sizes: dict[str, tuple[float, float]] = {}
+
+    def _centre(self, res, length: float):
+        return from_sumo_pose(*res[self.k_pos], res[self.k_angle], length)
+
+    def read(self, robot: np.ndarray, predict_dt: float):
+        """({pose_error, sumo_collision}, traffic (n, 6) = box centre x, y, psi, length, width, speed, ids),
+        or None when the robot is no longer in SUMO.  ``predict_dt``: Kalman prediction before the update
+        (0 at the start)."""
+        conn = self.conn
+        res = conn.vehicle.getSubscriptionResults(ROBOT_ID)
+        if not res:
+            return None
+        cx, cy, _ = self._centre(res, X1.length)
+        collided = any({c.collider, c.victim} & self.involved for c in conn.simulation.getCollisions())
+        status = {"pose_error": math.hypot(cx - robot[0], cy - robot[1]), "sumo_collision": collided}
+        rows, ids = [], []
+        for vid, res in (conn.vehicle.getContextSubscriptionResults(ROBOT_ID) or {}).items():
+            if vid in self.involved:
+                continue
+            if vid not in self.sizes:
+                self.sizes[vid] = (conn.vehicle.getLength(vid), conn.vehicle.getWidth(vid))
+            length, width = self.sizes[vid]
+            rows.append((*self._centre(res, length), length, width, res[self.k_speed]))
+            ids.append(vid)
+        for ag in self.agents:
+            if ag.policy is None:
+                res = conn.vehicle.getSubscriptionResults(ag.cfg.id)
+                if res:  # else it has arrived: keep its last state
+                    ag.state = np.array([*self._centre(res, ag.length), res[self.k_speed]])
+            if ag.kf is not None:
+                if predict_dt > 0:
+                    ag.kf.predict(predict_dt)
+                ag.kf.update(ag.state[:2] + self.rng.normal(0.0, self.noise_std, 2))
+        return status, np.array(rows).reshape(-1, 6), ids
+
+
 class _Timer:
     def __init__(self):
         self.totals: dict[str, float] = {}
@@ -238,8 +292,6 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     conn = None
     wall0 = time.perf_counter()
     try:
-        import traci.constants as tc
-
         conn = start_sumo(options)
         if sc.warmup > 0:
             conn.simulation.step(conn.simulation.getTime() + sc.warmup)
@@ -263,18 +315,9 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
         if missing:
             raise ValueError(f"{src}: SUMO could not insert {missing} at the start poses")
         t_origin = conn.simulation.getTime()
-        variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
-        conn.vehicle.subscribe(ROBOT_ID, variables)
-        conn.vehicle.subscribeContext(ROBOT_ID, tc.CMD_GET_VEHICLE_VARIABLE, sc.context_range, variables)
         agent_ids = [a.cfg.id for a in agents]
-        human_ids = set(agent_ids)
-        sizes: dict[str, tuple[float, float]] = {}
-        traffic = np.empty((0, 6))  # x, y, psi, length, width, v (centres)
-        traffic_ids: list[str] = []
-        pending = {"pose_error": 0.0, "sumo_collision": False}
-        for ag in agents:
-            if ag.policy is None:
-                conn.vehicle.subscribe(ag.cfg.id, variables)
+        world = _World(conn, agents, sc.context_range, scenario.perception.noise_std, rng)
+        pending, traffic, traffic_ids = world.read(robot, 0.0)
 
         bar = None
         if progress:
@@ -372,36 +415,12 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                 if ag.policy is not None:
                     _place(conn, ag.cfg.id, ag.state[:3], ag.length, ag.state[3], plugin=True, keep_modes=True)
             conn.simulationStep()
-            present = conn.vehicle.getSubscriptionResults(ROBOT_ID)
-            if not present:
+            reading = world.read(robot, dt_c)
+            if reading is None:
                 ended = "robot left the network"
                 timer.add("sumo", tick)
                 break
-            cx, cy, _ = from_sumo_pose(*present[tc.VAR_POSITION], present[tc.VAR_ANGLE], X1.length)
-            involved = {ROBOT_ID} | human_ids
-            collisions = [c for c in conn.simulation.getCollisions() if {c.collider, c.victim} & involved]
-            pending = {"pose_error": math.hypot(cx - robot[0], cy - robot[1]), "sumo_collision": bool(collisions)}
-            context = conn.vehicle.getContextSubscriptionResults(ROBOT_ID) or {}
-            rows_t, traffic_ids = [], []
-            for vid, res in context.items():
-                if vid == ROBOT_ID or vid in human_ids:
-                    continue
-                if vid not in sizes:
-                    sizes[vid] = (conn.vehicle.getLength(vid), conn.vehicle.getWidth(vid))
-                length, width = sizes[vid]
-                x, y, psi = from_sumo_pose(*res[tc.VAR_POSITION], res[tc.VAR_ANGLE], length)
-                rows_t.append((x, y, psi, length, width, res[tc.VAR_SPEED]))
-                traffic_ids.append(vid)
-            traffic = np.array(rows_t).reshape(-1, 6)
-            for ag in agents:
-                if ag.policy is None:
-                    res = conn.vehicle.getSubscriptionResults(ag.cfg.id)
-                    if res:
-                        x, y, psi = from_sumo_pose(*res[tc.VAR_POSITION], res[tc.VAR_ANGLE], ag.length)
-                        ag.state = np.array([x, y, psi, res[tc.VAR_SPEED]])
-                if ag.kf is not None:
-                    ag.kf.predict(dt_c)
-                    ag.kf.update(ag.state[:2] + rng.normal(0.0, scenario.perception.noise_std, 2))
+            pending, traffic, traffic_ids = reading
             max_sumo = max(max_sumo, conn.vehicle.getIDCount())
             timer.add("sumo", tick)
             if bar is not None:
