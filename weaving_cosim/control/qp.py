@@ -334,6 +334,14 @@ class TrackingQP:
         self._solver = None
         self._x_warm = np.zeros(lay.n_var)
 
+    def triplets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, values) of the constraint matrix in construction order (a copy; see ``Layout``)."""
+        return self._ra.copy(), self._ca.copy(), self._a_vals.copy()
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(l, u) of the constraint rows (copies)."""
+        return self._l.copy(), self._u.copy()
+
     def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower) -> bool:
         """Linearise and refill all step-dependent data in place (same sparsity).
 
@@ -375,7 +383,7 @@ class TrackingQP:
             self._solver.warm_start(x=x, y=np.zeros(lay.n_con))
         else:
             self._solver.warm_start(x=x)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         status = res.info.status
         z = res.x
         ok = status in OSQP_SOLVED and z is not None and bool(np.isfinite(z).all())

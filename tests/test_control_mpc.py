@@ -1,0 +1,246 @@
+"""Tracking MPC, MPC + HJI and the switching baseline in closed loop on the X1 bicycle model.
+
+The safety tests use ``control.testing.AnalyticValueFunction`` (exact gradient, the ValueFunction
+interface); ``test_control_hji_coarse.py`` repeats the headline with the reachability cache.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, SwitchingController, TrackingMPC,
+                                   node_times, simulate_closed_loop)
+from weaving_cosim.control.linearize import path_dynamics_jacobian
+from weaving_cosim.control.qp import TrackingQP
+from weaving_cosim.control.testing import AnalyticValueFunction
+from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
+from weaving_cosim.vehicles import X1
+
+VF = AnalyticValueFunction()
+LANE = 3.7
+
+
+def swerve_policy(omega=0.3, t1=1.0, T=1.0):
+    """Human in the left lane swerves right into the robot's lane and back (heading -omega T at most)."""
+    def policy(t, humans):
+        w = -omega if t1 < t < t1 + T else omega if t1 + T < t < t1 + 3 * T else -omega if t1 + 3 * T < t < t1 + 4 * T else 0.0
+        return np.tile([w, 0.0], (humans.shape[0], 1))
+    return policy
+
+
+def run_swerve(controller, steer_slew=True, duration=6.0):
+    return simulate_closed_loop(controller, [0, 0, 0, 8.0, 0, 0], [[0.0, LANE, 0.0, 8.0]], duration=duration,
+                                human_policy=swerve_policy(), steer_slew=steer_slew)
+
+
+# ---------------------------------------------------------------------------------------- horizon, QP
+def test_node_times_short_then_long_aligned_to_grid():
+    s = MPCSettings()
+    for t in (0.0, 0.13, 0.19, 12345.67):
+        tau = node_times(t, s)
+        assert tau.size == 16 and tau[0] == t
+        np.testing.assert_allclose(np.diff(tau[:6]), 0.01, atol=1e-9)
+        np.testing.assert_allclose(tau[6:] / 0.2, np.round(tau[6:] / 0.2), atol=1e-6)
+        np.testing.assert_allclose(np.diff(tau[6:]), 0.2, atol=1e-9)
+        assert 0.01 - 1e-9 <= tau[6] - tau[5] < 0.21
+
+
+def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model():
+    """At z = (qbar, ubar) each dynamics row's residual equals the trapezoid defect of the exact model,
+    q_{k+1} - q_k - h/2 (f(q_k, u_k) + f(q_{k+1}, u_{k or k+1})): the block map puts every block in place."""
+    s = MPCSettings()
+    qp = TrackingQP(X1, s)
+    tr = NominalTrajectory.arc(10.0, 0.01, 5.0)
+    tau = node_times(0.3, s)
+    ref = np.empty((16, 8))
+    tr.sample_into(tau, ref)
+    rng = np.random.default_rng(3)
+    qbar = np.column_stack([rng.normal(0, 0.3, 16), 10 + rng.normal(0, 0.5, 16), rng.normal(0, 0.1, 16),
+                            rng.normal(0.1, 0.05, 16), rng.normal(0, 0.05, 16), rng.normal(0, 0.3, 16)])
+    ubar = np.column_stack([rng.normal(0.03, 0.01, 16), rng.normal(500, 800, 16)])
+    assert qp.assemble(tau, ref, qbar, ubar, qbar[0], ubar[0], np.zeros((12, 2)), np.full(12, -np.inf))
+    lay = qp.layout
+    rows, cols, vals = qp.triplets()
+    a_mat = sp.coo_matrix((vals, (rows, cols)), shape=(lay.n_con, lay.n_var)).tocsr()
+    z = np.zeros(lay.n_var)
+    z[lay.var_q:lay.var_u] = qbar.reshape(-1)
+    z[lay.var_u:lay.var_env_slack] = (ubar / [s.delta_scale, s.fx_scale]).reshape(-1)
+    r0, r1 = lay.rows["dyn"]
+    resid = a_mat[r0:r1] @ z - qp.bounds()[0][r0:r1]
+    f, _, _ = path_dynamics_jacobian(qbar, ubar, ref[:, [2, 7]], X1, s.steer_terms)
+    for k in range(15):
+        h = tau[k + 1] - tau[k]
+        u_next = ubar[k] if k < s.n_short else ubar[k + 1]
+        f_next = path_dynamics_jacobian(qbar[k + 1], u_next, ref[k + 1, [2, 7]], X1)[0]
+        defect = qbar[k + 1] - qbar[k] - 0.5 * h * (f[k] + f_next)
+        if k < s.n_short:  # ZOH rows linearise node k+1 about ubar_{k+1}, evaluated at u_k: first order
+            np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, atol=1e-6 * (1 + np.abs(ubar[k] - ubar[k + 1]).max()))
+        else:
+            np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, rtol=1e-9, atol=1e-9)
+
+
+def test_qp_sparsity_is_fixed_and_every_row_is_mapped():
+    qp = TrackingQP(X1, MPCSettings())
+    lay = qp.layout
+    starts = sorted(lay.rows.values())
+    assert starts[0][0] == 0 and starts[-1][1] == lay.n_con
+    assert all(a[1] == b[0] for a, b in zip(starts, starts[1:]))  # contiguous, no gaps
+    rows, cols, _ = qp.triplets()
+    assert len(set(zip(rows.tolist(), cols.tolist()))) == rows.size  # no duplicate entries
+    assert lay.n_var == 16 * 6 + 16 * 2 + 2 * 15 + 12
+
+
+# ---------------------------------------------------------------------------------------- tracking
+@pytest.mark.parametrize("speed", [8.0, 25.0])
+@pytest.mark.parametrize("path", ["lane_change", "arc"])
+def test_closed_loop_tracking_error_is_bounded(speed, path):
+    """Bounds (measured in brackets): lane change |e| < 0.05 m (0.015), |dpsi| < 0.03 rad (0.014); arc at
+    2.5 m/s^2 started without sideslip |e| < 0.1 m (0.068 at 8 m/s, 0.031 at 25 m/s) in the transient,
+    < 0.01 m over the last second (0.002), |dpsi| < 0.06 rad (0.05: the steady sideslip); |ds| < 0.05 m."""
+    if path == "lane_change":
+        tr = NominalTrajectory.lane_change(speed, width=LANE, start=10.0)
+        e_max, dpsi_max = 0.05, 0.03
+    else:
+        tr = NominalTrajectory.arc(speed, 2.5 / speed**2, 6.0)
+        e_max, dpsi_max = 0.1, 0.06
+    smp = tr.sample(0.0)
+    robot0 = [smp.x, smp.y, smp.heading, speed, 0.0, speed * smp.curvature]
+    res = simulate_closed_loop(TrackingMPC(tr), robot0, duration=min(4.0, tr.t_end - 0.5))
+    err = res.series("tracking_errors")
+    assert np.abs(err[:, 1]).max() < e_max
+    if path == "arc":
+        assert np.abs(err[-100:, 1]).max() < 0.01
+    assert np.abs(err[:, 2]).max() < dpsi_max
+    assert np.abs(err[:, 0]).max() < 0.05
+    assert all(i.mode == "mpc" for i in res.infos)
+
+
+def test_recovers_from_an_initial_offset():
+    tr = NominalTrajectory.arc(15.0, 0.0, 8.0)
+    res = simulate_closed_loop(TrackingMPC(tr), [0, 1.0, 0, 15.0, 0, 0], duration=5.0)
+    e = res.series("tracking_errors")[:, 1]
+    assert e[0] == pytest.approx(1.0) and abs(e[-1]) < 0.05
+    assert np.abs(np.diff(np.abs(e[-100:]))).max() < 0.01
+
+
+# ---------------------------------------------------------------------------------------- safety
+def test_constraint_exactly_inactive_when_v_above_eps():
+    """Human one lane-and-a-bit to the left (V ~ 1.3 > eps): SafeMPC's controls are bit-identical."""
+    tr = NominalTrajectory.lane_change(8.0, width=-LANE, start=8.0)
+    humans = [[0.0, 4.5, 0.0, 8.0]]
+    a = simulate_closed_loop(TrackingMPC(tr), [0, 0, 0, 8.0, 0, 0], humans, duration=3.0)
+    b = simulate_closed_loop(SafeMPC(VF, tr), [0, 0, 0, 8.0, 0, 0], humans, duration=3.0)
+    values = b.series("values")[:, 0]
+    assert values.min() > MPCSettings().eps
+    assert not b.series("constrained").any()
+    assert np.array_equal(a.controls, b.controls)
+
+
+def test_headline_safe_mpc_keeps_v_above_floor_tracking_does_not():
+    """Scripted swerve into the robot's lane: TrackingMPC collides (V and the box distance < 0); SafeMPC
+    keeps V >= -0.15 (measured about -0.05) and never touches the human (distance >= 0.5 m)."""
+    track = run_swerve(TrackingMPC(NominalTrajectory.arc(8.0, 0.0, 10.0), value_function=VF))
+    safe = run_swerve(SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 10.0)))
+    v_track, v_safe = track.series("values")[:, 0], safe.series("values")[:, 0]
+    d_track = terminal_value(relative_state(track.robot, track.humans[:, 0]))
+    d_safe = terminal_value(relative_state(safe.robot, safe.humans[:, 0]))
+    assert v_track.min() < -1.0 and d_track.min() < 0.0
+    assert v_safe.min() >= -0.15 and d_safe.min() >= 0.5
+    assert safe.series("constrained").any()
+    assert all(i.mode == "mpc" for i in safe.infos)
+    assert np.abs(safe.series("tracking_errors")[-1, 1]) < 0.1  # back on the plan after the human left
+
+
+def test_headline_switching_deviates_more_than_safe_mpc_in_the_papers_simulation():
+    """As in the paper's simulated comparison (the switching input applied without slew limiting):
+    mean |e| of switching is more than twice SafeMPC's (measured about 1.9 m vs 0.7 m), and its V falls
+    lower.  With the slew-limited actuator the two deviate alike (measured 0.64 m vs 0.69 m)."""
+    safe = run_swerve(SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 10.0)), steer_slew=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        switch = run_swerve(SwitchingController(VF, NominalTrajectory.arc(8.0, 0.0, 10.0), slew_limit=False),
+                            steer_slew=False)
+    e_safe = np.abs(safe.series("tracking_errors")[:, 1]).mean()
+    e_switch = np.abs(switch.series("tracking_errors")[:, 1]).mean()
+    assert e_switch > 2.0 * e_safe
+    assert any(i.mode == "avoid" for i in switch.infos)
+    assert switch.series("values")[:, 0].min() < safe.series("values")[:, 0].min()
+
+
+def test_several_humans_get_one_row_set_each():
+    tr = NominalTrajectory.arc(8.0, 0.0, 5.0)
+    ctrl = SafeMPC(VF, tr)
+    humans = [[0.0, 3.0, 0.0, 8.0], [0.0, -3.0, 0.0, 8.0], [0.0, 40.0, 0.0, 8.0]]  # two critical, one far
+    u, info = ctrl.step([0, 0, 0, 8.0, 0, 0], humans, 0.0)
+    assert info.constrained.tolist() == [True, True, False]
+    assert info.n_constraint_rows == 2 * MPCSettings().n_hji_steps
+    assert info.in_grid.tolist() == [True, True, False] and np.isinf(info.values[2])
+    assert np.isfinite(u).all()
+
+
+# ---------------------------------------------------------------------------------------- bad input, faults
+def test_bad_inputs_raise_clear_errors():
+    ctrl = TrackingMPC(NominalTrajectory.arc(8.0, 0.0, 5.0))
+    with pytest.raises(ValueError, match="robot_state must be finite"):
+        ctrl.step([0, np.nan, 0, 8, 0, 0], (), 0.0)
+    with pytest.raises(ValueError, match="Ux must be > 0"):
+        ctrl.step([0, 0, 0, 0, 0, 0], (), 0.0)
+    with pytest.raises(ValueError, match="human 1 state must be finite"):
+        ctrl.step([0, 0, 0, 8, 0, 0], [[0, 3, 0, 8], [0, np.inf, 0, 8]], 0.0)
+    with pytest.raises(ValueError, match="shape"):
+        ctrl.step([0, 0, 0, 8, 0, 0], [[0, 3, 0]], 0.0)
+    with pytest.raises(ValueError, match="no reference"):
+        TrackingMPC().step([0, 0, 0, 8, 0, 0], (), 0.0)
+    with pytest.raises(ValueError, match="value_function needs"):
+        SafeMPC(object())
+
+
+def test_short_reference_is_extended_and_flagged():
+    tr = NominalTrajectory.arc(8.0, 0.0, 1.0)  # ends 1 s in: the 2 s horizon runs past it
+    ctrl = TrackingMPC(tr)
+    res = simulate_closed_loop(ctrl, [0, 0, 0, 8.0, 0, 0], duration=1.5)
+    ext = res.series("reference_extended")
+    assert ext.all()
+    assert np.abs(res.series("tracking_errors")[:, 1]).max() < 0.01
+    assert res.robot[-1, 3] == pytest.approx(8.0, abs=0.05)  # kept driving at the held speed
+
+
+def test_human_far_outside_grid_gives_no_constraint_and_is_flagged():
+    ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
+    u, info = ctrl.step([0, 0, 0, 8.0, 0, 0], [[200.0, 0.0, 0.0, 8.0]], 0.0)
+    assert info.out_of_grid.tolist() == [True] and not info.constrained.any()
+    u_ref, _ = TrackingMPC(NominalTrajectory.arc(8.0, 0.0, 5.0)).step([0, 0, 0, 8.0, 0, 0], (), 0.0)
+    assert np.array_equal(u, u_ref)
+
+
+def test_solver_failure_holds_then_falls_back_then_recovers():
+    """Ux above ux_max cannot be undone within one short step: the QP is infeasible.  First fault: hold
+    the previous control; second: brake (warning); once the speed is back under the bound: MPC again."""
+    s = MPCSettings(ux_max=15.0)
+    ctrl = TrackingMPC(NominalTrajectory.arc(15.0, 0.0, 6.0), settings=s)
+    ctrl.reset(control=[0.0, 500.0])
+    with pytest.warns(RuntimeWarning, match="consecutive QP failures"):
+        res = simulate_closed_loop(ctrl, [0, 0, 0, 15.4, 0, 0], duration=1.0)
+    modes = [i.mode for i in res.infos]
+    assert modes[0] == "hold" and modes[1] == "fallback-brake"
+    np.testing.assert_array_equal(res.controls[0], [0.0, 500.0])
+    assert res.controls[1, 1] == s.brake_fx
+    first_ok = modes.index("mpc")
+    assert all(m == "mpc" for m in modes[first_ok:])
+    assert res.infos[-1].failure_count == first_ok and res.infos[-1].fallback_count == first_ok - 1
+    assert res.infos[first_ok].failures == 0
+
+
+def test_analytic_value_function_gradient_is_exact():
+    rng = np.random.default_rng(5)
+    x = np.column_stack([rng.uniform(-10, 10, 20), rng.uniform(-4, 4, 20), rng.uniform(-1, 1, 20),
+                         rng.uniform(2, 11, 20), rng.uniform(-1, 1, 20), rng.uniform(2, 11, 20), rng.uniform(-.8, .8, 20)])
+    q = VF.evaluate(x)
+    for j in range(7):
+        d = np.zeros(7)
+        d[j] = 1e-6
+        fd = (VF.evaluate(x + d).value - VF.evaluate(x - d).value) / 2e-6
+        np.testing.assert_allclose(q.gradient[:, j], fd, rtol=1e-5, atol=1e-6)
+    assert VF.evaluate([0, LANE, 0, 8, 0, 8, 0]).value == pytest.approx(0.5)
