@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..vehicles._checks import as_batch, broadcast_batch
 from ..vehicles.bicycle import body_accel
@@ -239,12 +239,11 @@ def robot_input_kernel(p3, p4, p6, ux, uy, r, p, delta_max, steer_terms, tol):
 
 
 # ---------------------------------------------------------------------------------------------- batch
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _game_kernel(g, x, p, lim, delta_max, steer_terms, tol):
     n = max(g.shape[0], x.shape[0])
     out = np.empty((n, 6))  # delta, fx, omega, a, H, gap
-    for kk in prange(n):
-        k = np.int64(kk)
+    for k in range(n):
         i = k if g.shape[0] > 1 else 0
         j = k if x.shape[0] > 1 else 0
         ux, uy, vh, r = x[j, 3], x[j, 4], x[j, 5], x[j, 6]

@@ -1,0 +1,151 @@
+"""``weaving-cosim hji build|info|plot``: build, inspect and plot cached HJI value functions."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("hji", help="HJI reachability: build, inspect and plot cached value functions",
+                       description="Solve the robot/human HJI game on a grid and cache V (hji_cache/).")
+    hsub = p.add_subparsers(dest="hji_command", metavar="ACTION")
+
+    b = hsub.add_parser("build", help="solve the game and write the cache file (skipped if cached)")
+    b.add_argument("--preset", default="paper", help="grid preset: coarse, medium or paper (default paper)")
+    b.add_argument("--shape", default=None,
+                   help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5 (overrides --preset)")
+    b.add_argument("--order", type=int, choices=(1, 2), default=None,
+                   help="accuracy: 1 = first-order upwind + forward Euler (quick looks), 2 = ENO2 + TVD-RK2 "
+                        "(default; the controllers' cache)")
+    b.add_argument("--dissipation", choices=("local", "global"), default=None, help="Lax-Friedrichs variant")
+    b.add_argument("--horizon", type=float, default=None, help="maximum backward time [s] (preset default 5)")
+    b.add_argument("--tol", type=float, default=None, help="convergence tolerance on max |dV| per second")
+    b.add_argument("--steer-terms", action="store_true", help="keep the cos/sin(delta) terms (sampled steering)")
+    b.add_argument("--cache-dir", default="hji_cache", help="cache folder (default hji_cache)")
+    b.add_argument("--force", action="store_true", help="rebuild even if a cached file exists")
+    b.set_defaults(func=run_build)
+
+    i = hsub.add_parser("info", help="print what a cache file holds")
+    i.add_argument("file")
+    i.set_defaults(func=run_info)
+
+    q = hsub.add_parser("plot", help="PNG of V over (x_rel, y_rel) slices, like the paper's figure 3")
+    q.add_argument("file")
+    q.add_argument("--out", default=None, help="PNG path (default: FILE with .png)")
+    q.add_argument("--ux", type=float, default=8.0, help="robot speed Ux [m/s] (default 8)")
+    q.add_argument("--vh", default="6,8,10", help="comma-separated human speeds, one panel each (default 6,8,10)")
+    q.add_argument("--psi", type=float, default=0.0, help="relative heading [rad] (default 0)")
+    q.add_argument("--uy", type=float, default=0.0, help="robot lateral speed [m/s] (default 0)")
+    q.add_argument("--r", type=float, default=0.0, help="robot yaw rate [rad/s] (default 0)")
+    q.set_defaults(func=run_plot)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _settings(args, base):
+    from dataclasses import replace
+
+    changes = {}
+    if args.order is not None:
+        changes.update(space_order=args.order, time_order=args.order)
+    if args.dissipation is not None:
+        changes["dissipation"] = args.dissipation
+    if args.horizon is not None:
+        changes["horizon"] = args.horizon
+    if args.tol is not None:
+        changes["tol"] = args.tol
+    return replace(base, **changes)
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from ..reachability.build import PRESETS, build_value_function, cache_path, resolve
+    from ..reachability.solver import SolverSettings
+    from ..reachability.vehicle_game import VehicleGame
+
+    if args.shape is not None:
+        try:
+            target = tuple(int(s) for s in args.shape.split(","))
+        except ValueError as exc:
+            raise ValueError(f"--shape must be 7 comma-separated integers, got {args.shape!r}") from exc
+        base = SolverSettings()
+    else:
+        if args.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {args.preset!r}")
+        target, base = args.preset, PRESETS[args.preset].settings
+    settings = _settings(args, base)
+    game = VehicleGame(steer_terms=args.steer_terms)
+    name, grid, _ = resolve(target, settings)
+    path = cache_path(target, game, settings, args.cache_dir)
+    cached = path.exists() and not args.force
+    print(f"HJI {name} grid {grid.shape} ({grid.size:,} nodes), order {settings.space_order}/{settings.time_order}, "
+          f"horizon {settings.horizon:g} s: {'cached' if cached else 'building'} {path}")
+    build_value_function(target, game, settings, args.cache_dir, progress=True, force=args.force)
+    print(path)
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..reachability.cache_file import read_value_file
+
+    values, meta = read_value_file(args.file)
+    grid, conv, solver = meta["grid"], meta["convergence"], meta["solver"]
+    print(f"{args.file}: format {meta['format']} v{meta['version']}, created {meta.get('created')}, "
+          f"preset {meta.get('preset')}, code {meta.get('code')}")
+    for name, lo, hi, n in zip(grid["names"], grid["lo"], grid["hi"], grid["shape"]):
+        print(f"  {name:8s} [{lo:8.3f}, {hi:8.3f}] x {n}")
+    print(f"  nodes {values.size:,}; solver: space order {solver['space_order']}, time order {solver['time_order']}, "
+          f"{solver['dissipation']} LF, cfl {solver['cfl']}, tube {solver['tube']}")
+    print(f"  horizon reached {conv['time']:.3f} s of {solver['horizon']:g} s in {conv['steps']} steps "
+          f"(dt {conv['dt']:.4g} s), converged {conv['converged']} (tol {solver['tol']}); wall {conv['wall_time_s']:.1f} s, "
+          f"sweep {conv['sweep_time_s'] * 1e3:.1f} ms")
+    print("  max |dV| per check: " + ", ".join(f"{t:.1f} s: {c:.3g}" for t, c in conv["history"]))
+    dyn = meta["dynamics"]
+    print(f"  dynamics {dyn['name']}, steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
+    print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
+          f"unsafe (V <= 0) {np.mean(values <= 0) * 100:.1f} % of nodes")
+    return 0
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..reachability.value_function import ValueFunction
+
+    vf = ValueFunction.load(args.file, out_of_grid="clamp")
+    if vf.grid.ndim != 7:
+        raise ValueError(f"{args.file}: plot needs the 7-D vehicle value function, got {vf.grid.ndim} axes")
+    try:
+        speeds = [float(s) for s in args.vh.split(",")]
+    except ValueError as exc:
+        raise ValueError(f"--vh must be comma-separated speeds, got {args.vh!r}") from exc
+    out = Path(args.out) if args.out else Path(args.file).with_suffix(".png")
+    g = vf.grid
+    xs = np.linspace(g.lo[0], g.hi[0], 241)
+    ys = np.linspace(g.lo[1], g.hi[1], 121)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    fig, axes = plt.subplots(len(speeds), 1, figsize=(8.0, 2.9 * len(speeds)), squeeze=False)
+    for ax, vh in zip(axes[:, 0], speeds):
+        state = np.stack(np.broadcast_arrays(X, Y, args.psi, args.ux, args.uy, vh, args.r), -1)
+        V = vf.evaluate(state).value
+        cs = ax.contourf(X, Y, V, levels=np.linspace(-3, 6, 19), cmap="RdYlGn", extend="both")
+        ax.contour(X, Y, V, levels=[0.0], colors="k", linewidths=1.5)
+        ax.add_patch(plt.Rectangle((-vf.params.length / 2, -vf.params.width / 2), vf.params.length,
+                                   vf.params.width, fill=False, color="b", lw=1.2))
+        ax.set_title(f"Ux = {args.ux:g} m/s, v_H = {vh:g} m/s, psi_rel = {args.psi:g}", fontsize=9)
+        ax.set_xlabel("x_rel [m] (human ahead > 0)")
+        ax.set_ylabel("y_rel [m]")
+        ax.set_aspect("equal")
+    fig.colorbar(cs, ax=axes[:, 0].tolist(), label="V [m] (black: V = 0, unsafe inside)")
+    tmp = out.with_name(f".{out.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(out)
+    print(out)
+    return 0
