@@ -12,6 +12,8 @@ from ..scenario import Scenario
 from ..vehicles.params import X1_HUMAN
 
 NEEDS_VALUE_FUNCTION = ("safe", "switching")
+HJI_CACHE = Path(__file__).resolve().parents[2] / "hji_cache"
+"""The repository's value-function cache folder (``weaving-cosim hji build`` writes there)."""
 
 
 def resolve_path(scenario: Scenario, path: str) -> Path:
@@ -26,8 +28,10 @@ def make_value_function(scenario: Scenario):
     """The scenario's ``ValueFunction`` (None when ``value_function.path`` is '' and nothing needs one).
 
     ``path``: a cache file (absolute, or relative to the working directory or the scenario file), 'auto'
-    (the default HJI value function, built on first use), or 'analytic' (``control.testing.
-    AnalyticValueFunction``: a look-ahead clearance stand-in, not a reachability result).
+    (the HJI value function on the paper's grid, ``reachability.load_value_function``: built on first use
+    into ``hji_cache/``, which can take long), 'auto:<preset>' (another grid preset, e.g. 'auto:coarse'),
+    or 'analytic' (``control.testing.AnalyticValueFunction``: a look-ahead clearance stand-in, not a
+    reachability result).
     """
     from ..reachability.value_function import ValueFunction
 
@@ -44,14 +48,14 @@ def make_value_function(scenario: Scenario):
         from ..control.testing import AnalyticValueFunction
 
         return AnalyticValueFunction()
-    if path == "auto":
-        from .. import reachability
+    if path == "auto" or path.startswith("auto:"):
+        from ..reachability import PRESETS, load_value_function
 
-        build = getattr(reachability, "default_value_function", None)
-        if build is None:
-            raise ValueError(f"{src}: key 'value_function.path' = 'auto' needs "
-                             "weaving_cosim.reachability.default_value_function, which is not available")
-        return build()
+        preset = path.partition(":")[2] or "paper"
+        if preset not in PRESETS:
+            raise ValueError(f"{src}: key 'value_function.path' = {path!r}: unknown HJI grid preset {preset!r} "
+                             f"(choose 'auto' or one of {', '.join('auto:' + p for p in sorted(PRESETS))})")
+        return load_value_function(preset, cache_dir=HJI_CACHE)
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
