@@ -41,6 +41,7 @@ from .settings import MPCSettings
 NQ, NU = 6, 2
 IUX, IUY, IR = 1, 2, 3
 OSQP_SOLVED = ("solved", "solved inaccurate")
+OSQP_MAX_ITER = "maximum iterations reached"
 
 
 @dataclass(frozen=True)
@@ -299,7 +300,8 @@ class QPSolution:
     hji_slack: np.ndarray
     """(max_humans, n_hji_steps) HJI slacks."""
     ok: bool
-    """Solved (or solved inaccurate) with finite values."""
+    """Solved (or solved inaccurate, or stopped at max_iter with primal residual <= accept_prim_res) and
+    finite."""
 
 
 class TrackingQP:
@@ -367,6 +369,7 @@ class TrackingQP:
                                self._q, _csc(self._ra, self._ca, self._a_vals, lay.a_order, (lay.n_con, lay.n_var)),
                                self._l, self._u, verbose=False, warm_starting=True, polishing=False,
                                eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
+                               rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
                                adaptive_rho_interval=25, check_termination=5)
         else:
             self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
@@ -386,7 +389,8 @@ class TrackingQP:
         res = self._solver.solve(raise_error=False)
         status = res.info.status
         z = res.x
-        ok = status in OSQP_SOLVED and z is not None and bool(np.isfinite(z).all())
+        usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER and res.info.prim_res <= self.settings.accept_prim_res)
+        ok = usable and z is not None and bool(np.isfinite(z).all())
         if not ok:
             z = np.full(lay.n_var, np.nan)
         n = lay.n_steps

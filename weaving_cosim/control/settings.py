@@ -57,7 +57,12 @@ class MPCSettings:
     """Fallback braking force [N] when no value function is available."""
     osqp_eps_abs: float = 1e-3
     osqp_eps_rel: float = 1e-3
-    osqp_max_iter: int = 4000
+    osqp_max_iter: int = 300
+    """Bounded solve time: an iterate stopped here is used if its primal residual <= accept_prim_res."""
+    accept_prim_res: float = 0.05
+    osqp_rho: float = 0.1
+    osqp_alpha: float = 1.6
+    osqp_scaling: int = 10
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -67,9 +72,11 @@ class MPCSettings:
             if not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise ValueError(f"MPCSettings.{f.name} must be a finite number, got {val!r}")
         for name in ("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min", "ux_max",
-                     "osqp_eps_abs", "osqp_eps_rel"):
+                     "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha", "accept_prim_res"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"MPCSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
+            raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
         for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter"):
             val = getattr(self, name)
             if int(val) != val or val < 1:

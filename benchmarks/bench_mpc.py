@@ -1,0 +1,66 @@
+"""Time ``SafeMPC.step`` (interpolation, projection, linearisation, HJI rows, OSQP update and solve) in
+closed loop on the scripted swerve scenario, split by whether the HJI constraint was active.
+
+    .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|coarse] [--repeats 3]
+
+``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def swerve(t, humans, omega=0.3):
+    w = -omega if 1.0 < t < 2.0 else omega if 2.0 < t < 4.0 else -omega if 4.0 < t < 5.0 else 0.0
+    return np.tile([w, 0.0], (humans.shape[0], 1))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vf", choices=("analytic", "coarse"), default="analytic")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--speed", type=float, default=8.0)
+    args = ap.parse_args()
+
+    from weaving_cosim.control import NominalTrajectory, SafeMPC, simulate_closed_loop
+    from weaving_cosim.control.testing import AnalyticValueFunction
+
+    if args.vf == "coarse":
+        from weaving_cosim.reachability import load_value_function
+        vf = load_value_function("coarse")
+    else:
+        vf = AnalyticValueFunction()
+    warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0))  # compile / warm the numba caches
+    simulate_closed_loop(warm, [0, 0, 0, args.speed, 0, 0], [[0, 3.7, 0, args.speed]], duration=0.5)
+    infos = []
+    start = time.perf_counter()
+    for _ in range(args.repeats):
+        ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 10.0))
+        res = simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], [[0.0, 3.7, 0.0, args.speed]], duration=7.0,
+                                   human_policy=swerve, progress=True)
+        infos += res.infos
+    wall = time.perf_counter() - start
+    active = np.array([i.constrained.any() for i in infos])
+    fields = ("total_time", "linearise_time", "safety_time", "update_time", "solve_time")
+    print(f"SafeMPC.step, value function: {args.vf}, {len(infos)} steps ({active.sum()} with the HJI constraint "
+          f"active), closed-loop wall {wall:.1f} s")
+    print(f"{'':10s}" + "".join(f"{f.replace('_time', ''):>22s}" for f in fields) + f"{'iterations':>16s}")
+    for label, mask in (("inactive", ~active), ("active", active), ("all", np.ones_like(active))):
+        if not mask.any():
+            continue
+        row = f"{label:10s}"
+        for f in fields:
+            x = np.array([getattr(i, f) for i, m in zip(infos, mask) if m]) * 1e3
+            row += f"{np.median(x):10.3f} / {np.percentile(x, 99):7.3f} ms"
+        it = np.array([i.iterations for i, m in zip(infos, mask) if m])
+        row += f"{np.median(it):8.0f} / {np.percentile(it, 99):5.0f}"
+        print(row)
+    print("(median / p99; modes:", {m: sum(i.mode == m for i in infos) for m in {i.mode for i in infos}}, ")")
+
+
+if __name__ == "__main__":
+    main()
