@@ -128,6 +128,7 @@ def test_forced_collision_detected_by_us_and_sumo():
     (lambda d: d["humans"][0].update(route=["main_in", "ramp_out"]), "are not connected"),
     (lambda d: d.update(value_function={"path": "missing_vf.npz"}), "does not exist"),
     (lambda d: d["robot"].update(controller="safe"), "value_function.path' is empty"),
+    (lambda d: d.update(value_function={"path": "auto:nope"}), "unknown HJI grid preset 'nope'"),
 ])
 def test_bad_input_rejected_before_sumo_starts(monkeypatch, change, message):
     started = []
@@ -196,6 +197,7 @@ def test_traci_path_used_for_gui(monkeypatch):
     """``gui=True`` goes through TraCI (socket) instead of libsumo; run it with the plain sumo binary."""
     real = sumo_io.sumo_binary
     monkeypatch.setattr(sumo_io, "sumo_binary", lambda name: real("sumo" if name == "sumo-gui" else name))
+    monkeypatch.setenv("DISPLAY", ":99")  # checked for sumo-gui; the plain binary does not use it
     d = weave_dict()
     d["duration"] = 2.0
     res = run_scenario(scenario_from_dict(d, "gui.toml"), controller=PathFollower(), gui=True)
@@ -229,3 +231,10 @@ def test_adversarial_human_closes_in_on_the_robot():
     log = res.log
     assert log["adv_dist"].iloc[0] == pytest.approx(3.7 - X1.width, abs=1e-6)
     assert log["adv_V"].iloc[-1] < log["adv_V"].iloc[0] and res.summary["min_distance"] < 0.5
+
+
+def test_gui_without_display_is_a_clear_error(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(SumoStartError, match="sumo-gui needs a display"):
+        run_scenario(scenario_from_dict(weave_dict(), "gui.toml"), controller=PathFollower(), gui=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,10 @@ from .network import SCENARIO_ROOT, sumo_binary
 
 VTYPES_FILE = SCENARIO_ROOT / "vtypes.add.xml"
 DEMAND_ROOT = SCENARIO_ROOT / "demand"
+
+
+GUI_RETRIES = 10
+"""Seconds (one try per second) TraCI waits for sumo-gui to accept the connection."""
 
 
 class SumoStartError(ValueError):
@@ -89,11 +94,14 @@ def start_sumo(options: SumoOptions):
     for path in (options.net_file, VTYPES_FILE, options.route_file):
         if path is not None and not Path(path).exists():
             raise SumoStartError(f"SUMO input file {path} does not exist")
+    if options.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise SumoStartError("sumo-gui needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set "
+                             "(run without --gui to use libsumo)")
     conn = None
     try:
         if options.gui:
             import traci as conn
-            conn.start(options.command())
+            conn.start(options.command(), numRetries=GUI_RETRIES)
         else:
             conn = libsumo_module()
             conn.start(options.command())
