@@ -121,6 +121,7 @@ def test_forced_collision_detected_by_us_and_sumo():
 
 
 @pytest.mark.parametrize("change, message", [
+    (lambda d: d["sumo"].update(network="ring"), "key 'sumo.network' must be one of 'merge', 'weave', got 'ring'"),
     (lambda d: d["robot"].update(edge="nowhere"), "edge 'nowhere' is not in network"),
     (lambda d: d["robot"].update(lane=3), "lane 3 does not exist on edge 'ramp_in'"),
     (lambda d: d["robot"].update(position=5000.0), "is off lane ramp_in_0"),
@@ -135,8 +136,9 @@ def test_bad_input_rejected_before_sumo_starts(monkeypatch, change, message):
     monkeypatch.setattr("weaving_cosim.cosim.loop.start_sumo", lambda *a: started.append(1))
     d = weave_dict()
     change(d)
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=message) as info:
         run_scenario(scenario_from_dict(d, "bad.toml"), controller=PathFollower())
+    assert str(info.value).startswith("bad.toml: ")  # names the scenario file
     assert not started
 
 

@@ -57,7 +57,7 @@ from ..vehicles.params import X1
 from .collision import off_road, signed_distances
 from .dynamics import bicycle_rk4_step, unicycle_rk4_step
 from .humans import clip_human, make_behaviour
-from .network import build_network
+from .network import available_networks, build_network
 from .perception import PositionKalmanFilter
 from .road import NetworkMap, load_network_map
 from .sumo_io import (SumoOptions, close_sumo, demand_file, from_sumo_pose, start_sumo, to_sumo_pose)
@@ -243,10 +243,16 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     if not isinstance(scenario, Scenario):
         raise ValueError(f"run_scenario: scenario must be a Scenario, got {type(scenario).__name__}")
     src, rc, sc = scenario.source, scenario.robot, scenario.sumo
+    if sc.network not in available_networks():
+        raise ValueError(f"{src}: key 'sumo.network' must be one of {', '.join(map(repr, available_networks()))}, "
+                         f"got {sc.network!r}")
     net_file = build_network(sc.network)
     netmap = load_network_map(net_file)
     road = netmap.road
-    route_file = demand_file(sc.network, sc.demand)
+    try:
+        route_file = demand_file(sc.network, sc.demand)
+    except ValueError as exc:
+        raise ValueError(f"{src}: key 'sumo.demand': {exc}") from None
     robot_pose = netmap.lane_pose(rc.edge, rc.lane, rc.position, f"{src}: robot (robot.edge/lane/position)")
     if not 0 <= rc.goal_lane < road.n_lanes:
         raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
