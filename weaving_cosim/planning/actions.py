@@ -145,14 +145,14 @@ def rollout(lib: ActionLibrary, state0, accel: np.ndarray, y_target: np.ndarray)
 
 
 def candidate_commands(lib: ActionLibrary, committed: tuple[float, float], targets: tuple[float, float],
-                       extra_steps: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-step commands of every candidate: the committed (a, y_target) for one ply, then each sequence.
+                       extra_steps: int = 0, seq: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-step commands of candidates: the committed (a, y_target) for one ply, then each sequence.
 
     ``targets`` are the lateral targets (own lane y, other lane y) [m].  ``extra_steps`` more steps hold
-    a = 0 and the last target (the extension to the tracking horizon).  Returns (sequences (C, n_plies),
-    accel (C, T), y_target (C, T)).
+    a = 0 and the last target (the extension to the tracking horizon).  ``seq`` (C, n_plies) selects
+    sequences (default: all of ``lib.sequences()``).  Returns (seq, accel (C, T), y_target (C, T)).
     """
-    seq = lib.sequences()
+    seq = lib.sequences() if seq is None else np.asarray(seq, dtype=np.int64).reshape(-1, lib.n_plies)
     acc = np.asarray(lib.accelerations)[seq // 2]
     tgt = np.asarray(targets, dtype=float)[seq % 2]
     k = lib.steps_per_ply

@@ -46,7 +46,7 @@ class PlannerSettings:
     lateral_range: float = 1.6
     """Humans further than this many lane widths laterally are ignored."""
     max_obstacles: int = 4
-    """Nearest further humans (beyond the interacting one) kept as constant-velocity obstacles."""
+    """Nearest further humans (beyond the interacting one) kept as obstacles at constant speed in their lane."""
     min_transitions: int = 3
     """Observed transitions needed before the intent posterior replaces the prior."""
     max_gap: float = 1.0
@@ -294,8 +294,8 @@ class InteractionPlanner:
         choice = hindsight_choice(returns, lib.n_actions, lib.n_plies, collided)
         plies = tuple((lib.action(a)[0], targets[lib.action(a)[1]]) for a in choice.actions)
         n_out = max(int(math.ceil(st.horizon / lib.dt - 1e-9)) - lib.n_steps, 0)
-        _, acc1, yt1 = candidate_commands(lib, committed, targets, extra_steps=n_out)
-        best = rollout(lib, r0, acc1[choice.candidate:choice.candidate + 1], yt1[choice.candidate:choice.candidate + 1])
+        _, acc1, yt1 = candidate_commands(lib, committed, targets, n_out, seq[choice.candidate])
+        best = rollout(lib, r0, acc1, yt1)
         a_nodes = np.append(best.a[0], 0.0)
         nominal = to_nominal(t, lib.dt, best.s[0], best.y[0], best.v[0], best.vy[0], a_nodes, best.ay[0])
 

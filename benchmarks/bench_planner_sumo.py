@@ -1,0 +1,68 @@
+"""Weave success of the interaction planner in seeded SUMO runs (libsumo, SUMO-driven humans).
+
+For each seed the scenario is run with ``robot.planner = 'interaction'`` at the given demand; a run
+succeeds when the weave completes (robot within 0.5 m of its goal lane centre inside the section) with
+no collision (our box check or SUMO's) and without leaving the road.
+
+    .venv/bin/python benchmarks/bench_planner_sumo.py [--scenario sumo_scenarios/scenarios/merge_swap.toml]
+        [--runs 50] [--demand medium] [--controller safe] [--out results.csv]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="sumo_scenarios/scenarios/merge_swap.toml")
+    ap.add_argument("--runs", type=int, default=50)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--demand", default="medium")
+    ap.add_argument("--controller", default=None, help="override robot.controller")
+    ap.add_argument("--out", default=None, help="CSV of per-run summaries (written atomically)")
+    args = ap.parse_args()
+
+    import pandas as pd
+    from tqdm import tqdm
+
+    from weaving_cosim.cosim.loop import run_scenario
+    from weaving_cosim.scenario import load_scenario, scenario_from_dict
+
+    base = load_scenario(args.scenario)
+    rows = []
+    tic = time.perf_counter()
+    for seed in tqdm(range(args.first_seed, args.first_seed + args.runs), desc="seeded runs", unit="run"):
+        d = base.to_dict()
+        d["seed"] = seed
+        d["sumo"]["demand"] = args.demand
+        d["robot"]["planner"] = "interaction"
+        if args.controller:
+            d["robot"]["controller"] = args.controller
+        s = run_scenario(scenario_from_dict(d, base.source)).summary
+        ok = s["weave_completed"] and not s["collided"] and not s["sumo_collision"] and not s["off_road"]
+        rows.append(dict(seed=seed, success=bool(ok), **{k: s.get(k) for k in (
+            "weave_completed", "weave_time", "collided", "sumo_collision", "collision_with", "off_road",
+            "min_distance", "min_V", "ended", "time_plan", "real_time_factor")}))
+    df = pd.DataFrame(rows)
+    if args.out:
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.out)) or ".", suffix=".csv")
+        os.close(fd)
+        df.to_csv(tmp, index=False)
+        os.replace(tmp, args.out)
+    print(df.to_string(index=False))
+    n = len(df)
+    print(f"\n{base.name}, demand {args.demand}, controller {args.controller or base.robot.controller}: "
+          f"{int(df.success.sum())}/{n} = {100 * df.success.mean():.0f} % weave completed without collision "
+          f"(completed {int(df.weave_completed.sum())}, collided {int((df.collided | df.sumo_collision).sum())}, "
+          f"off road {int(df.off_road.sum())}); median weave time "
+          f"{np.nanmedian(df.weave_time.astype(float)):.2f} s; {time.perf_counter() - tic:.0f} s wall")
+
+
+if __name__ == "__main__":
+    main()
