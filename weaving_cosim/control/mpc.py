@@ -31,9 +31,6 @@ from .safety import hji_rows_kernel
 from .settings import MPCSettings, node_times
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
 
-MODES = ("mpc", "hold", "fallback-brake", "fallback-avoid", "avoid")
-
-
 @dataclass(frozen=True)
 class StepInfo:
     """What one controller step did (times in s)."""
@@ -187,6 +184,7 @@ class TrackingMPC:
         self._hji_lower = np.full(n_rows, -np.inf)
         self._traj: NominalTrajectory | None = None
         self._shortfall = np.zeros(0)
+        self._slot_humans = np.zeros(0, dtype=np.int64)
         self.reset()
         if reference is not None:
             self.set_reference(reference)
@@ -331,7 +329,8 @@ class TrackingMPC:
         info = StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
                         constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
                         hji_slack=hji_slack,
-                        hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k), env_slack=float(sol.env_slack.max()) if ok else float("nan"),
+                        hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k),
+                        env_slack=float(sol.env_slack.max()) if ok else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
                         fallback_count=self._fallback_count, reference_extended=bool(extended),
                         tracking_errors=(float(ds), float(e), float(dpsi)),
@@ -366,8 +365,6 @@ class SafeMPC(TrackingMPC):
         if not isinstance(value_function.params, VehicleParams):
             raise ValueError("value_function.params must be the VehicleParams the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
-        self._slot_humans = np.zeros(0, dtype=np.int64)
-        self._shortfall = np.zeros(0)
 
     def _capped_lower(self, m: np.ndarray, b: np.ndarray, u_prev: np.ndarray, ux: float) -> np.ndarray:
         """Row lower bounds (k, n_hji_steps): -b, capped at M u_prev + reach_fraction (best_j - M u_prev),

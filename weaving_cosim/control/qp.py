@@ -11,7 +11,8 @@ f ~ fbar_k + A_k (q - qbar_k) + B_k (u - ubar_k) =: A_k q + B_k u + c_k:
 
 Other rows: q_0 = q_now; ux_min <= Ux_k <= ux_max; input bounds (delta_0 also within the slew rate of the
 previously applied steering); power limit as the tangent of P / Ux at Ubar = max(Ux_bar, P / Fx_max),
-Fx + P/Ubar^2 Ux <= 2 P / Ubar (conservative, and feasible whenever Ux < 4 Ubar... see kernel); slew rate
+Fx + P/Ubar^2 Ux <= 2 P / Ubar (an under-estimator of P / Ux: conservative, and above fx_min for
+Ux < 2 Ubar - fx_min Ubar^2 / P, so a poor Ux_bar cannot make the QP infeasible); slew rate
 |delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
 G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar); slacks >= 0; HJI rows
 M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides the paper's cost,
@@ -370,7 +371,7 @@ class TrackingQP:
                                self._l, self._u, verbose=False, warm_starting=True, polishing=False,
                                eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
                                rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
-                               adaptive_rho_interval=25, check_termination=5)
+                               adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5)
         else:
             self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
                                 Ax=self._a_vals[lay.a_order])

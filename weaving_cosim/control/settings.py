@@ -63,6 +63,8 @@ class MPCSettings:
     osqp_rho: float = 0.1
     osqp_alpha: float = 1.6
     osqp_scaling: int = 10
+    osqp_adaptive_rho_interval: int = 50
+    """Iterations between rho updates (fixed, so that runs are deterministic)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -77,7 +79,7 @@ class MPCSettings:
                 raise ValueError(f"MPCSettings.{name} must be > 0, got {getattr(self, name)!r}")
         if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
             raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
-        for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter"):
+        for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter", "osqp_adaptive_rho_interval"):
             val = getattr(self, name)
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
