@@ -25,14 +25,17 @@ positions are box centres):
   this row's time) and ``pose_error`` [m] (robot box centre in SUMO minus the plugin's; NaN on rows between
   SUMO steps), ``n_vehicles`` (vehicles in the context range).
 
-``RunResult.summary`` keys: scenario, controller, collided, collision_time, collision_speed (robot speed
-[m/s] at the first collision), collision_with, sumo_collision, min_V, min_distance, weave_completed,
-weave_time, off_road, off_road_time, max_pose_error, real_time_factor, sim_time, wall_time, steps,
-max_vehicles, ended, and the wall-time breakdown time_sumo (stepping SUMO, writing poses, reading
-subscriptions), time_plan, time_control, time_dynamics (robot and human sub-steps), time_checks (collision,
-road, V, log row), time_perception (human states, Kalman filter) [s]; max_vehicles_sumo: most vehicles
-in the whole SUMO simulation at once.  weave_completed: the robot's centre came
-within 0.5 m of the goal lane's centre line inside the weaving section (weave_time: the first such t).
+``RunResult.summary`` keys: scenario, controller, ended ("duration" or "robot left the network"),
+collided (our check), collision_time [s], collision_speed (robot speed [m/s] at the first collision),
+collision_with (vehicle id), sumo_collision (SUMO's own report), min_V (over humans and steps; None
+without a value function), min_distance [m], weave_completed / weave_time (the robot's centre came within
+0.5 m of the goal lane's centre line inside the weaving section; the first such t), off_road /
+off_road_time, max_pose_error [m], sim_time [s], steps, max_vehicles (in the context range),
+max_vehicles_sumo (in the whole simulation), wall_time [s] (the stepping loop), wall_time_total [s] (with
+SUMO start-up and warm-up), real_time_factor (sim_time / wall_time), and the wall-time breakdown [s]:
+time_sumo (stepping SUMO, writing poses, reading subscriptions), time_plan, time_control, time_dynamics
+(robot and human sub-steps), time_checks (collision, road, V, log row), time_perception (human states,
+Kalman filter).
 """
 
 from __future__ import annotations
