@@ -4,7 +4,8 @@
 Constant-velocity model per axis, state (x, y, vx, vy), white-acceleration process noise of spectral
 density q [m^2/s^3 = (m/s^2)^2 s]:  F = [[I, dt I], [0, I]],
 Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]],  measurement z = (x, y) + N(0, sigma^2 I).
-The estimate handed to the controller is (x, y, atan2(vy, vx), |v|).
+The estimate handed to the controller is (x, y, atan2(vy, vx), |v|).  In the co-simulation a measurement
+arrives after every SUMO step (10 Hz at 0.1 s) and the filter predicts at every controller step between.
 """
 
 from __future__ import annotations
