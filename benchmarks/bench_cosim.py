@@ -1,7 +1,7 @@
 """Real-time factor of the co-simulation, pinned to one core, with the wall-time breakdown.
 
     .venv/bin/python benchmarks/bench_cosim.py [--scenario sumo_scenarios/scenarios/weave_bench.toml]
-        [--repeats 3] [--controller safe] [--cpu 0]
+        [--repeats 3] [--controller safe] [--value-function PATH] [--cpu 0]
 
 Default: 60 s weave, ~40 vehicles in SUMO (medium demand after a 150 s warm-up), 100 Hz SafeMPC.  One
 warm-up run (numba compilation, netconvert cache) is discarded; medians over ``--repeats`` runs.
@@ -27,6 +27,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--controller", default=None, choices=("tracking", "safe", "switching"))
     ap.add_argument("--duration", type=float, default=None)
+    ap.add_argument("--value-function", default=None, help="override value_function.path (a cache file, 'auto:<preset>')")
     ap.add_argument("--cpu", type=int, default=0, help="core to pin the process to (-1: no pinning)")
     args = ap.parse_args()
     if args.cpu >= 0:
@@ -41,6 +42,8 @@ def main() -> None:
         d["robot"]["controller"] = args.controller
     if args.duration:
         d["duration"] = args.duration
+    if args.value_function:
+        d["value_function"]["path"] = args.value_function
     sc = scenario_from_dict(d, sc.source)
     warnings.simplefilter("ignore")
     run_scenario(scenario_from_dict({**d, "duration": 2.0}, sc.source))  # warm-up: compile, build caches
