@@ -9,7 +9,8 @@ import pytest
 
 from weaving_cosim.scenario import load_scenario, scenario_from_dict
 
-SCENARIOS = sorted((Path(__file__).resolve().parents[1] / "sumo_scenarios" / "scenarios").glob("*.toml"))
+SCENARIOS = sorted(p for p in (Path(__file__).resolve().parents[1] / "sumo_scenarios" / "scenarios").glob("*.toml")
+                   if not p.name.startswith("_"))  # "_*": temporary files of other tests
 
 BASE = {"duration": 10.0,
         "sumo": {"network": "merge"},
