@@ -281,7 +281,8 @@ class TrackingMPC:
         constrained = self._safety_rows(x_rel, query, u_prev)
         t_safe = time.perf_counter()
 
-        ok = self._qp.assemble(tau, ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower)
+        ok = self._qp.assemble(tau, ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower,
+                               s.w_prox_hji if constrained.any() else s.w_prox)
         t_asm = time.perf_counter()
         status, iters, sol = "not solved", 0, None
         if ok:

@@ -345,14 +345,16 @@ class TrackingQP:
         """(l, u) of the constraint rows (copies)."""
         return self._l.copy(), self._u.copy()
 
-    def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower) -> bool:
+    def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower, w_prox: float | None = None) -> bool:
         """Linearise and refill all step-dependent data in place (same sparsity).
 
         ``tau`` (N+1,) node times, ``ref`` (N+1, 8) trajectory samples there, ``qbar`` (N+1, 6) and ``ubar``
         (N+1, 2) the linearisation points (SI), ``q_now`` (6,), ``u_prev`` (2,) the applied control,
         ``hji_m`` (n_hji_rows, 2) the HJI row coefficients (per rad, per N) and ``hji_lower`` (n_hji_rows,)
-        = -b (-inf for an inactive slot).  Returns False if the linearisation is not finite.
+        = -b (-inf for an inactive slot); ``w_prox`` overrides ``settings.w_prox`` for this step.
+        Returns False if the linearisation is not finite.
         """
+        self._weights[16] = self.settings.w_prox if w_prox is None else float(w_prox)
         ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
                              self.settings.steer_terms, self._weights, self._a_dyn, self._a_pow, self._l,
                              self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)

@@ -36,6 +36,10 @@ class MPCSettings:
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""
+    w_prox_hji: float = 50.0
+    """The proximal weight on steps with an HJI row (keeps ADMM at ~40 instead of ~270 median iterations
+    there with the coarse cache, and V higher; on every step it would slow plan changes, 10x the
+    lane-change error)."""
     delta_scale: float = 0.314
     """Steering normalisation [rad]."""
     fx_scale: float = 16793.7
@@ -83,7 +87,7 @@ class MPCSettings:
             val = getattr(self, name)
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
-        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "eps"):
+        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji", "eps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:
