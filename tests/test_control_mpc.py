@@ -84,6 +84,13 @@ def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model():
             np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, rtol=1e-9, atol=1e-9)
 
 
+def test_osqp_is_set_up_once_and_updated_in_place():
+    ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
+    res = run_swerve(ctrl, duration=2.0)
+    assert res.series("constrained").any() and not res.series("constrained").all()
+    assert ctrl.qp.n_setups == 1 and ctrl.qp.n_updates == len(res.infos) - 1
+
+
 def test_qp_sparsity_is_fixed_and_every_row_is_mapped():
     qp = TrackingQP(X1, MPCSettings())
     lay = qp.layout

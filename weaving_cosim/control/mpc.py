@@ -211,6 +211,11 @@ class TrackingMPC:
         self._u_applied = self._check_control(control)
 
     @property
+    def qp(self) -> TrackingQP:
+        """The controller's QP (one OSQP instance, see ``TrackingQP.n_setups``)."""
+        return self._qp
+
+    @property
     def applied_control(self) -> np.ndarray | None:
         return None if self._u_applied is None else self._u_applied.copy()
 

@@ -335,6 +335,9 @@ class TrackingQP:
         self._p_err, self._p_udiag, self._p_uoff = (self._p_vals[pb[k]] for k in ("err", "udiag", "uoff"))
         self._hji_rows = slice(*lay.rows["hji"])
         self._solver = None
+        self.n_setups = 0
+        """OSQP setups so far (1 after the first step: every later step updates in place)."""
+        self.n_updates = 0
         self._x_warm = np.zeros(lay.n_var)
 
     def triplets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -368,6 +371,7 @@ class TrackingQP:
         if self._solver is None:
             s = self.settings
             self._solver = osqp.OSQP()
+            self.n_setups += 1
             self._solver.setup(_csc(self._rp, self._cp, self._p_vals, lay.p_order, (lay.n_var, lay.n_var)),
                                self._q, _csc(self._ra, self._ca, self._a_vals, lay.a_order, (lay.n_con, lay.n_var)),
                                self._l, self._u, verbose=False, warm_starting=True, polishing=False,
@@ -375,6 +379,7 @@ class TrackingQP:
                                rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
                                adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5)
         else:
+            self.n_updates += 1
             self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
                                 Ax=self._a_vals[lay.a_order])
 
