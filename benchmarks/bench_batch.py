@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
-import tomllib
 
 from weaving_cosim.batch import run_batch, sweep_from_dict
 from weaving_cosim.batch.runner import prebuild
 from weaving_cosim.commands.demo import DEMO_SWEEP
+from weaving_cosim.scenario import read_toml
 
 
 def main() -> None:
@@ -22,8 +22,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     args = ap.parse_args()
-    with DEMO_SWEEP.open("rb") as fh:
-        spec = tomllib.load(fh)
+    spec = read_toml(DEMO_SWEEP, "sweep")
     spec["seeds"] = {"start": 1, "count": args.seeds}
     sweep = sweep_from_dict(spec, str(DEMO_SWEEP), DEMO_SWEEP.parent)
     prebuild(sweep, sweep.cases)

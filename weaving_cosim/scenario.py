@@ -315,14 +315,18 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
                     perception=PerceptionConfig(**top["perception"]), humans=humans, source=source)
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file (errors name the file and the key)."""
+def read_toml(path: str | Path, what: str) -> dict:
+    """The TOML file ``path`` as a dict; FileNotFoundError / ValueError naming the ``what`` file."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"scenario file {path} does not exist")
+        raise FileNotFoundError(f"{what} file {path} does not exist")
     try:
         with path.open("rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    return scenario_from_dict(data, str(path))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (errors name the file and the key)."""
+    return scenario_from_dict(read_toml(path, "scenario"), str(path))

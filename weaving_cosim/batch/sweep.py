@@ -23,12 +23,11 @@ import copy
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..scenario import BEHAVIOUR_PARAMS, Scenario, load_scenario, scenario_from_dict
+from ..scenario import BEHAVIOUR_PARAMS, Scenario, load_scenario, read_toml, scenario_from_dict
 
 MODES = ("product", "zip")
 
@@ -178,11 +177,4 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """Read, validate and expand a sweep TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"sweep file {path} does not exist")
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    return sweep_from_dict(data, str(path), path.parent)
+    return sweep_from_dict(read_toml(path, "sweep"), str(path), path.parent)

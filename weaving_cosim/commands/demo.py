@@ -21,14 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import tomllib
-
     from analysis.report import headline_table, write_report
 
     from ..batch import run_batch, sweep_from_dict
+    from ..scenario import read_toml
 
-    with DEMO_SWEEP.open("rb") as fh:
-        spec = tomllib.load(fh)
+    spec = read_toml(DEMO_SWEEP, "sweep")
     if args.seeds is not None:
         if args.seeds < 1:
             raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
