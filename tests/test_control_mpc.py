@@ -25,7 +25,8 @@ LANE = 3.7
 def swerve_policy(omega=0.3, t1=1.0, T=1.0):
     """Human in the left lane swerves right into the robot's lane and back (heading -omega T at most)."""
     def policy(t, humans):
-        w = -omega if t1 < t < t1 + T else omega if t1 + T < t < t1 + 3 * T else -omega if t1 + 3 * T < t < t1 + 4 * T else 0.0
+        phase = (t - t1) / T
+        w = -omega if 0 < phase < 1 or 3 < phase < 4 else omega if 1 < phase < 3 else 0.0
         return np.tile([w, 0.0], (humans.shape[0], 1))
     return policy
 
@@ -79,7 +80,8 @@ def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model():
         f_next = path_dynamics_jacobian(qbar[k + 1], u_next, ref[k + 1, [2, 7]], X1)[0]
         defect = qbar[k + 1] - qbar[k] - 0.5 * h * (f[k] + f_next)
         if k < s.n_short:  # ZOH rows linearise node k+1 about ubar_{k+1}, evaluated at u_k: first order
-            np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, atol=1e-6 * (1 + np.abs(ubar[k] - ubar[k + 1]).max()))
+            tol = 1e-6 * (1 + np.abs(ubar[k] - ubar[k + 1]).max())
+            np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, atol=tol)
         else:
             np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, rtol=1e-9, atol=1e-9)
 
@@ -243,8 +245,8 @@ def test_solver_failure_holds_then_falls_back_then_recovers():
 
 def test_analytic_value_function_gradient_is_exact():
     rng = np.random.default_rng(5)
-    x = np.column_stack([rng.uniform(-10, 10, 20), rng.uniform(-4, 4, 20), rng.uniform(-1, 1, 20),
-                         rng.uniform(2, 11, 20), rng.uniform(-1, 1, 20), rng.uniform(2, 11, 20), rng.uniform(-.8, .8, 20)])
+    lo, hi = [-10, -4, -1, 2, -1, 2, -0.8], [10, 4, 1, 11, 1, 11, 0.8]
+    x = rng.uniform(lo, hi, size=(20, 7))
     q = VF.evaluate(x)
     for j in range(7):
         d = np.zeros(7)

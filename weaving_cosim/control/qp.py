@@ -27,7 +27,6 @@ each step by one compiled kernel and passed to ``OSQP.update`` in CSC order (nev
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +34,7 @@ import osqp
 import scipy.sparse as sp
 from numba import njit
 
-from ..vehicles.params import P_A, P_B, P_CAR, P_FX_MAX, P_FX_MIN, P_G, P_M, P_MU, P_P_MAX, VehicleParams
+from ..vehicles.params import P_FX_MAX, P_FX_MIN, P_G, P_MU, P_P_MAX, VehicleParams
 from .linearize import path_jacobian
 from .settings import MPCSettings
 
@@ -397,7 +396,8 @@ class TrackingQP:
         res = self._solver.solve(raise_error=False)
         status = res.info.status
         z = res.x
-        usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER and res.info.prim_res <= self.settings.accept_prim_res)
+        usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER
+                                           and res.info.prim_res <= self.settings.accept_prim_res)
         ok = usable and z is not None and bool(np.isfinite(z).all())
         if not ok:
             z = np.full(lay.n_var, np.nan)

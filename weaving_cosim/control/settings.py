@@ -87,7 +87,8 @@ class MPCSettings:
             val = getattr(self, name)
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
-        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji", "eps"):
+        for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji",
+                     "eps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:
