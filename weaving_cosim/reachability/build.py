@@ -47,10 +47,10 @@ class Preset:
 PRESETS = {
     "coarse": Preset(vehicle_grid((9, 9, 7, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
                      "354,375 nodes, ENO2/RK2 to 2 s: the test suite's grid (under a minute)"),
-    "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=5.0, tol=1e-3),
-                     "1,863,225 nodes, ENO2/RK2 to 5 s (a reference grid of stack-facts.md)"),
-    "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
-                    "9,979,281 nodes (the paper's grid), ENO2/RK2 to 5 s or convergence"),
+    "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=3.0, tol=1e-3),
+                     "1,863,225 nodes, ENO2/RK2 to 3 s (a reference grid of stack-facts.md)"),
+    "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=3.0, tol=1e-3),
+                    "9,979,281 nodes (the paper's grid), ENO2/RK2 to 3 s (the paper: 3 to 5 s; V settles after 2-3 s)"),
 }
 
 _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",

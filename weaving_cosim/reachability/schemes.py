@@ -1,7 +1,9 @@
 """Finite-difference building blocks of the level-set solver (Osher & Fedkiw, ch. 3-5).
 
 Boundary codes per axis: ``EXTRAPOLATE`` (linear extrapolation of the two nodes next to the face),
-``NEUMANN`` (constant extrapolation: zero normal slope), ``PERIODIC``.
+``NEUMANN`` (constant extrapolation: zero normal slope), ``PERIODIC``.  Every value the stencil needs,
+ghost or not, is w1 V[k + o1] + w2 V[k + o2] with (o1, o2, w1, w2) tabulated per axis, node index and
+stencil offset (``stencil_tables``), so the sweep has no boundary branches (the tables are passed flattened).
 
 One-sided derivatives at node i along an axis (spacing h):
   first order:  D- = (V_i - V_{i-1}) / h,  D+ = (V_{i+1} - V_i) / h;
@@ -13,30 +15,37 @@ One-sided derivatives at node i along an axis (spacing h):
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 EXTRAPOLATE, NEUMANN, PERIODIC = 0, 1, 2
 BOUNDARIES = {"extrapolate": EXTRAPOLATE, "neumann": NEUMANN, "periodic": PERIODIC}
+OFFSETS = (-2, -1, 0, 1, 2)
 
 
-@njit(cache=True, inline="always")
-def value_along(v, k, i, o, n, stride, bc):
-    """V at node index i + o along an axis of n nodes (ghost values from the boundary code ``bc``);
-    ``k`` is the flat index of node i."""
-    j = i + o
-    if 0 <= j < n:
-        return v[k + o * stride]
-    if bc == PERIODIC:
-        return v[k + ((j % n) - i) * stride]
-    if j < 0:
-        v0 = v[k - i * stride]
-        if bc == NEUMANN:
-            return v0
-        return v0 + (-j) * (v0 - v[k + (1 - i) * stride])
-    vn = v[k + (n - 1 - i) * stride]
-    if bc == NEUMANN:
-        return vn
-    return vn + (j - n + 1) * (vn - v[k + (n - 2 - i) * stride])
+def stencil_tables(shape, strides, codes) -> tuple[np.ndarray, np.ndarray]:
+    """(offsets int64 (ndim, n_max, 5, 2), weights float64 (ndim, n_max, 5, 2)): the stencil value at offset
+    o of node i along axis d is sum_s weights[d, i, o, s] V[k + offsets[d, i, o, s]], k the node's flat index."""
+    n_max = int(max(shape))
+    off = np.zeros((len(shape), n_max, 5, 2), dtype=np.int64)
+    w = np.zeros((len(shape), n_max, 5, 2))
+    for d, (n, stride, code) in enumerate(zip(shape, strides, codes)):
+        for i in range(n):
+            for c, o in enumerate(OFFSETS):
+                j = i + o
+                if 0 <= j < n:
+                    off[d, i, c, 0], w[d, i, c, 0] = o * stride, 1.0
+                elif code == PERIODIC:
+                    off[d, i, c, 0], w[d, i, c, 0] = (j % n - i) * stride, 1.0
+                else:
+                    edge, inner, m = (0, 1, -j) if j < 0 else (n - 1, n - 2, j - n + 1)
+                    off[d, i, c, 0] = (edge - i) * stride
+                    if code == NEUMANN:
+                        w[d, i, c, 0] = 1.0
+                    else:  # V_ghost = V_edge + m (V_edge - V_inner)
+                        w[d, i, c, 0] = 1.0 + m
+                        off[d, i, c, 1], w[d, i, c, 1] = (inner - i) * stride, -float(m)
+    return off, w
 
 
 @njit(cache=True, inline="always")
@@ -45,20 +54,37 @@ def eno_pick(far, near):
     return far if abs(far) <= abs(near) else near
 
 
-@njit(cache=True, inline="always")
-def one_sided(v, k, i, n, stride, bc, h, order):
-    """(D-, D+) of V at node i along one axis: first order (``order`` 1) or ENO2 (``order`` 2)."""
-    vm1 = value_along(v, k, i, -1, n, stride, bc)
-    v0 = v[k]
-    vp1 = value_along(v, k, i, 1, n, stride, bc)
-    dm = (v0 - vm1) / h
-    dp = (vp1 - v0) / h
-    if order == 2:
-        vm2 = value_along(v, k, i, -2, n, stride, bc)
-        vp2 = value_along(v, k, i, 2, n, stride, bc)
-        d2m = vm2 - 2.0 * vm1 + v0
-        d2c = vm1 - 2.0 * v0 + vp1
-        d2p = v0 - 2.0 * vp1 + vp2
-        dm += eno_pick(d2m, d2c) / (2.0 * h)
-        dp -= eno_pick(d2p, d2c) / (2.0 * h)
-    return dm, dp
+@njit(cache=True)
+def block_derivatives(v, k0, m, advance, idx, first, shape, spacing, lo, off, w, order, xs, ps, jumps):
+    """Coordinates, central gradient (D- + D+)/2 and half-jump (D+ - D-)/2 of V at the ``m`` consecutive
+    nodes starting at flat index k0 (multi-index ``idx``, advanced in place like an odometer over axes
+    >= ``first``; ``advance`` says whether to step before the first node).  ``off``/``w`` are the flattened
+    ``stencil_tables``; ``order`` 1 (first order) or 2 (ENO2)."""
+    n = shape.shape[0]
+    n_max = off.shape[0] // (10 * n)
+    for b in range(m):
+        k = k0 + b
+        if advance or b > 0:
+            d = n - 1
+            idx[d] += 1
+            while idx[d] == shape[d] and d > first:
+                idx[d] = 0
+                d -= 1
+                idx[d] += 1
+        for d in range(n):
+            h = spacing[d]
+            base = (d * n_max + idx[d]) * 10
+            xs[b, d] = lo[d] + idx[d] * h
+            v0 = v[k]
+            vm1 = w[base + 2] * v[k + off[base + 2]] + w[base + 3] * v[k + off[base + 3]]
+            vp1 = w[base + 6] * v[k + off[base + 6]] + w[base + 7] * v[k + off[base + 7]]
+            dm = (v0 - vm1) / h
+            dp = (vp1 - v0) / h
+            if order == 2:
+                vm2 = w[base] * v[k + off[base]] + w[base + 1] * v[k + off[base + 1]]
+                vp2 = w[base + 8] * v[k + off[base + 8]] + w[base + 9] * v[k + off[base + 9]]
+                d2c = vm1 - 2.0 * v0 + vp1
+                dm += eno_pick(vm2 - 2.0 * vm1 + v0, d2c) / (2.0 * h)
+                dp -= eno_pick(v0 - 2.0 * vp1 + vp2, d2c) / (2.0 * h)
+            ps[b, d] = 0.5 * (dm + dp)
+            jumps[b, d] = 0.5 * (dp - dm)

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from .grid import Grid
-from .schemes import BOUNDARIES, PERIODIC, one_sided
+from .schemes import BOUNDARIES, PERIODIC, block_derivatives, stencil_tables
 
 DISSIPATION = ("local", "global")
 
@@ -118,7 +118,7 @@ BLOCK = 512
 
 
 @njit(parallel=True, fastmath=True)
-def _sweep(v, base, out, v0, shape, strides, spacing, lo, bc, order, alpha_global, use_global, c_base, c_new, dt,
+def _sweep(v, base, out, v0, shape, spacing, lo, off, wts, order, alpha_global, use_global, c_base, c_new, dt,
            tube, ham, partials, aux):
     """out = c_base base + c_new (v + dt L(v)), then min with v0 if ``tube``; L the LF semi-discretisation."""
     n = shape.shape[0]
@@ -140,21 +140,8 @@ def _sweep(v, base, out, v0, shape, strides, spacing, lo, bc, order, alpha_globa
             idx[0] = o
         for start in range(0, inner, BLOCK):
             m = min(BLOCK, inner - start)
-            for b in range(m):
-                j = start + b
-                k = o * inner + j
-                if j > 0:  # odometer increment of the inner indices
-                    d = n - 1
-                    idx[d] += 1
-                    while idx[d] == shape[d] and d > first:
-                        idx[d] = 0
-                        d -= 1
-                        idx[d] += 1
-                for d in range(n):
-                    xs[b, d] = lo[d] + idx[d] * spacing[d]
-                    dm, dp = one_sided(v, k, idx[d], shape[d], strides[d], bc[d], spacing[d], order)
-                    ps[b, d] = 0.5 * (dm + dp)
-                    jumps[b, d] = 0.5 * (dp - dm)
+            block_derivatives(v, o * inner + start, m, start > 0, idx, first, shape, spacing, lo, off, wts, order,
+                              xs, ps, jumps)
             ham(xs[:m], ps[:m], aux, hs[:m])
             if not use_global:
                 partials(xs[:m], aux, alphas[:m])
@@ -278,7 +265,8 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     stage = np.empty_like(v)
     snapshot = v.copy()
     use_global = settings.dissipation == "global"
-    args = (v_terminal, shape, strides, spacing, lo, bc, settings.space_order, alpha_global, use_global)
+    off, wts = (t.reshape(-1) for t in stencil_tables(grid.shape, strides, bc))
+    args = (v_terminal, shape, spacing, lo, off, wts, settings.space_order, alpha_global, use_global)
 
     bar = None
     if progress:

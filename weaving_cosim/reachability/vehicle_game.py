@@ -3,20 +3,23 @@
 The robot's term h(q) = max_{delta, Fx} q . (dUx, dUy, dr), q = (p3, p4, p6), is the support function of
 the achievable-acceleration set at the node's (Ux, Uy, r), which takes n_Ux n_Uy n_r distinct values on
 the grid (729 on the paper's grid).  Without the steer terms the optimal steering is +-delta_max
-(``game``), so h = max(h+, h-), h+- the support functions of the two steering branches (curves in Fx);
-each is convex and positively homogeneous, and smooth where h itself has a kink (the switch of the
-steering sign).  Each branch is tabulated per (Ux, Uy, r) over directions: a cube map with
+(``game``), so h = max(h+, h-), h+- the support functions of the two steering branches (curves in Fx),
+each convex and positively homogeneous (keeping the branches apart keeps the steering switch exact).
+Each branch is tabulated per (Ux, Uy, r) over directions: a cube map with
 ``DIRECTION_RES`` x ``DIRECTION_RES`` squares per face; at every square corner q_c (a point on the cube's
 surface) the table holds the branch maximiser a_c (``game.fx_branch_and_bound``, certified over Fx) and
-the certified upper value h_c >= h+-(q_c).  A node evaluates the 4 corners x 2 branches of its square:
+the certified upper value h_c >= h+-(q_c).  A node evaluates the corners x 2 branches of its square:
 
     H_table(q) = max_{c, branch} q . a_c    (achievable accelerations: H_table <= h(q), never optimistic)
     h(q) <= max_branch sum_c w_c h_c        (q / |q|_inf = sum_c w_c q_c, w_c >= 0 bilinear; sublinearity)
 
 so the per-node error h - H_table is certified by the difference; ``RobotTable.gap`` holds its maximum
 per unit |q| over a 9 x 9 sample of each square (concave in w, so the sample can slightly understate the
-supremum).  With ``steer_terms=True`` both "branches" hold the sampled-steering optimum of
-``game.robot_input_kernel`` and the bound is not certified.
+supremum).  That certificate is loose where h+- have kinks (flat pieces of a curve's hull, where the
+maximiser jumps along the curve): about 0.47 per unit |q| on the paper's grid at ``DIRECTION_RES`` 12,
+while the error measured against the branch and bound at random directions is about 0.02 per unit |q|
+(``tests/test_hji_vehicle.py``).  With ``steer_terms=True`` both "branches" hold the sampled-steering
+optimum of ``game.robot_input_kernel`` and the bound is not certified.
 
 The human's term is the closed form of ``game.human_input_kernel``.  Partial bounds |dH/dp_i| <= |f_i|:
 exact for the kinematic rows, omega_max + |r| for dpsi, a_max for dv_H, and h(+-e_i) for the robot's rows.
@@ -114,7 +117,10 @@ def _table_gap(points, upper, res):
 
 @njit(cache=True, inline="always")
 def robot_support(q0, q1, q2, points, c, res):
-    """Tabulated max q . a over the 4 corners x 2 branches of the cube-map square containing q = (p3, p4, p6)."""
+    """Tabulated max q . a over the corners x 2 branches of the cube-map square containing q = (p3, p4, p6).
+
+    A q on a grid line of the face uses the corners of both squares it borders, so the lookup commutes
+    with the game's mirror symmetry (every corner is an achievable point, so more corners only help)."""
     b0, b1, b2 = abs(q0), abs(q1), abs(q2)
     if b0 >= b1 and b0 >= b2:
         axis, big, e1, e2, lead = 0, b0, q1, q2, q0
@@ -125,14 +131,16 @@ def robot_support(q0, q1, q2, points, c, res):
     if big == 0.0:
         return 0.0
     face = 2 * axis + (1 if lead < 0.0 else 0)
-    i = min(int((e1 / big + 1.0) * 0.5 * res), res - 1)
-    j = min(int((e2 / big + 1.0) * 0.5 * res), res - 1)
+    s = (e1 / big + 1.0) * 0.5 * res
+    t = (e2 / big + 1.0) * 0.5 * res
+    i_lo, i_hi = max(int(math.ceil(s)) - 1, 0), min(int(math.floor(s)) + 1, res)
+    j_lo, j_hi = max(int(math.ceil(t)) - 1, 0), min(int(math.floor(t)) + 1, res)
     best = -math.inf
     for b in range(2):
-        for di in range(2):
-            for dj in range(2):
-                val = (q0 * points[c, b, face, i + di, j + dj, 0] + q1 * points[c, b, face, i + di, j + dj, 1]
-                       + q2 * points[c, b, face, i + di, j + dj, 2])
+        for i in range(i_lo, i_hi + 1):
+            for j in range(j_lo, j_hi + 1):
+                val = (q0 * points[c, b, face, i, j, 0] + q1 * points[c, b, face, i, j, 1]
+                       + q2 * points[c, b, face, i, j, 2])
                 if val > best:
                     best = val
     return best

@@ -1,0 +1,162 @@
+"""Grid, finite-difference schemes and the level-set solver on problems with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from weaving_cosim.reachability import Grid, SolverSettings, solve
+from weaving_cosim.reachability.air3d import Air3D, air3d_grid
+from weaving_cosim.reachability.isotropic import IsotropicGame
+from weaving_cosim.reachability.schemes import EXTRAPOLATE, NEUMANN, PERIODIC, block_derivatives, stencil_tables
+
+GAME = IsotropicGame(robot_speed=0.5, human_speed=1.0, radius=1.0)
+
+
+def test_grid_maps_and_validation():
+    g = Grid((0.0, -1.0), (1.0, 1.0), (11, 8), (False, True), ("a", "b"))
+    np.testing.assert_allclose(g.spacing, [0.1, 0.25])
+    np.testing.assert_allclose(g.axis(1), [-1, -0.75, -0.5, -0.25, 0, 0.25, 0.5, 0.75])
+    assert g.size == 88 and list(g.strides) == [8, 1]
+    assert g.states().shape == (11, 8, 2)
+    np.testing.assert_allclose(g.fractional_index([0.35, 1.0]), [3.5, 0.0])  # periodic wrap of hi
+    assert g.nearest_index([[0.33, -0.2]])[0][0] == 3
+    assert g.contains([[0.5, 7.0], [1.2, 0.0]]).tolist() == [True, False]
+    assert Grid.from_dict(g.to_dict()) == g
+    with pytest.raises(ValueError, match="hi > lo"):
+        Grid((0.0,), (0.0,), (5,))
+    with pytest.raises(ValueError, match="3 axes"):
+        Grid((0, 0), (1, 1), (3, 3, 3))
+    with pytest.raises(ValueError, match="size >= 2"):
+        Grid((0,), (1,), (1,))
+    with pytest.raises(ValueError, match="finite"):
+        Grid((0, -np.inf), (1, 1), (3, 3))
+
+
+def derivatives(v, shape, codes, spacing, order):
+    """(D-, D+) at every node through the solver's stencil kernel (one block over the whole grid)."""
+    n, size = len(shape), int(np.prod(shape))
+    strides = [int(np.prod(shape[i + 1:])) for i in range(n)]
+    off, w = stencil_tables(shape, strides, codes)
+    xs, ps, jumps = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
+    block_derivatives(np.asarray(v, dtype=np.float64).ravel(), 0, size, False, np.zeros(n, dtype=np.int64), 0,
+                      np.asarray(shape), np.asarray(spacing, dtype=float), np.zeros(n), off.ravel(), w.ravel(),
+                      order, xs, ps, jumps)
+    return ps - jumps, ps + jumps, xs
+
+
+def test_one_sided_differences_and_ghosts():
+    h = 0.5
+    x = np.arange(6) * h
+    dm, dp, xs = derivatives(x**2, (6,), (EXTRAPOLATE,), (h,), 2)  # ENO2 is exact on quadratics inside
+    np.testing.assert_allclose(xs[:, 0], x)
+    np.testing.assert_allclose(dm[2:4, 0], 2 * x[2:4])
+    np.testing.assert_allclose(dp[2:4, 0], 2 * x[2:4])
+    dm, dp, _ = derivatives(x**2, (6,), (EXTRAPOLATE,), (h,), 1)  # first order is off by h
+    np.testing.assert_allclose(dm[1:, 0], 2 * x[1:] - h)
+    np.testing.assert_allclose(dp[:-1, 0], 2 * x[:-1] + h)
+    lin = np.array([1.0, 3.0, 5.0])  # ghosts: linear extrapolation keeps the slope, Neumann kills it
+    dm, dp, _ = derivatives(lin, (3,), (EXTRAPOLATE,), (1.0,), 2)
+    np.testing.assert_allclose(dm[:, 0], 2.0)
+    np.testing.assert_allclose(dp[:, 0], 2.0)
+    dm, dp, _ = derivatives(lin, (3,), (NEUMANN,), (1.0,), 1)
+    assert dm[0, 0] == 0.0 and dp[2, 0] == 0.0
+    dm, dp, _ = derivatives(lin, (3,), (PERIODIC,), (1.0,), 1)
+    assert dm[0, 0] == -4.0 and dp[2, 0] == -4.0
+    # 2-D: the stencil follows each axis' stride; V = 3 a + b^2 on a 5 x 6 grid
+    a, b = np.meshgrid(np.arange(5.0), np.arange(6.0) * h, indexing="ij")
+    dm, dp, xs = derivatives(3 * a + b**2, (5, 6), (EXTRAPOLATE, EXTRAPOLATE), (1.0, h), 2)
+    np.testing.assert_allclose(dm[:, 0], 3.0)
+    np.testing.assert_allclose(dp[:, 0], 3.0)
+    inner = ((xs[:, 1] > h) & (xs[:, 1] < 4 * h))
+    np.testing.assert_allclose(dm[inner, 1], 2 * xs[inner, 1])
+
+
+def radius_error(shape, lo, hi, order, horizon=1.0):
+    g = Grid(lo, hi, shape)
+    r = solve(g, GAME.dynamics(), GAME.terminal_value(g),
+              SolverSettings(space_order=order, time_order=order, horizon=horizon, tol=None))
+    exact = GAME.radius + (GAME.human_speed - GAME.robot_speed) * r.time
+    measure = (r.values <= 0).sum() * np.prod(g.spacing)
+    radius = measure / 2 if g.ndim == 1 else math.sqrt(measure / math.pi)
+    return abs(radius - exact), r, g
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_1d_and_2d_zero_level_converges_under_refinement(order):
+    e1 = [radius_error((n,), (-3.0,), (3.0,), order)[0] for n in (61, 121, 241)]
+    e2 = [radius_error((n, n), (-3.0, -3.0), (3.0, 3.0), order)[0] for n in (41, 81, 161)]
+    for e in (e1, e2):
+        assert e[-1] < e[0] and e[-1] < 0.025
+    # away from the kink at the origin V matches the closed form
+    err, r, g = radius_error((161, 161), (-3.0, -3.0), (3.0, 3.0), order)
+    far = np.linalg.norm(g.states(), axis=-1) > 1.0
+    assert np.abs(r.values - GAME.exact(g, r.time))[far].max() < (0.06 if order == 1 else 0.03)
+
+
+def test_second_order_beats_first_order_in_2d():
+    assert radius_error((81, 81), (-3.0, -3.0), (3.0, 3.0), 2)[0] < radius_error((81, 81), (-3.0, -3.0), (3.0, 3.0), 1)[0]
+
+
+def test_global_lax_friedrichs_and_tube():
+    g = Grid((-3.0, -3.0), (3.0, 3.0), (61, 61))
+    v0 = GAME.terminal_value(g)
+    a = solve(g, GAME.dynamics(), v0, SolverSettings(dissipation="global", horizon=0.5, tol=None))
+    assert (a.values <= v0).all()
+    assert radius_error((61, 61), (-3.0, -3.0), (3.0, 3.0), 2, 0.5)[0] < 0.05
+
+
+def test_convergence_stop_and_record():
+    # a game where nothing moves converges at the first check
+    still = IsotropicGame(robot_speed=0.999999, human_speed=1.0)
+    g = Grid((-2.0,), (2.0,), (41,))
+    r = solve(g, still.dynamics(), still.terminal_value(g), SolverSettings(horizon=10.0, tol=1e-3, check_every=0.5))
+    assert r.converged and r.time == pytest.approx(0.5, abs=r.dt) and len(r.history) == 1
+    r = solve(g, GAME.dynamics(), GAME.terminal_value(g), SolverSettings(horizon=1.0, tol=1e-3, check_every=0.5))
+    assert not r.converged and r.time == pytest.approx(1.0)
+    assert set(r.record()) >= {"time", "steps", "dt", "converged", "history"}
+
+
+def air3d_volume(shape, order):
+    game, g = Air3D(), air3d_grid(shape)
+    r = solve(g, game.dynamics(), game.terminal_value(g),
+              SolverSettings(space_order=order, time_order=order, horizon=2.8, tol=None))
+    return (r.values <= 0).sum() * np.prod(g.spacing), r, g
+
+
+def test_air3d_matches_higher_resolution_and_published_shape():
+    coarse, r, g = air3d_volume((41, 32, 40), 2)
+    fine, _, _ = air3d_volume((61, 48, 60), 2)
+    assert abs(coarse - fine) / fine < 0.03
+    # published shape (Mitchell et al. 2005, fig. 3): symmetric in y -> -y, psi -> -psi; reaches further
+    # ahead of the evader (x > 0) than behind; contains the capture circle
+    v = r.values
+    np.testing.assert_allclose(v, v[:, ::-1, :][:, :, (-np.arange(40)) % 40], atol=0.05)
+    x = g.axis(0)
+    unsafe = (v <= 0).any(axis=(1, 2))
+    assert x[unsafe].max() > 12 and x[unsafe].min() > -6 + 1e-9 and abs(x[unsafe].min()) < x[unsafe].max()
+    assert (v[np.hypot(*np.meshgrid(x, g.axis(1), indexing="ij")) <= 5] <= 0).all()
+
+
+@pytest.mark.slow
+def test_air3d_reference_volume_at_high_resolution():
+    coarse, _, _ = air3d_volume((51, 40, 50), 2)
+    fine, _, _ = air3d_volume((151, 120, 150), 2)
+    assert abs(coarse - fine) / fine < 0.02
+
+
+def test_solver_rejects_bad_input():
+    g = Grid((-1.0, -1.0), (1.0, 1.0), (11, 11))
+    dyn = GAME.dynamics()
+    with pytest.raises(ValueError, match="shape"):
+        solve(g, dyn, np.zeros((11, 10)))
+    with pytest.raises(ValueError, match="finite"):
+        solve(g, dyn, np.full((11, 11), np.nan))
+    with pytest.raises(ValueError, match="boundary"):
+        solve(g, dyn, GAME.terminal_value(g), boundary=("extrapolate",))
+    with pytest.raises(ValueError, match="space_order"):
+        SolverSettings(space_order=3)
+    with pytest.raises(ValueError, match="dissipation"):
+        SolverSettings(dissipation="none")
+    with pytest.raises(ValueError, match="cfl"):
+        SolverSettings(cfl=1.5)

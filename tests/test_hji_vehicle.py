@@ -1,0 +1,166 @@
+"""The vehicle game's value function on the coarse preset: tube property, shape, symmetry, closed loop,
+velocity faces, and the cache file."""
+
+import numpy as np
+import pytest
+
+from weaving_cosim.reachability import (PRESETS, ValueFunction, VehicleGame, build_value_function, cache_path,
+                                        optimal_robot_input, relative_dynamics, terminal_value,
+                                        worst_case_human_input)
+from weaving_cosim.reachability import build as build_module
+from weaving_cosim.reachability.cache_file import read_value_file
+from weaving_cosim.reachability.game import solve_game
+from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
+from weaving_cosim.vehicles import X1
+from weaving_cosim.vehicles.integrate import rk4
+
+
+@pytest.fixture(scope="session")
+def coarse(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("hji_cache")
+    path = build_value_function("coarse", cache_dir=folder, progress=False)
+    return path, ValueFunction.load(path)
+
+
+def test_tube_property_and_velocity_faces(coarse):
+    _, vf = coarse
+    v0 = VehicleGame().terminal_value(vf.grid)
+    assert (vf.values <= v0 + 1e-6).all()  # V(t) = min(V(t), V0)
+    # Neumann faces on Ux and v_H: no value below the terminal minimum (plain extrapolation gave ~ -11)
+    assert vf.values.min() >= v0.min() - 1e-3
+    for axis in (3, 5):
+        face = np.take(vf.values, 0, axis=axis)
+        assert face.min() >= v0.min() - 1e-3
+    assert 0.05 < np.mean(vf.values <= 0) < 0.5
+
+
+def test_slices_match_reference_solves_and_paper_shape(coarse):
+    _, vf = coarse
+    ys = np.array([3.4, 4.3, 5.0])
+    states = np.stack(np.broadcast_arrays(0.0, ys, 0.0, 8.0, 0.0, 8.0, 0.0), -1)
+    # independent hj_reachability brute-force reference (stack-facts.md section 3): about 0.05-0.09,
+    # 0.83-0.87, 1.44-1.48 at second/third order
+    np.testing.assert_allclose(vf.evaluate(states).value, [0.07, 0.85, 1.46], atol=0.12)
+    # unsafe to be just behind a slower car: the human 6 m ahead at 4 m/s is worse than 6 m behind
+    ahead, behind = vf.evaluate(np.array([[6.0, 0, 0, 8, 0, 4, 0], [-6.0, 0, 0, 8, 0, 4, 0]])).value
+    assert ahead < behind - 0.5
+    # the unsafe set of a slower human reaches further ahead than behind (pear shape)
+    xs = np.linspace(-15, 15, 301)
+    line = vf.evaluate(np.stack(np.broadcast_arrays(xs, 0.0, 0.0, 8.0, 0.0, 5.0, 0.0), -1)).value
+    unsafe = xs[line <= 0]
+    assert unsafe.max() > -unsafe.min() + 0.5
+    # V grows with lateral separation at equal speeds
+    lateral = vf.evaluate(np.stack(np.broadcast_arrays(0.0, np.linspace(2, 5, 7), 0.0, 8.0, 0.0, 8.0, 0.0), -1)).value
+    assert (np.diff(lateral) > 0).all()
+
+
+def test_mirror_symmetry(coarse):
+    _, vf = coarse
+    v = vf.values
+    mirrored = v[:, ::-1, ::-1, :, ::-1, :, ::-1]  # (x, -y, -psi, Ux, -Uy, v, -r)
+    assert np.abs(v - mirrored).mean() < 1e-3 and np.abs(v - mirrored).max() < 0.05
+
+
+def test_robot_table_is_conservative_and_accurate():
+    ux, uy, r = np.array([3.0, 8.0]), np.array([-1.0, 0.5]), np.array([-0.5, 0.0])
+    table = robot_table(ux, uy, r)
+    rng = np.random.default_rng(0)
+    for c in range(8):
+        x = np.array([0, 0, 0, ux[c // 4], uy[(c // 2) % 2], 8.0, r[c % 2]])
+        for q in rng.normal(size=(20, 3)):
+            grad = np.array([0, 0, 0, q[0], 0, 0, 0.0])
+            grad[[3, 4, 6]] = q
+            sol = solve_game(grad, x)
+            best = relative_dynamics(x, sol.robot, [0, 0], steer_terms=False)[[3, 4, 6]] @ q
+            tab = robot_support(q[0], q[1], q[2], table.points, c, table.res)
+            assert tab <= best + sol.gap + 1e-9  # tabulated points are achievable
+            assert best - tab <= 0.05 * np.linalg.norm(q)
+    assert table.certified and (table.gap > 0).all()
+
+
+def test_closed_loop_optimal_control_keeps_v_up(coarse):
+    """Optimal robot control vs worst-case human, simulated through relative_dynamics (RK4, 10 ms)."""
+    _, vf = coarse
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([-8, -4, -0.3, 5, -0.3, 5, -0.2]), np.array([8, 4, 0.3, 10, 0.3, 10, 0.2])
+    cand = lo + (hi - lo) * rng.random((3000, 7))
+    value = vf.evaluate(cand).value
+    starts = cand[(value > 0.05) & (value < 0.6)][:12]
+    drag = X1.drag_0 + X1.drag_1 * starts[:, 3]
+
+    def run(controller):
+        drops, collided = [], 0
+        for x0 in starts:
+            x, v_start, v_min, sep = x0.copy(), float(vf.evaluate(x0).value), np.inf, np.inf
+            for _ in range(100):
+                q = vf.evaluate(x)
+                u_h = worst_case_human_input(q.gradient, x)
+                x = rk4(lambda s: relative_dynamics(s, controller(q.gradient, x), u_h, steer_terms=False), x, 0.01)
+                sep = min(sep, float(terminal_value(x)))
+                if not vf.evaluate(x).in_grid:
+                    break
+                v_min = min(v_min, float(vf.evaluate(x).value))
+            drops.append(v_start - v_min)
+            collided += sep <= 0
+        return np.array(drops), collided
+
+    opt_drop, opt_hits = run(lambda g, x: optimal_robot_input(g, x))
+    passive_drop, passive_hits = run(lambda g, x: np.array([0.0, X1.drag_0 + X1.drag_1 * x[3]]))
+    assert np.median(opt_drop) < 0.1 and np.median(passive_drop) > 1.0
+    assert opt_hits <= 3 and passive_hits >= 8
+    assert len(starts) == 12 and drag.shape == (12,)
+
+
+def test_cache_hit_mismatch_and_corruption(coarse, tmp_path, monkeypatch):
+    path, vf = coarse
+    # a second call is a cache hit (no solve)
+    monkeypatch.setattr(build_module, "solve", lambda *a, **k: pytest.fail("solved again"))
+    assert build_value_function("coarse", cache_dir=path.parent, progress=False) == path
+    assert vf.params == X1 and vf.steer_terms is False and vf.metadata["solver"]["space_order"] == 2
+    with pytest.raises(ValueError, match=r"params\.mu: file 0\.92, expected 0\.5"):
+        ValueFunction.load(path, params=VehicleGame().params.__class__(**{**X1.to_dict(), "mu": 0.5}))
+    with pytest.raises(ValueError, match="steer_terms: file False, expected True"):
+        ValueFunction.load(path, steer_terms=True)
+    data = bytearray(path.read_bytes())
+    bad = tmp_path / "flipped.npz"
+    data[len(data) // 2] ^= 0xFF
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=f"{bad}.*(checksum|corrupted)"):
+        ValueFunction.load(bad)
+    short = tmp_path / "short.npz"
+    short.write_bytes(path.read_bytes()[: len(data) // 3])
+    with pytest.raises(ValueError, match=f"{short}.*truncated or corrupted"):
+        read_value_file(short)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        read_value_file(tmp_path / "missing.npz")
+
+
+def test_interrupted_build_leaves_no_file(tmp_path, monkeypatch):
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(build_module, "solve", interrupted)
+    monkeypatch.setattr(VehicleGame, "table", lambda self, grid: None)
+    monkeypatch.setattr(VehicleGame, "dynamics", lambda self, grid, table=None: None)
+    with pytest.raises(KeyboardInterrupt):
+        build_value_function("coarse", cache_dir=tmp_path, progress=False)
+    assert list(tmp_path.iterdir()) == []
+    # and an interrupted write leaves neither the file nor its temporary
+    from weaving_cosim.reachability import cache_file
+
+    monkeypatch.setattr(cache_file.np, "savez", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        cache_file.write_value_file(tmp_path / "v.npz", np.zeros((2, 2), np.float32), {"grid": {"shape": [2, 2]}})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_build_inputs_are_validated(tmp_path):
+    with pytest.raises(ValueError, match="unknown grid preset"):
+        build_value_function("huge", cache_dir=tmp_path)
+    with pytest.raises(ValueError, match="7 sizes"):
+        build_value_function((9, 9, 7), cache_dir=tmp_path)
+    with pytest.raises(ValueError, match="VehicleGame"):
+        build_value_function("coarse", game="x", cache_dir=tmp_path)
+    assert cache_path("coarse", cache_dir=tmp_path) != cache_path("paper", cache_dir=tmp_path)
+    assert cache_path("coarse", VehicleGame(steer_terms=True), cache_dir=tmp_path) != cache_path("coarse", cache_dir=tmp_path)
+    assert set(PRESETS) == {"coarse", "medium", "paper"} and PRESETS["paper"].grid.size == 9_979_281
