@@ -3,7 +3,9 @@ closed loop on the scripted swerve scenario, split by whether the HJI constraint
 
     .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|coarse] [--repeats 3]
 
-``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms.
+``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms
+of wall time (``StepInfo`` split) and of the calling thread's CPU time for the whole step (immune to
+preemption by other processes on a loaded machine; OSQP and the kernels run in the calling thread).
 """
 
 from __future__ import annotations
@@ -36,19 +38,30 @@ def main() -> None:
         vf = AnalyticValueFunction()
     warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0))  # compile / warm the numba caches
     simulate_closed_loop(warm, [0, 0, 0, args.speed, 0, 0], [[0, 3.7, 0, args.speed]], duration=0.5)
-    infos = []
+    infos, cpu = [], []
     start = time.perf_counter()
     for _ in range(args.repeats):
         ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 10.0))
+        step = ctrl.step
+
+        def timed_step(*a, step=step):
+            c0 = time.thread_time_ns()
+            out = step(*a)
+            cpu.append((time.thread_time_ns() - c0) * 1e-6)
+            return out
+
+        ctrl.step = timed_step
         res = simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], [[0.0, 3.7, 0.0, args.speed]], duration=7.0,
                                    human_policy=swerve, progress=True)
         infos += res.infos
+    cpu = np.asarray(cpu)
     wall = time.perf_counter() - start
     active = np.array([i.constrained.any() for i in infos])
     fields = ("total_time", "linearise_time", "safety_time", "update_time", "solve_time")
     print(f"SafeMPC.step, value function: {args.vf}, {len(infos)} steps ({active.sum()} with the HJI constraint "
           f"active), closed-loop wall {wall:.1f} s")
-    print(f"{'':10s}" + "".join(f"{f.replace('_time', ''):>22s}" for f in fields) + f"{'iterations':>16s}")
+    print(f"{'':10s}" + "".join(f"{f.replace('_time', ''):>22s}" for f in fields) + f"{'iterations':>16s}"
+          + f"{'thread CPU (total)':>24s}")
     for label, mask in (("inactive", ~active), ("active", active), ("all", np.ones_like(active))):
         if not mask.any():
             continue
@@ -58,6 +71,7 @@ def main() -> None:
             row += f"{np.median(x):10.3f} / {np.percentile(x, 99):7.3f} ms"
         it = np.array([i.iterations for i, m in zip(infos, mask) if m])
         row += f"{np.median(it):8.0f} / {np.percentile(it, 99):5.0f}"
+        row += f"{np.median(cpu[mask]):10.3f} / {np.percentile(cpu[mask], 99):7.3f} ms"
         print(row)
     print("(median / p99; modes:", {m: sum(i.mode == m for i in infos) for m in {i.mode for i in infos}}, ")")
 
