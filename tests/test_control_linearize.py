@@ -88,3 +88,20 @@ def test_hji_constraint_is_the_exact_linearisation_of_grad_v_dot_f():
                 assert m[0, j] == pytest.approx((gf(ur + d) - gf(ur - d)) / (2 * h), rel=1e-5, abs=1e-9)
             jac = body_control_jacobian(x[3], x[4], x[6], ur, X1, steer_terms)
             np.testing.assert_allclose(m[0], g[[3, 4, 6]] @ jac, rtol=1e-12, atol=1e-15)
+
+
+def test_worst_case_rows_kernel_uses_the_games_worst_case_human():
+    from weaving_cosim.control.safety import worst_case_rows_kernel
+    from weaving_cosim.reachability.game import worst_case_human_input
+    from weaving_cosim.vehicles import X1_HUMAN
+    rng = np.random.default_rng(4)
+    x = np.column_stack([rng.uniform(-10, 10, 30), rng.uniform(-4, 4, 30), rng.uniform(-1, 1, 30),
+                         rng.uniform(3, 12, 30), rng.uniform(-1, 1, 30), rng.uniform(3, 12, 30),
+                         rng.uniform(-0.5, 0.5, 30)])
+    g = rng.normal(size=(30, 7))
+    ur = np.array([0.05, -2000.0])
+    m, b = np.empty((30, 2)), np.empty(30)
+    worst_case_rows_kernel(x, g, ur, X1.packed(), X1_HUMAN.packed(), False, m, b)
+    m_ref, b_ref = hji_constraint(x, g, ur, worst_case_human_input(g, x, X1_HUMAN), X1, False)
+    np.testing.assert_array_equal(m, m_ref)
+    np.testing.assert_array_equal(b, b_ref)

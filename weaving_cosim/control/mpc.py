@@ -23,11 +23,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numba import njit
 
-from ..reachability.game import optimal_robot_input, worst_case_human_input
+from ..reachability.game import optimal_robot_input
 from ..reachability.relative_dynamics import relative_state
-from ..vehicles.params import X1, VehicleParams
+from ..vehicles.params import X1, HumanLimits, VehicleParams
 from .qp import TrackingQP
-from .safety import hji_rows_kernel
+from .safety import worst_case_rows_kernel
 from .settings import MPCSettings, node_times
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
 
@@ -370,7 +370,11 @@ class SafeMPC(TrackingMPC):
                 raise ValueError(f"value_function needs .{attr} (see reachability.value_function.ValueFunction)")
         if not isinstance(value_function.params, VehicleParams):
             raise ValueError("value_function.params must be the VehicleParams the value function was solved with")
+        if not isinstance(value_function.human_limits, HumanLimits):
+            raise ValueError("value_function.human_limits must be the HumanLimits the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
+        self._vf_params = value_function.params.packed()
+        self._vf_limits = value_function.human_limits.packed()
 
     def _capped_lower(self, m: np.ndarray, b: np.ndarray, u_prev: np.ndarray, ux: float) -> np.ndarray:
         """Row lower bounds (k, n_hji_steps): -b, capped at M u_prev + reach_fraction (best_j - M u_prev),
@@ -405,10 +409,9 @@ class SafeMPC(TrackingMPC):
         vf = self.value_function
         grad = np.ascontiguousarray(np.asarray(query.gradient, dtype=float)[idx])
         xr = np.ascontiguousarray(x_rel[idx])
-        u_h = np.ascontiguousarray(worst_case_human_input(grad, xr, vf.human_limits).reshape(-1, 2))
         m = np.empty((idx.size, 2))
         b = np.empty(idx.size)
-        hji_rows_kernel(xr, grad, u_h, u_prev, vf.params.packed(), bool(vf.steer_terms), m, b)
+        worst_case_rows_kernel(xr, grad, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), m, b)
         lower = self._capped_lower(m, b, u_prev, float(x_rel[idx[0], 3]))
         n_j = self.settings.n_hji_steps
         self._shortfall = np.zeros(values.shape[0])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..reachability.game import human_input_kernel
 from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..vehicles._checks import as_batch
 from ..vehicles.params import X1, VehicleParams
@@ -21,23 +22,36 @@ from .linearize import body_accel_jacobian
 
 
 @njit(cache=True)
+def _row(x, g, omega, accel, u_r, p, steer_terms, jac):
+    """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel)."""
+    f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1], omega, accel, p,
+                                 steer_terms)
+    body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
+    m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
+    m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
+    gf = 0.0
+    for i in range(7):
+        gf += g[i] * f[i]
+    return m0, m1, gf - m0 * u_r[0] - m1 * u_r[1]
+
+
+@njit(cache=True)
 def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
     """M (k, 2) and b (k,) for k (state, gradient, human input) triples and one robot control u_r (2,)."""
     jac = np.empty((3, 5))
     for k in range(x_rel.shape[0]):
-        x = x_rel[k]
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, jac)
+
+
+@njit(cache=True)
+def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
+    """As ``hji_rows_kernel`` with u_H* = ``reachability.game.human_input_kernel`` (the kernel behind
+    ``worst_case_human_input``); ``lim`` is ``HumanLimits.packed()``."""
+    jac = np.empty((3, 5))
+    for k in range(x_rel.shape[0]):
         g = grad[k]
-        f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1],
-                                     u_h[k, 0], u_h[k, 1], p, steer_terms)
-        body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
-        m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
-        m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
-        gf = 0.0
-        for i in range(7):
-            gf += g[i] * f[i]
-        m_out[k, 0] = m0
-        m_out[k, 1] = m1
-        b_out[k] = gf - m0 * u_r[0] - m1 * u_r[1]
+        omega, accel = human_input_kernel(g[2], g[5], x_rel[k, 5], lim)
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac)
 
 
 def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):
