@@ -168,8 +168,8 @@ def test_headline_safe_mpc_keeps_v_above_floor_tracking_does_not():
 def test_headline_switching_deviates_more_than_safe_mpc_in_the_papers_simulation():
     """As in the paper's simulated comparison (the switching input applied without slew limiting):
     mean |e| of switching is more than twice SafeMPC's (measured 1.80 m vs 0.71 m), and its V falls
-    lower (-0.34 vs -0.05).  With the slew-limited actuator the two deviate alike here (measured 0.64 m vs 0.71 m; with the
-    coarse HJI cache switching deviates 2x more there, see test_control_hji_coarse.py)."""
+    lower (-0.34 vs -0.05).  With the slew-limited actuator the two deviate alike here (measured 0.64 m
+    vs 0.71 m; with the coarse HJI cache switching deviates 2x more there, see test_control_hji_coarse.py)."""
     safe = run_swerve(SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 10.0)), steer_slew=False)
     switch = run_swerve(SwitchingController(VF, NominalTrajectory.arc(8.0, 0.0, 10.0), slew_limit=False),
                         steer_slew=False)
