@@ -5,12 +5,15 @@ succeeds when the weave completes (robot within 0.5 m of its goal lane centre in
 no collision (our box check or SUMO's) and without leaving the road.
 
     .venv/bin/python benchmarks/bench_planner_sumo.py [--scenario sumo_scenarios/scenarios/merge_swap.toml]
-        [--runs 50] [--demand medium] [--controller safe] [--out results.csv]
+        [--runs 50] [--demand medium] [--controller safe] [--human-params fitted.json] [--out results.csv]
+
+``--human-params`` takes the JSON written by ``bench_planner_fit.py`` (a calibrated human model).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -25,6 +28,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--demand", default="medium")
     ap.add_argument("--controller", default=None, help="override robot.controller")
+    ap.add_argument("--human-params", default=None, help="JSON of HumanModelParams for the planner")
     ap.add_argument("--out", default=None, help="CSV of per-run summaries (written atomically)")
     args = ap.parse_args()
 
@@ -32,9 +36,18 @@ def main() -> None:
     from tqdm import tqdm
 
     from weaving_cosim.cosim.loop import run_scenario
+    from weaving_cosim.cosim.network import build_network
+    from weaving_cosim.cosim.road import load_network_map
+    from weaving_cosim.planning import HumanModelParams, InteractionPlanner, PlannerSettings
     from weaving_cosim.scenario import load_scenario, scenario_from_dict
 
     base = load_scenario(args.scenario)
+    settings = PlannerSettings()
+    if args.human_params:
+        with open(args.human_params) as fh:
+            raw = json.load(fh)
+        settings = PlannerSettings(human=HumanModelParams(**{k: tuple(v) if k == "prior" else v for k, v in raw.items()}))
+    road = load_network_map(build_network(base.sumo.network)).road
     rows = []
     tic = time.perf_counter()
     for seed in tqdm(range(args.first_seed, args.first_seed + args.runs), desc="seeded runs", unit="run"):
@@ -44,7 +57,9 @@ def main() -> None:
         d["robot"]["planner"] = "interaction"
         if args.controller:
             d["robot"]["controller"] = args.controller
-        s = run_scenario(scenario_from_dict(d, base.source)).summary
+        scenario = scenario_from_dict(d, base.source)
+        planner = InteractionPlanner(settings, road=road, goal_lane=scenario.robot.goal_lane)
+        s = run_scenario(scenario, planner=planner).summary
         ok = s["weave_completed"] and not s["collided"] and not s["sumo_collision"] and not s["off_road"]
         rows.append(dict(seed=seed, success=bool(ok), **{k: s.get(k) for k in (
             "weave_completed", "weave_time", "collided", "sumo_collision", "collision_with", "off_road",

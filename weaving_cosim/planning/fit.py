@@ -4,7 +4,9 @@ Each logged human track is one draw from the mixture: its intent i is fixed over
 pi_i.  E-step: responsibilities rho_i ∝ pi_i prod_k L_i(k) (``intent_filter.transition_log_likelihoods``).
 M-step: pi = mean rho; the behaviour parameters theta (a_yield, a_accel, merge_gap, lane_change_speed,
 careless_speed, obs_sigma_a, obs_sigma_vy) maximise sum_tracks sum_i rho_i sum_k log L_i(k; theta)
-(Nelder-Mead in log-parameters, the likelihood being piecewise in merge_gap).  The fitted residual stds
+- |log theta - log theta_0|^2 / (2 prior_log_std^2): a MAP estimate under a weak log-normal prior around
+the initial values, which keeps the parameters of intents the logs never show at their priors
+(bounded Nelder-Mead in log-parameters, the likelihood being piecewise in merge_gap).  The fitted residual stds
 are also the sampler's process noise (sigma_a, sigma_vy), which holds when logs are resampled at the
 planner's step ``dt``.
 
@@ -135,18 +137,21 @@ def _responsibilities(prior, ll):
 def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), columns: LogColumns = LogColumns(),
                     dt: float = 0.1, n_iter: int = 8, robot_goal_lane: int | None = None,
                     human_ids: Sequence[str] | None = None, length: float = X1.length,
-                    fit_prior: bool = True) -> FitResult:
+                    fit_prior: bool = True, prior_log_std: float = 1.0) -> FitResult:
     """Fit the intent mixture to ``logs`` (a DataFrame or a sequence of them, format in the module
     docstring) on ``road`` (a ``PlannerRoad`` or anything ``PlannerRoad.from_road`` reads)."""
     road = PlannerRoad.from_road(road)
     if not isinstance(n_iter, int) or n_iter < 1:
         raise ValueError(f"n_iter must be an int >= 1, got {n_iter!r}")
+    if not (math.isfinite(prior_log_std) and prior_log_std > 0):
+        raise ValueError(f"prior_log_std must be > 0, got {prior_log_std!r}")
     tracks = extract_tracks(logs, road, columns, dt, robot_goal_lane, human_ids)
     if not tracks:
         raise ValueError("no human track with enough observations in the logs")
     params = initial
     prior = params.prior_array()
-    x0 = np.log([max(getattr(params, f), 1e-3) for f in FITTED])
+    x_init = np.log([max(getattr(params, f), 1e-3) for f in FITTED])
+    x0, bounds = x_init.copy(), [(x - 5.0, x + 5.0) for x in x_init]
     for _ in range(n_iter):
         rho, _ = _responsibilities(prior, _track_logliks(params, tracks, road, length))
         if fit_prior:
@@ -155,9 +160,11 @@ def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), 
 
         def neg_q(x, rho=rho):
             trial = replace(params, **dict(zip(FITTED, np.exp(x))))
-            return -float((rho * _track_logliks(trial, tracks, road, length)).sum())
+            penalty = 0.5 * float((((x - x_init) / prior_log_std) ** 2).sum())
+            return penalty - float((rho * _track_logliks(trial, tracks, road, length)).sum())
 
-        res = minimize(neg_q, x0, method="Nelder-Mead", options={"maxiter": 400, "xatol": 1e-3, "fatol": 1e-3})
+        res = minimize(neg_q, x0, method="Nelder-Mead", bounds=bounds,
+                       options={"maxiter": 400, "xatol": 1e-3, "fatol": 1e-3})
         x0 = res.x
         fitted = dict(zip(FITTED, (float(v) for v in np.exp(x0))))
         params = replace(params, prior=tuple(float(p) for p in prior), sigma_a=fitted["obs_sigma_a"],
