@@ -5,7 +5,8 @@ succeeds when the weave completes (robot within 0.5 m of its goal lane centre in
 no collision (our box check or SUMO's) and without leaving the road.
 
     .venv/bin/python benchmarks/bench_planner_sumo.py [--scenario sumo_scenarios/scenarios/merge_swap.toml]
-        [--runs 50] [--demand medium] [--controller safe] [--human-params fitted.json] [--out results.csv]
+        [--runs 50] [--demand medium] [--controller safe] [--value-function analytic]
+        [--human-params fitted.json] [--out results.csv]
 
 ``--human-params`` takes the JSON written by ``bench_planner_fit.py`` (a calibrated human model).
 """
@@ -28,6 +29,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--demand", default="medium")
     ap.add_argument("--controller", default=None, help="override robot.controller")
+    ap.add_argument("--value-function", default=None, help="override value_function.path ('analytic', 'auto', a file)")
     ap.add_argument("--human-params", default=None, help="JSON of HumanModelParams for the planner")
     ap.add_argument("--out", default=None, help="CSV of per-run summaries (written atomically)")
     args = ap.parse_args()
@@ -57,6 +59,8 @@ def main() -> None:
         d["robot"]["planner"] = "interaction"
         if args.controller:
             d["robot"]["controller"] = args.controller
+        if args.value_function:
+            d["value_function"]["path"] = args.value_function
         scenario = scenario_from_dict(d, base.source)
         planner = InteractionPlanner(settings, road=road, goal_lane=scenario.robot.goal_lane)
         s = run_scenario(scenario, planner=planner).summary

@@ -53,6 +53,17 @@ def test_recovers_the_generating_parameters_and_intents():
     assert np.allclose(p.prior, np.bincount(intents, minlength=4) / 40, atol=0.05)
 
 
+def test_parameters_of_unseen_intents_stay_at_their_prior():
+    """Only KEEP drivers in the logs: the MAP fit leaves a_yield / a_accel near the initial values."""
+    logs, intents = make_logs(n_runs=40, seed=11)
+    keep = [log for log, i in zip(logs, intents) if i == 2]
+    init = HumanModelParams(a_yield=2.0, a_accel=1.5)
+    res = fit_human_model(keep, ROAD, initial=init, n_iter=3)
+    assert res.params.prior[2] > 0.9
+    assert res.params.a_yield == pytest.approx(2.0, rel=0.3) and res.params.a_accel == pytest.approx(1.5, rel=0.3)
+    assert res.params.sigma_a == pytest.approx(TRUE.sigma_a, rel=0.2)
+
+
 def test_reads_high_rate_logs_with_gaps():
     logs, _ = make_logs(n_runs=6, rows_per_step=10, seed=8)
     logs[0].loc[200:260, ["human_x", "human_y", "human_psi", "human_v"]] = np.nan  # human out of sight
@@ -72,3 +83,5 @@ def test_malformed_logs_are_clear_errors():
         fit_human_model([logs[0][["t", "x", "y", "psi", "ux", "uy"]]], ROAD)
     with pytest.raises(ValueError, match="DataFrame"):
         fit_human_model([{"t": [0, 1]}], ROAD)
+    with pytest.raises(ValueError, match="prior_log_std"):
+        fit_human_model(logs, ROAD, prior_log_std=0.0)

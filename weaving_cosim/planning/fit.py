@@ -5,8 +5,10 @@ pi_i.  E-step: responsibilities rho_i ∝ pi_i prod_k L_i(k) (``intent_filter.tr
 M-step: pi = mean rho; the behaviour parameters theta (a_yield, a_accel, merge_gap, lane_change_speed,
 careless_speed, obs_sigma_a, obs_sigma_vy) maximise sum_tracks sum_i rho_i sum_k log L_i(k; theta)
 - |log theta - log theta_0|^2 / (2 prior_log_std^2): a MAP estimate under a weak log-normal prior around
-the initial values, which keeps the parameters of intents the logs never show at their priors
-(bounded Nelder-Mead in log-parameters, the likelihood being piecewise in merge_gap).  The fitted residual stds
+the initial values (bounded Nelder-Mead in log-parameters, the likelihood being piecewise in
+merge_gap).  A parameter is only fitted while the intents it shapes (``OWNERS``) explain at least
+``min_tracks`` tracks in all (sum of responsibilities): otherwise the mixture is degenerate (an unseen
+intent would be bent into a copy of a seen one) and the parameter keeps its initial value.  The fitted residual stds
 are also the sampler's process noise (sigma_a, sigma_vy), which holds when logs are resampled at the
 planner's step ``dt``.
 
@@ -27,11 +29,15 @@ import pandas as pd
 from scipy.optimize import minimize
 
 from ..vehicles.params import X1
-from .human_model import HumanModelParams
+from .human_model import ACCELERATE, CARELESS, KEEP, YIELD, HumanModelParams
 from .intent_filter import transition_log_likelihoods
 from .road import PlannerRoad
 
 FITTED = ("a_yield", "a_accel", "merge_gap", "lane_change_speed", "careless_speed", "obs_sigma_a", "obs_sigma_vy")
+OWNERS = {"a_yield": (YIELD,), "a_accel": (ACCELERATE,), "merge_gap": (YIELD, ACCELERATE),
+          "lane_change_speed": (YIELD, ACCELERATE), "careless_speed": (CARELESS,),
+          "obs_sigma_a": (YIELD, ACCELERATE, KEEP, CARELESS), "obs_sigma_vy": (YIELD, ACCELERATE, KEEP, CARELESS)}
+"""The intents whose behaviour each fitted parameter shapes."""
 
 
 @dataclass(frozen=True)
@@ -137,7 +143,7 @@ def _responsibilities(prior, ll):
 def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), columns: LogColumns = LogColumns(),
                     dt: float = 0.1, n_iter: int = 8, robot_goal_lane: int | None = None,
                     human_ids: Sequence[str] | None = None, length: float = X1.length,
-                    fit_prior: bool = True, prior_log_std: float = 1.0) -> FitResult:
+                    fit_prior: bool = True, prior_log_std: float = 1.0, min_tracks: float = 1.0) -> FitResult:
     """Fit the intent mixture to ``logs`` (a DataFrame or a sequence of them, format in the module
     docstring) on ``road`` (a ``PlannerRoad`` or anything ``PlannerRoad.from_road`` reads)."""
     road = PlannerRoad.from_road(road)
@@ -145,6 +151,8 @@ def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), 
         raise ValueError(f"n_iter must be an int >= 1, got {n_iter!r}")
     if not (math.isfinite(prior_log_std) and prior_log_std > 0):
         raise ValueError(f"prior_log_std must be > 0, got {prior_log_std!r}")
+    if not (math.isfinite(min_tracks) and min_tracks >= 0):
+        raise ValueError(f"min_tracks must be >= 0, got {min_tracks!r}")
     tracks = extract_tracks(logs, road, columns, dt, robot_goal_lane, human_ids)
     if not tracks:
         raise ValueError("no human track with enough observations in the logs")
@@ -157,18 +165,25 @@ def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), 
         if fit_prior:
             prior = np.maximum(rho.mean(axis=0), 1e-3)
             prior = prior / prior.sum()
+            params = replace(params, prior=tuple(float(p) for p in prior))
 
-        def neg_q(x, rho=rho):
+        counts = rho.sum(axis=0)
+        free = np.array([counts[list(OWNERS[f])].sum() >= min_tracks for f in FITTED])
+        if not free.any():
+            continue
+
+        def neg_q(xf, rho=rho, free=free):
+            x = x0.copy()
+            x[free] = xf
             trial = replace(params, **dict(zip(FITTED, np.exp(x))))
-            penalty = 0.5 * float((((x - x_init) / prior_log_std) ** 2).sum())
+            penalty = 0.5 * float((((xf - x_init[free]) / prior_log_std) ** 2).sum())
             return penalty - float((rho * _track_logliks(trial, tracks, road, length)).sum())
 
-        res = minimize(neg_q, x0, method="Nelder-Mead", bounds=bounds,
+        res = minimize(neg_q, x0[free], method="Nelder-Mead", bounds=[b for b, f in zip(bounds, free) if f],
                        options={"maxiter": 400, "xatol": 1e-3, "fatol": 1e-3})
-        x0 = res.x
+        x0[free] = res.x
         fitted = dict(zip(FITTED, (float(v) for v in np.exp(x0))))
-        params = replace(params, prior=tuple(float(p) for p in prior), sigma_a=fitted["obs_sigma_a"],
-                         sigma_vy=fitted["obs_sigma_vy"], **fitted)
+        params = replace(params, sigma_a=fitted["obs_sigma_a"], sigma_vy=fitted["obs_sigma_vy"], **fitted)
     rho, total = _responsibilities(prior, _track_logliks(params, tracks, road, length))
     return FitResult(params=params, responsibilities=rho, log_likelihood=total, n_tracks=len(tracks),
                      n_transitions=int(sum(tr.dts.size for tr in tracks)))
