@@ -2,7 +2,7 @@
 ``fit_human_model`` on their per-step logs, print the fitted parameters and the fit time.
 
     .venv/bin/python benchmarks/bench_planner_fit.py [--scenario sumo_scenarios/scenarios/merge_swap.toml]
-        [--runs 10] [--demand medium] [--out fitted.json]
+        [--runs 10] [--demand medium] [--min-tracks 1.0] [--out fitted.json]
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="sumo_scenarios/scenarios/merge_swap.toml")
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--demand", default="medium")
+    ap.add_argument("--min-tracks", type=float, default=1.0, help="fit_human_model(min_tracks=...)")
     ap.add_argument("--out", default=None, help="JSON of the fitted HumanModelParams (written atomically)")
     args = ap.parse_args()
 
@@ -40,7 +41,7 @@ def main() -> None:
         logs.append(run_scenario(scenario_from_dict(d, base.source)).log)
     road = load_network_map(build_network(base.sumo.network)).road
     tic = time.perf_counter()
-    fit = fit_human_model(logs, road, robot_goal_lane=base.robot.goal_lane)
+    fit = fit_human_model(logs, road, robot_goal_lane=base.robot.goal_lane, min_tracks=args.min_tracks)
     elapsed = time.perf_counter() - tic
     p = fit.params
     print(f"fitted on {fit.n_tracks} tracks / {fit.n_transitions} transitions in {elapsed:.1f} s "
