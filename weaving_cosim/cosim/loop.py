@@ -357,11 +357,14 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                         seen.append(ag.kf.estimate())
                 tick = timer.add("perception", tick)
                 if planner is not None and k == 0:  # observe every SUMO step, replan when due (0.3 s)
+                    # The planner sees the humans and the background traffic (x, y, psi, v) in range.
+                    observed = seen + [(float(c[0]), float(c[1]), float(c[2]), float(c[5])) for c in traffic]
+                    observed_ids = list(agent_ids) + list(traffic_ids)
                     if planner.due(t):
-                        reference = planner.plan(t, robot.copy(), seen, road, agent_ids)
+                        reference = planner.plan(t, robot.copy(), observed, road, observed_ids)
                         controller.set_reference(reference)
                     else:
-                        planner.observe(t, robot.copy(), seen, road, agent_ids)
+                        planner.observe(t, robot.copy(), observed, road, observed_ids)
                 tick = timer.add("plan", tick)
                 u, info = controller.step(robot.copy(), seen, t)
                 control_time = time.perf_counter() - tick
