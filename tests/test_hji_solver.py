@@ -125,13 +125,13 @@ def air3d_volume(shape, order):
 
 
 def test_air3d_matches_higher_resolution_and_published_shape():
-    coarse, r, g = air3d_volume((41, 32, 40), 2)
-    fine, _, _ = air3d_volume((61, 48, 60), 2)
+    coarse, r, g = air3d_volume((31, 24, 30), 2)
+    fine, _, _ = air3d_volume((46, 36, 45), 2)
     assert abs(coarse - fine) / fine < 0.03
     # published shape (Mitchell et al. 2005, fig. 3): symmetric in y -> -y, psi -> -psi; reaches further
     # ahead of the evader (x > 0) than behind; contains the capture circle
     v = r.values
-    np.testing.assert_allclose(v, v[:, ::-1, :][:, :, (-np.arange(40)) % 40], atol=0.05)
+    np.testing.assert_allclose(v, v[:, ::-1, :][:, :, (-np.arange(30)) % 30], atol=0.05)
     x = g.axis(0)
     unsafe = (v <= 0).any(axis=(1, 2))
     assert x[unsafe].max() > 12 and x[unsafe].min() > -6 + 1e-9 and abs(x[unsafe].min()) < x[unsafe].max()

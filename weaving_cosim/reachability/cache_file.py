@@ -46,6 +46,7 @@ def write_value_file(path, values: np.ndarray, meta: dict) -> Path:
                      checksum=np.frombuffer(checksum(text, values).encode(), dtype=np.uint8))
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -1,0 +1,47 @@
+"""Online cost of one ValueFunction query (V and grad V) and of the game solution at one state.
+
+    .venv/bin/python benchmarks/bench_hji_query.py [--preset coarse] [--n 5000]
+
+Uses the cached value function of the preset (built on first use).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from weaving_cosim.reachability import load_value_function, optimal_robot_input, worst_case_human_input
+
+
+def per_call_us(fn, n):
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return round(float(np.median(ts)) * 1e6, 2)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="coarse")
+    ap.add_argument("--n", type=int, default=5000)
+    args = ap.parse_args()
+    vf = load_value_function(args.preset)
+    x = np.array([1.0, 3.2, 0.05, 8.0, 0.1, 7.5, 0.02])
+    q = vf.evaluate(x)
+    optimal_robot_input(q.gradient, x)
+    worst_case_human_input(q.gradient, x)
+    batch = np.tile(x, (1000, 1))
+    print(json.dumps({"preset": args.preset, "nodes": vf.grid.size,
+                      "evaluate_one_us": per_call_us(lambda: vf.evaluate(x), args.n),
+                      "evaluate_1000_us": per_call_us(lambda: vf.evaluate(batch), max(args.n // 50, 20)),
+                      "optimal_robot_input_us": per_call_us(lambda: optimal_robot_input(q.gradient, x), args.n // 5),
+                      "worst_case_human_input_us": per_call_us(lambda: worst_case_human_input(q.gradient, x), args.n)}))
+
+
+if __name__ == "__main__":
+    main()
