@@ -66,7 +66,7 @@ def main() -> None:
     pieces = {}
     for order in (1, 2):
         fn = lambda: block_derivatives(v, 0, m, False, np.zeros(7, dtype=np.int64), 1, np.asarray(grid.shape),
-                                       grid.spacing, np.asarray(grid.lo), off, w, order, xs, ps, js)
+                                       grid.strides, grid.spacing, np.asarray(grid.lo), off, w, order, xs, ps, js)
         fn()
         pieces[f"derivatives_order{order}_ns"] = round(median_time(fn, args.repeat) / m * 1e9, 1)
     dyn.hamiltonian(xs, ps, dyn.aux, hs)

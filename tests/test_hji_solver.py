@@ -40,8 +40,8 @@ def derivatives(v, shape, codes, spacing, order):
     off, w = stencil_tables(shape, strides, codes)
     xs, ps, jumps = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
     block_derivatives(np.asarray(v, dtype=np.float64).ravel(), 0, size, False, np.zeros(n, dtype=np.int64), 0,
-                      np.asarray(shape), np.asarray(spacing, dtype=float), np.zeros(n), off.ravel(), w.ravel(),
-                      order, xs, ps, jumps)
+                      np.asarray(shape), np.asarray(strides), np.asarray(spacing, dtype=float), np.zeros(n),
+                      off.ravel(), w.ravel(), order, xs, ps, jumps)
     return ps - jumps, ps + jumps, xs
 
 

@@ -164,3 +164,17 @@ def test_build_inputs_are_validated(tmp_path):
     assert cache_path("coarse", cache_dir=tmp_path) != cache_path("paper", cache_dir=tmp_path)
     assert cache_path("coarse", VehicleGame(steer_terms=True), cache_dir=tmp_path) != cache_path("coarse", cache_dir=tmp_path)
     assert set(PRESETS) == {"coarse", "medium", "paper"} and PRESETS["paper"].grid.size == 9_979_281
+
+
+@pytest.mark.slow
+def test_first_order_is_more_optimistic_than_second(coarse):
+    """stack-facts.md: first vs third order flips ~3 % of node signs, first order optimistic for the robot."""
+    path, second = coarse
+    settings = PRESETS["coarse"].settings
+    first_path = build_value_function("coarse", settings=settings.__class__(**{**settings.to_dict(), "space_order": 1,
+                                                                            "time_order": 1}),
+                                      cache_dir=path.parent, progress=False)
+    a, b = ValueFunction.load(first_path).values, second.values
+    differ = np.sign(a) != np.sign(b)
+    assert 0.005 < differ.mean() < 0.06
+    assert (a[differ] > b[differ]).mean() > 0.9

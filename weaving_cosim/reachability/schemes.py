@@ -3,7 +3,7 @@
 Boundary codes per axis: ``EXTRAPOLATE`` (linear extrapolation of the two nodes next to the face),
 ``NEUMANN`` (constant extrapolation: zero normal slope), ``PERIODIC``.  Every value the stencil needs,
 ghost or not, is w1 V[k + o1] + w2 V[k + o2] with (o1, o2, w1, w2) tabulated per axis, node index and
-stencil offset (``stencil_tables``), so the sweep has no boundary branches (the tables are passed flattened).
+stencil offset (``stencil_tables``, passed flattened), so the stencil near a face needs no special cases.
 
 One-sided derivatives at node i along an axis (spacing h):
   first order:  D- = (V_i - V_{i-1}) / h,  D+ = (V_{i+1} - V_i) / h;
@@ -55,11 +55,12 @@ def eno_pick(far, near):
 
 
 @njit(cache=True)
-def block_derivatives(v, k0, m, advance, idx, first, shape, spacing, lo, off, w, order, xs, ps, jumps):
+def block_derivatives(v, k0, m, advance, idx, first, shape, strides, spacing, lo, off, w, order, xs, ps, jumps):
     """Coordinates, central gradient (D- + D+)/2 and half-jump (D+ - D-)/2 of V at the ``m`` consecutive
     nodes starting at flat index k0 (multi-index ``idx``, advanced in place like an odometer over axes
     >= ``first``; ``advance`` says whether to step before the first node).  ``off``/``w`` are the flattened
-    ``stencil_tables``; ``order`` 1 (first order) or 2 (ENO2)."""
+    ``stencil_tables`` (used within ``order`` nodes of a face; plain strides elsewhere); ``order`` 1 (first
+    order) or 2 (ENO2)."""
     n = shape.shape[0]
     n_max = off.shape[0] // (10 * n)
     for b in range(m):
@@ -73,16 +74,27 @@ def block_derivatives(v, k0, m, advance, idx, first, shape, spacing, lo, off, w,
                 idx[d] += 1
         for d in range(n):
             h = spacing[d]
-            base = (d * n_max + idx[d]) * 10
-            xs[b, d] = lo[d] + idx[d] * h
+            i = idx[d]
+            xs[b, d] = lo[d] + i * h
             v0 = v[k]
-            vm1 = w[base + 2] * v[k + off[base + 2]] + w[base + 3] * v[k + off[base + 3]]
-            vp1 = w[base + 6] * v[k + off[base + 6]] + w[base + 7] * v[k + off[base + 7]]
+            interior = order <= i < shape[d] - order
+            if interior:
+                st = strides[d]
+                vm1 = v[k - st]
+                vp1 = v[k + st]
+            else:
+                base = (d * n_max + i) * 10
+                vm1 = w[base + 2] * v[k + off[base + 2]] + w[base + 3] * v[k + off[base + 3]]
+                vp1 = w[base + 6] * v[k + off[base + 6]] + w[base + 7] * v[k + off[base + 7]]
             dm = (v0 - vm1) / h
             dp = (vp1 - v0) / h
             if order == 2:
-                vm2 = w[base] * v[k + off[base]] + w[base + 1] * v[k + off[base + 1]]
-                vp2 = w[base + 8] * v[k + off[base + 8]] + w[base + 9] * v[k + off[base + 9]]
+                if interior:
+                    vm2 = v[k - 2 * st]
+                    vp2 = v[k + 2 * st]
+                else:
+                    vm2 = w[base] * v[k + off[base]] + w[base + 1] * v[k + off[base + 1]]
+                    vp2 = w[base + 8] * v[k + off[base + 8]] + w[base + 9] * v[k + off[base + 9]]
                 d2c = vm1 - 2.0 * v0 + vp1
                 dm += eno_pick(vm2 - 2.0 * vm1 + v0, d2c) / (2.0 * h)
                 dp -= eno_pick(v0 - 2.0 * vp1 + vp2, d2c) / (2.0 * h)

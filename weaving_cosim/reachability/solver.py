@@ -118,7 +118,7 @@ BLOCK = 512
 
 
 @njit(parallel=True, fastmath=True)
-def _sweep(v, base, out, v0, shape, spacing, lo, off, wts, order, alpha_global, use_global, c_base, c_new, dt,
+def _sweep(v, base, out, v0, shape, strides, spacing, lo, off, wts, order, alpha_global, use_global, c_base, c_new, dt,
            tube, ham, partials, aux):
     """out = c_base base + c_new (v + dt L(v)), then min with v0 if ``tube``; L the LF semi-discretisation."""
     n = shape.shape[0]
@@ -140,8 +140,8 @@ def _sweep(v, base, out, v0, shape, spacing, lo, off, wts, order, alpha_global, 
             idx[0] = o
         for start in range(0, inner, BLOCK):
             m = min(BLOCK, inner - start)
-            block_derivatives(v, o * inner + start, m, start > 0, idx, first, shape, spacing, lo, off, wts, order,
-                              xs, ps, jumps)
+            block_derivatives(v, o * inner + start, m, start > 0, idx, first, shape, strides, spacing, lo, off, wts,
+                              order, xs, ps, jumps)
             ham(xs[:m], ps[:m], aux, hs[:m])
             if not use_global:
                 partials(xs[:m], aux, alphas[:m])
@@ -266,7 +266,7 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     snapshot = v.copy()
     use_global = settings.dissipation == "global"
     off, wts = (t.reshape(-1) for t in stencil_tables(grid.shape, strides, bc))
-    args = (v_terminal, shape, spacing, lo, off, wts, settings.space_order, alpha_global, use_global)
+    args = (v_terminal, shape, strides, spacing, lo, off, wts, settings.space_order, alpha_global, use_global)
 
     bar = None
     if progress:
