@@ -178,3 +178,4 @@ def test_first_order_is_more_optimistic_than_second(coarse):
     differ = np.sign(a) != np.sign(b)
     assert 0.005 < differ.mean() < 0.06
     assert (a[differ] > b[differ]).mean() > 0.9
+
