@@ -267,6 +267,8 @@ class VehicleGame:
     @staticmethod
     def boundary(grid: Grid) -> tuple[str, ...]:
         """Linear extrapolation on every axis except the speed axes Ux and v_H, whose faces are Neumann
-        (zero normal slope: the speed saturates at the box, so the faces cannot extrapolate a slope into
-        ever lower values; linear extrapolation there drove V to about -11, far below min V0)."""
+        (zero normal slope: the speed saturates at the box).  Outward flow through a speed face then reads
+        the face's own value instead of an extrapolated slope, so the faces cannot run V down into
+        invented unsafe states (stack-facts.md reports V ~ -11 with plain extrapolation there, far below
+        min V0 ~ -3); with it the first-order scheme is monotone and V >= min V0 holds everywhere."""
         return tuple("neumann" if i in VELOCITY_AXES else "extrapolate" for i in range(grid.ndim))
