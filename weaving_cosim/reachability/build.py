@@ -107,6 +107,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
     if path.exists() and not force:
         read_value_file(path)  # verify (checksum, format) before handing it out
         return path
+    code = code_hash()  # of the sources this build runs with
     start = time.perf_counter()
     table = game.table(grid)
     table_time = time.perf_counter() - start
@@ -116,7 +117,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
             "boundary": list(game.boundary(grid)), "convergence": result.record(),
             "robot_table": {"res": table.res, "certified": table.certified,
                             "gap_per_unit_gradient_max": float(np.max(table.gap)), "build_time_s": table_time},
-            "terminal_min": float(v0.min()), "preset": name, "key": path.stem.split("-")[-1], "code": code_hash(),
+            "terminal_min": float(v0.min()), "preset": name, "key": path.stem.split("-")[-1], "code": code,
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     return write_value_file(path, result.values, meta)
 
