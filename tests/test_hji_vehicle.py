@@ -179,3 +179,17 @@ def test_first_order_is_more_optimistic_than_second(coarse):
     assert 0.005 < differ.mean() < 0.06
     assert (a[differ] > b[differ]).mean() > 0.9
 
+
+
+def test_symmetrised_is_symmetric_and_conservative(coarse):
+    from weaving_cosim.reachability.symmetry import asymmetry, mirror, symmetrised
+
+    _, vf = coarse
+    sym = symmetrised(vf)
+    assert asymmetry(sym)["max"] == 0.0 and (sym.values <= vf.values).all()
+    assert sym.params == vf.params and sym.metadata["symmetrised"]
+    assert asymmetry(vf)["max"] >= 0.0
+    q = sym.evaluate(np.array([[1.0, 2.0, 0.1, 8, 0.3, 7, 0.1], [1.0, -2.0, -0.1, 8, -0.3, 7, -0.1]]))
+    assert q.value[0] == pytest.approx(q.value[1], abs=1e-5)
+    with pytest.raises(ValueError, match="7-D"):
+        mirror(np.zeros((3, 3)), vf.grid.__class__((0, 0), (1, 1), (3, 3)))

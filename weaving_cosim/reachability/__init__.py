@@ -6,10 +6,12 @@ from .grid import Grid
 from .relative_dynamics import (human_state, relative_dynamics, relative_dynamics_scalar, relative_state,
                                 terminal_value)
 from .solver import Dynamics, SolveResult, SolverSettings, solve
+from .symmetry import asymmetry, symmetrised
 from .value_function import ValueFunction, ValueQuery
 from .vehicle_game import VehicleGame
 
 __all__ = ["relative_dynamics", "relative_dynamics_scalar", "relative_state", "human_state", "terminal_value",
            "Grid", "ValueFunction", "ValueQuery", "GameSolution", "solve_game", "worst_case_human_input",
            "optimal_robot_input", "hamiltonian", "SolverSettings", "SolveResult", "Dynamics", "solve",
-           "VehicleGame", "PRESETS", "vehicle_grid", "build_value_function", "load_value_function", "cache_path"]
+           "VehicleGame", "PRESETS", "vehicle_grid", "build_value_function", "load_value_function", "cache_path",
+           "symmetrised", "asymmetry"]
