@@ -38,8 +38,9 @@ def _png(fig) -> str:
 
 
 def group_columns(summary: pd.DataFrame) -> list[str]:
-    """Sweep factors other than the controller and the seed (override columns are dotted keys)."""
-    return [c for c in summary.columns if "." in c and c != "robot.controller"]
+    """Sweep factors other than the controller and the seed: override columns (dotted keys) that take
+    more than one value."""
+    return [c for c in summary.columns if "." in c and c != "robot.controller" and summary[c].nunique() > 1]
 
 
 def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
