@@ -19,10 +19,11 @@ from weaving_cosim.scenario import load_scenario, scenario_from_dict
 SCENARIOS = Path(__file__).resolve().parents[1] / "sumo_scenarios" / "scenarios"
 
 
-def run(name: str, controller: str) -> dict:
+def run(name: str, controller: str, value_function: dict | None = None) -> dict:
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     d = sc.to_dict()
     d["robot"]["controller"] = controller
+    d["value_function"].update(value_function or {})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the MPC warns on each fallback step, OSQP on each solve
         return run_scenario(scenario_from_dict(d, sc.source)).summary
@@ -42,3 +43,14 @@ def test_careless_human_merge():
 @pytest.mark.slow
 def test_careless_human_weave():
     check_finding("weave_careless")
+
+
+@pytest.mark.slow
+def test_careless_human_merge_with_the_hji_value_function():
+    """The same finding with the reachability solve (medium grid, built on first use, ~4 min) and the
+    demo's eps = 0.4 m.  Only our oriented-box check is asserted for SafeMPC: SUMO's lane-aligned
+    collision test reports a contact at a true gap of about 0.1 m while the robot is yawed."""
+    hji = {"path": "auto:medium", "eps": 0.4}
+    tracking, safe = run("merge_careless", "tracking", hji), run("merge_careless", "safe", hji)
+    assert tracking["collided"] and tracking["min_V"] < 0
+    assert not safe["collided"] and safe["min_distance"] > 0.05
