@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from weaving_cosim.vehicles import X1
+
 from .safety import human_ids, min_value
 from .stats import aggregate, paired_comparison
 
@@ -85,9 +87,21 @@ def figure_value_over_time(logs: dict[str, pd.DataFrame], eps: float = 0.05) -> 
     return _png(fig)
 
 
+def _stride(log: pd.DataFrame, every: float) -> int:
+    """Rows between snapshots ``every`` [s] apart."""
+    return max(1, int(round(every / max(float(np.median(np.diff(log["t"]))), 1e-6))))
+
+
+def _box(x: float, y: float, psi: float, color):
+    """Outline of an X1-sized bounding box centred at (x, y) with heading psi [rad]."""
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x - 0.5 * X1.length, y - 0.5 * X1.width), X1.length, X1.width, angle=np.degrees(psi),
+                     rotation_point="center", fill=False, ec=color, lw=0.6, alpha=0.6)
+
+
 def figure_time_lapse(logs: dict[str, pd.DataFrame], road=None, every: float = 1.0) -> str:
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
 
     fig, ax = plt.subplots(figsize=(10, 3.4))
     if road is not None:
@@ -102,15 +116,11 @@ def figure_time_lapse(logs: dict[str, pd.DataFrame], road=None, every: float = 1
         color = CONTROLLER_COLOR.get(controller)
         ax.plot(log["x"], log["y"], color=color, lw=1.5, label=CONTROLLER_LABEL.get(controller, controller))
         ax.plot(log["ref_x"], log["ref_y"], color=color, lw=0.8, ls=":")
-        stride = max(1, int(round(every / max(float(np.median(np.diff(log["t"]))), 1e-6))))
-        for _, row in log.iloc[::stride].iterrows():
-            ax.add_patch(Rectangle((row["x"] - 1.9, row["y"] - 0.935), 3.797, 1.87, angle=np.degrees(row["psi"]),
-                                   rotation_point="center", fill=False, ec=color, lw=0.6, alpha=0.6))
+        for _, row in log.iloc[::_stride(log, every)].iterrows():
+            ax.add_patch(_box(row["x"], row["y"], row["psi"], color))
     for h in human_ids(first):
-        for _, row in first.iloc[::max(1, int(round(every / 0.01)))].iterrows():
-            ax.add_patch(Rectangle((row[f"{h}_x"] - 1.9, row[f"{h}_y"] - 0.935), 3.797, 1.87,
-                                   angle=np.degrees(row[f"{h}_psi"]), rotation_point="center", fill=False,
-                                   ec="tab:green", lw=0.6, alpha=0.6))
+        for _, row in first.iloc[::_stride(first, every)].iterrows():
+            ax.add_patch(_box(row[f"{h}_x"], row[f"{h}_y"], row[f"{h}_psi"], "tab:green"))
     xs = np.concatenate([log["x"].to_numpy() for log in logs.values()]
                         + [first[f"{h}_x"].to_numpy() for h in human_ids(first)])
     ys = np.concatenate([log["y"].to_numpy() for log in logs.values()]
