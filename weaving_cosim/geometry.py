@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .vehicles._checks import as_batch, as_finite_array
+from .validation import as_batch, as_finite_array
 
 
 @njit(cache=True)

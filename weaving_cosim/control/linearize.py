@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..vehicles._checks import as_batch, broadcast_batch, check_positive
+from ..validation import as_batch, broadcast_batch, check_positive
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 

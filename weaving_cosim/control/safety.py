@@ -16,7 +16,7 @@ from numba import njit
 
 from ..reachability.game import human_input_kernel
 from ..reachability.relative_dynamics import relative_dynamics_scalar
-from ..vehicles._checks import as_batch
+from ..validation import as_batch
 from ..vehicles.params import X1, VehicleParams
 from .linearize import body_accel_jacobian
 

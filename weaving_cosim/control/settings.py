@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
+
+from ..validation import check_number_fields
 
 
 @dataclass(frozen=True)
@@ -71,16 +73,9 @@ class MPCSettings:
     """Iterations between rho updates (fixed, so that runs are deterministic)."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = getattr(self, f.name)
-            if isinstance(val, bool):
-                continue
-            if not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ValueError(f"MPCSettings.{f.name} must be a finite number, got {val!r}")
-        for name in ("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min", "ux_max",
-                     "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha", "accept_prim_res"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"MPCSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min",
+                                            "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha",
+                                            "accept_prim_res"))
         if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
             raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
         for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter", "osqp_adaptive_rho_interval"):

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from ..geometry import wrap_angle
-from ..vehicles._checks import as_finite_array
+from ..validation import as_finite_array
 
 FIELDS = ("t", "s", "v", "a", "x", "y", "heading", "curvature")
 (I_T, I_S, I_V, I_A, I_X, I_Y, I_HEADING, I_CURVATURE) = range(8)

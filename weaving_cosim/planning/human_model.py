@@ -23,11 +23,12 @@ hindsight optimisation needs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from ..validation import check_number_fields
 from .actions import RobotRollout
 from .reward import RewardWeights, discounts, interaction_step
 
@@ -91,15 +92,8 @@ class HumanModelParams:
         if len(prior) != N_INTENTS or not all(math.isfinite(p) and p >= 0 for p in prior) or sum(prior) <= 0:
             raise ValueError(f"HumanModelParams.prior must be {N_INTENTS} non-negative numbers "
                              f"{INTENTS} with a positive sum, got {prior!r}")
-        for f in fields(self):
-            if f.name == "prior":
-                continue
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"HumanModelParams.{f.name} must be a finite number >= 0, got {v!r}")
-        for name in ("lateral_lag", "obs_sigma_a", "obs_sigma_vy", "brake_max"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"HumanModelParams.{name} must be > 0, got {getattr(self, name)!r}")
+        check_number_fields(self, skip=("prior",), nonnegative=True,
+                            positive=("lateral_lag", "obs_sigma_a", "obs_sigma_vy", "brake_max"))
 
     def prior_array(self) -> np.ndarray:
         p = np.asarray(self.prior)

@@ -20,11 +20,12 @@ candidate; the interaction terms per sample (``interaction_step``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from ..validation import check_number_fields
 from .actions import RobotRollout
 from .road import PlannerRoad
 
@@ -57,16 +58,8 @@ class RewardWeights:
     """Per-step discount gamma in (0, 1]."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"RewardWeights.{f.name} must be a finite number, got {v!r}")
-            if v < 0:
-                raise ValueError(f"RewardWeights.{f.name} must be >= 0 (penalties are subtracted, "
-                                 f"bonuses added), got {v!r}")
-        for name in ("sigma_s_min", "sigma_y"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"RewardWeights.{name} must be > 0 m, got {getattr(self, name)!r}")
+        check_number_fields(self, nonnegative=True, positive=("sigma_s_min", "sigma_y"),
+                            why="(penalties are subtracted, bonuses added)")
         if not 0 < self.discount <= 1:
             raise ValueError(f"RewardWeights.discount must be in (0, 1], got {self.discount!r}")
         if self.v_max <= self.v_min:

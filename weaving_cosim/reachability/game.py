@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..vehicles._checks import as_batch, broadcast_batch
+from ..validation import as_batch, broadcast_batch
 from ..vehicles.bicycle import body_accel
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN,
                                P_G, P_H, P_IZZ, P_M, P_MU, P_P_MAX, X1, X1_HUMAN, HumanLimits, VehicleParams)

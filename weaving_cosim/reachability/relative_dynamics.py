@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..geometry import box_signed_distance, wrap_angle
-from ..vehicles._checks import as_batch, broadcast_batch, check_positive, float_dtype
+from ..validation import as_batch, broadcast_batch, check_positive, float_dtype
 from ..vehicles.bicycle import body_accel
 from ..vehicles.params import X1, VehicleParams
 

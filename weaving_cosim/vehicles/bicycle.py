@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._checks import as_batch, broadcast_batch, check_positive
+from ..validation import as_batch, broadcast_batch, check_positive
 from .params import (P_A, P_B, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN, P_IZZ, P_M, P_MU,
                      P_P_MAX, X1, VehicleParams)
 from .tires import fiala_force_tan, force_split, normal_loads

@@ -7,9 +7,11 @@ Brown, Funke et al. 2017).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from ..validation import check_number_fields
 
 GRAVITY = 9.80665
 """Standard gravity g [m/s^2]."""
@@ -68,20 +70,13 @@ class VehicleParams:
     """Gravity [m/s^2]."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"VehicleParams.{f.name} must be a finite number, got {value!r}")
-        for name in ("mass", "izz", "a", "b", "mu", "c_alpha_f", "c_alpha_r", "fx_max", "p_max",
-                     "delta_max", "delta_rate_max", "length", "width", "g"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"VehicleParams.{name} must be > 0, got {getattr(self, name)!r}")
+        check_number_fields(self, nonnegative=("h",), positive=(
+            "mass", "izz", "a", "b", "mu", "c_alpha_f", "c_alpha_r", "fx_max", "p_max", "delta_max",
+            "delta_rate_max", "length", "width", "g"))
         if self.fx_min >= 0:
             raise ValueError(f"VehicleParams.fx_min must be < 0 (a braking force), got {self.fx_min!r}")
         if not 0.0 <= self.brake_split_front <= 1.0:
             raise ValueError(f"VehicleParams.brake_split_front must be in [0, 1], got {self.brake_split_front!r}")
-        if self.h < 0:
-            raise ValueError(f"VehicleParams.h must be >= 0, got {self.h!r}")
 
     @property
     def wheelbase(self) -> float:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, vectorize
 
-from ._checks import as_finite_array
+from ..validation import as_finite_array
 from .params import P_A, P_B, P_BRAKE_FRONT, P_G, P_H, P_M, VehicleParams
 
 

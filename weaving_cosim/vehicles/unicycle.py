@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._checks import as_batch, broadcast_batch
+from ..validation import as_batch, broadcast_batch
 from .params import X1_HUMAN, HumanLimits
 
 STATE = ("x", "y", "psi", "v")

@@ -1,4 +1,4 @@
-"""Input validation shared by the public (plain Python) entry points of the models."""
+"""Input validation shared by the public (plain Python) entry points: arrays and settings dataclasses."""
 
 from __future__ import annotations
 
@@ -57,3 +57,26 @@ def broadcast_batch(arrays: dict[str, np.ndarray]) -> tuple[tuple[int, ...], lis
         else:
             flat.append(np.ascontiguousarray(np.broadcast_to(a, lead + a.shape[-1:]).reshape(-1, a.shape[-1])))
     return lead, flat
+
+
+def check_number_fields(obj, *, skip: tuple[str, ...] = (), nonnegative: bool | tuple[str, ...] = (),
+                        positive: tuple[str, ...] = (), why: str = "") -> None:
+    """Validate the fields of a settings dataclass: every field not in ``skip`` (booleans are skipped) is a
+    finite number; those in ``nonnegative`` (or all, if True) are >= 0; those in ``positive`` are > 0.
+    ValueError names the class and the field (``why`` is appended to the >= 0 message)."""
+    from dataclasses import fields
+
+    cls = type(obj).__name__
+    names = [f.name for f in fields(obj) if f.name not in skip]
+    for name in names:
+        value = getattr(obj, name)
+        if isinstance(value, bool):
+            continue
+        if not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise ValueError(f"{cls}.{name} must be a finite number, got {value!r}")
+    for name in names if nonnegative is True else (nonnegative or ()):
+        if getattr(obj, name) < 0:
+            raise ValueError(f"{cls}.{name} must be >= 0{' ' + why if why else ''}, got {getattr(obj, name)!r}")
+    for name in positive:
+        if not getattr(obj, name) > 0:
+            raise ValueError(f"{cls}.{name} must be > 0, got {getattr(obj, name)!r}")
