@@ -121,3 +121,16 @@ def test_missing_value_function_fails_before_any_case_runs(tmp_path):
     with pytest.raises(ValueError, match="value_function.path"):
         run_batch(sweep, tmp_path / "out", progress=False)
     assert not list((tmp_path / "out").glob("cases/*/summary.json"))
+
+
+def test_crashing_case_is_recorded_with_its_error_and_the_batch_goes_on(tmp_path):
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'base = "{DATA / "batch_base.toml"}"\n[parameters]\n"robot.position" = [240.0, 99999.0]\n'
+                    '"duration" = [1.0]\n')
+    sweep = load_sweep(path)
+    result = run_batch(sweep, tmp_path / "out", workers=2, progress=False)
+    assert len(result.summary) == 1 and len(result.failed) == 1
+    (error,) = result.failed.values()
+    assert "exit code 1" in error and "off lane" in error
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert sorted(v["status"] for v in manifest.values()) == ["done", "failed"]
