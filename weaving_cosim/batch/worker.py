@@ -20,7 +20,7 @@ def run_case_dir(case_dir: Path) -> dict:
     ``analysis.safety.run_statistics`` (for keys the run summary lacks) and the case's overrides."""
     from analysis.safety import run_statistics
 
-    from ..cosim import build_network, load_network_map, run_scenario
+    from ..cosim import run_scenario
     from ..scenario import scenario_from_dict
 
     spec = json.loads((case_dir / "case.json").read_text())
@@ -29,9 +29,8 @@ def run_case_dir(case_dir: Path) -> dict:
     result = run_scenario(scenario)
     wall = time.perf_counter() - t0
     atomic_write_parquet(case_dir / "log.parquet", result.log)
-    road = load_network_map(build_network(scenario.sumo.network)).road
     summary = {"case_id": spec["case_id"], "seed": spec["seed"], "scenario": scenario.name,
-               **{k: v for k, v in spec["overrides"]}, **run_statistics(result.log, road),
+               **{k: v for k, v in spec["overrides"]}, **run_statistics(result.log, result.road),
                **result.summary, "wall_time": wall}
     atomic_write_json(case_dir / "summary.json", summary)
     return summary

@@ -62,7 +62,7 @@ from .dynamics import bicycle_rk4_step, unicycle_rk4_step
 from .humans import clip_human, make_behaviour
 from .network import available_networks, build_network
 from .perception import PositionKalmanFilter
-from .road import NetworkMap, load_network_map
+from .road import NetworkMap, WeavingRoad, load_network_map
 from .sumo_io import (SumoOptions, close_sumo, demand_file, from_sumo_pose, start_sumo, to_sumo_pose)
 
 ROBOT_ID = "robot"
@@ -81,6 +81,8 @@ class RunResult:
     log: pd.DataFrame
     summary: dict
     scenario: Scenario
+    road: WeavingRoad
+    """The weaving section of the run's network (lane geometry for analysis and figures)."""
 
 
 @dataclass
@@ -445,7 +447,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     log = pd.DataFrame(rows)
     summary = summarize(scenario, log, road, loop_wall, time.perf_counter() - wall0, timer.totals, ended)
     summary["max_vehicles_sumo"] = max_sumo
-    result = RunResult(log, summary, scenario)
+    result = RunResult(log, summary, scenario, road)
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result
