@@ -21,7 +21,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from .store import ResultStore, atomic_write_json
-from .sweep import Sweep, apply_overrides
+from .sweep import Sweep, case_dict
 
 
 @dataclass(frozen=True)
@@ -70,9 +70,7 @@ def execute_case(case_dir: str, timeout: float | None) -> dict:
 def prepare_case(store: ResultStore, sweep: Sweep, case) -> Path:
     d = store.case_dir(case.case_id)
     d.mkdir(parents=True, exist_ok=True)
-    scenario = apply_overrides(sweep.base, case.overrides)
-    scenario["seed"] = case.seed
-    atomic_write_json(d / "case.json", {**case.to_json(), "scenario": scenario,
+    atomic_write_json(d / "case.json", {**case.to_json(), "scenario": case_dict(sweep.base, case),
                                         "source": f"{sweep.source} [case {case.case_id}: {case.label()}]"})
     for stale in ("summary.json", "log.parquet"):
         (d / stale).unlink(missing_ok=True)

@@ -105,10 +105,15 @@ def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...]) -> dict:
     return d
 
 
-def case_scenario(base: dict, case: Case, source: str) -> Scenario:
+def case_dict(base: dict, case: Case) -> dict:
+    """The scenario dict of ``case``: ``base`` with its overrides applied and its seed set."""
     d = apply_overrides(base, case.overrides)
     d["seed"] = case.seed
-    return scenario_from_dict(d, source)
+    return d
+
+
+def case_scenario(base: dict, case: Case, source: str) -> Scenario:
+    return scenario_from_dict(case_dict(base, case), source)
 
 
 def _seeds(value: Any, source: str) -> list[int]:
