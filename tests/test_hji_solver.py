@@ -8,7 +8,8 @@ import pytest
 from weaving_cosim.reachability import Grid, SolverSettings, solve
 from weaving_cosim.reachability.air3d import Air3D, air3d_grid
 from weaving_cosim.reachability.isotropic import IsotropicGame
-from weaving_cosim.reachability.schemes import EXTRAPOLATE, NEUMANN, PERIODIC, block_derivatives, stencil_tables
+from weaving_cosim.reachability.schemes import (EXTRAPOLATE, NEUMANN, PERIODIC, Reflection, block_derivatives,
+                                                stencil_tables)
 
 GAME = IsotropicGame(robot_speed=0.5, human_speed=1.0, radius=1.0)
 
@@ -33,15 +34,17 @@ def test_grid_maps_and_validation():
         Grid((0, -np.inf), (1, 1), (3, 3))
 
 
-def derivatives(v, shape, codes, spacing, order):
+def derivatives(v, shape, codes, spacing, order, reflection=None):
     """(D-, D+) at every node through the solver's stencil kernel (one block over the whole grid)."""
     n, size = len(shape), int(np.prod(shape))
     strides = [int(np.prod(shape[i + 1:])) for i in range(n)]
-    off, w = stencil_tables(shape, strides, codes)
+    axis = -1 if reflection is None else reflection.axis
+    flip = np.array([s if f in (reflection.flip if reflection else ()) else 0 for f, s in enumerate(strides)])
+    off, w, flags = stencil_tables(shape, strides, codes, axis)
     xs, ps, jumps = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
     block_derivatives(np.asarray(v, dtype=np.float64).ravel(), 0, size, False, np.zeros(n, dtype=np.int64), 0,
                       np.asarray(shape), np.asarray(strides), np.asarray(spacing, dtype=float), np.zeros(n),
-                      off.ravel(), w.ravel(), order, xs, ps, jumps)
+                      off.ravel(), w.ravel(), flags.ravel(), axis, flip.astype(np.int64), order, xs, ps, jumps)
     return ps - jumps, ps + jumps, xs
 
 
@@ -70,6 +73,32 @@ def test_one_sided_differences_and_ghosts():
     np.testing.assert_allclose(dp[:, 0], 3.0)
     inner = ((xs[:, 1] > h) & (xs[:, 1] < 4 * h))
     np.testing.assert_allclose(dm[inner, 1], 2 * xs[inner, 1])
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_mirror_ghosts_match_the_full_grid(order):
+    """On half of a grid symmetric under (a, b) -> (-a, -b), the reflection's ghosts give the full grid's
+    one-sided differences; V = a^2 + a b + cos(3 b) has that symmetry and no other."""
+    a, b = np.meshgrid(np.linspace(-2, 2, 9), np.linspace(-1, 1, 7), indexing="ij")
+    v = a**2 + a * b + np.cos(3 * b)
+    full = derivatives(v, (9, 7), (EXTRAPOLATE, EXTRAPOLATE), (0.5, 1 / 3), order)
+    half = derivatives(v[4:], (5, 7), (EXTRAPOLATE, EXTRAPOLATE), (0.5, 1 / 3), order, Reflection(0, (1,)))
+    for f, h in zip(full[:2], half[:2]):
+        np.testing.assert_allclose(h, f.reshape(9, 7, 2)[4:].reshape(-1, 2), atol=1e-12)
+
+
+def test_half_grid_solve_with_reflection_equals_the_full_solve():
+    full_grid, half_grid = Grid((-3.0, -3.0), (3.0, 3.0), (41, 41)), Grid((0.0, -3.0), (3.0, 3.0), (21, 41))
+    settings = SolverSettings(horizon=0.6, tol=None)
+    full = solve(full_grid, GAME.dynamics(), GAME.terminal_value(full_grid), settings)
+    half = solve(half_grid, GAME.dynamics(), GAME.terminal_value(half_grid), settings, reflection=Reflection(0))
+    np.testing.assert_allclose(half.values, full.values[20:], atol=1e-5)
+    assert half.steps == full.steps
+    with pytest.raises(ValueError, match="start at 0"):
+        solve(full_grid, GAME.dynamics(), GAME.terminal_value(full_grid), settings, reflection=Reflection(0))
+    with pytest.raises(ValueError, match="symmetric about 0"):
+        solve(Grid((0.0, 0.0), (3.0, 3.0), (21, 21)), GAME.dynamics(), np.zeros((21, 21)), settings,
+              reflection=Reflection(0, (1,)))
 
 
 def radius_error(shape, lo, hi, order, horizon=1.0):

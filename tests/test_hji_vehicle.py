@@ -9,7 +9,9 @@ from weaving_cosim.reachability import (PRESETS, ValueFunction, VehicleGame, bui
                                         worst_case_human_input)
 from weaving_cosim.reachability import build as build_module
 from weaving_cosim.reachability.cache_file import read_value_file
+from weaving_cosim.reachability.build import vehicle_grid
 from weaving_cosim.reachability.game import solve_game
+from weaving_cosim.reachability.symmetry import asymmetry, foldable, half_grid, unfold
 from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
 from weaving_cosim.vehicles import X1
 from weaving_cosim.vehicles.integrate import rk4
@@ -54,11 +56,31 @@ def test_slices_match_reference_solves_and_paper_shape(coarse):
     assert (np.diff(lateral) > 0).all()
 
 
-def test_mirror_symmetry(coarse):
+def test_mirror_symmetry_is_exact(coarse):
+    """The build solves on the y >= 0 half with a mirror boundary, so V is exactly symmetric."""
     _, vf = coarse
     v = vf.values
-    mirrored = v[:, ::-1, ::-1, :, ::-1, :, ::-1]  # (x, -y, -psi, Ux, -Uy, v, -r)
-    assert np.abs(v - mirrored).mean() < 1e-3 and np.abs(v - mirrored).max() < 0.05
+    assert vf.metadata["folded"]
+    np.testing.assert_array_equal(v, v[:, ::-1, ::-1, :, ::-1, :, ::-1])  # (x, -y, -psi, Ux, -Uy, v, -r)
+    q = vf.evaluate(np.array([[1.0, 2.0, 0.1, 8, 0.3, 7, 0.1], [1.0, -2.0, -0.1, 8, -0.3, 7, -0.1]]))
+    assert q.value[0] == pytest.approx(q.value[1], abs=1e-6)
+    np.testing.assert_allclose(q.gradient[0] * [1, -1, -1, 1, -1, 1, -1], q.gradient[1], atol=1e-5)
+
+
+def test_fold_and_unfold():
+    grid = PRESETS["coarse"].grid
+    half = half_grid(grid)
+    assert half.shape == (9, 5, 7, 5, 5, 5, 5) and half.lo[1] == 0.0 and np.allclose(half.spacing, grid.spacing)
+    rng = np.random.default_rng(1)
+    full = unfold(rng.random(half.shape), grid)
+    assert full.shape == grid.shape and asymmetry(full, grid)["max"] == 0.0
+    np.testing.assert_array_equal(full, unfold(full[:, 4:], grid))
+    lopsided = vehicle_grid((9, 8, 7, 5, 5, 5, 5))
+    assert not foldable(lopsided)
+    with pytest.raises(ValueError, match="odd number of nodes"):
+        half_grid(lopsided)
+    with pytest.raises(ValueError, match="expected"):
+        unfold(np.zeros(grid.shape), grid)
 
 
 def test_robot_table_is_conservative_and_accurate():
@@ -178,18 +200,3 @@ def test_first_order_is_more_optimistic_than_second(coarse):
     differ = np.sign(a) != np.sign(b)
     assert 0.005 < differ.mean() < 0.06
     assert (a[differ] > b[differ]).mean() > 0.9
-
-
-
-def test_symmetrised_is_symmetric_and_conservative(coarse):
-    from weaving_cosim.reachability.symmetry import asymmetry, mirror, symmetrised
-
-    _, vf = coarse
-    sym = symmetrised(vf)
-    assert asymmetry(sym)["max"] == 0.0 and (sym.values <= vf.values).all()
-    assert sym.params == vf.params and sym.metadata["symmetrised"]
-    assert asymmetry(vf)["max"] >= 0.0
-    q = sym.evaluate(np.array([[1.0, 2.0, 0.1, 8, 0.3, 7, 0.1], [1.0, -2.0, -0.1, 8, -0.3, 7, -0.1]]))
-    assert q.value[0] == pytest.approx(q.value[1], abs=1e-5)
-    with pytest.raises(ValueError, match="7-D"):
-        mirror(np.zeros((3, 3)), vf.grid.__class__((0, 0), (1, 1), (3, 3)))

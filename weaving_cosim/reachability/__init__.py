@@ -6,7 +6,7 @@ from .grid import Grid
 from .relative_dynamics import (human_state, relative_dynamics, relative_dynamics_scalar, relative_state,
                                 terminal_value)
 from .solver import Dynamics, SolveResult, SolverSettings, solve
-from .symmetry import asymmetry, symmetrised
+from .symmetry import asymmetry
 from .value_function import ValueFunction, ValueQuery
 from .vehicle_game import VehicleGame
 
@@ -14,4 +14,4 @@ __all__ = ["relative_dynamics", "relative_dynamics_scalar", "relative_state", "h
            "Grid", "ValueFunction", "ValueQuery", "GameSolution", "solve_game", "worst_case_human_input",
            "optimal_robot_input", "hamiltonian", "SolverSettings", "SolveResult", "Dynamics", "solve",
            "VehicleGame", "PRESETS", "vehicle_grid", "build_value_function", "load_value_function", "cache_path",
-           "symmetrised", "asymmetry"]
+           "asymmetry"]

@@ -1,5 +1,8 @@
 """Grid presets and the cached build of the vehicle game's value function.
 
+A grid symmetric on the mirror axes (every preset) is solved on its y >= 0 half with the mirror plane
+as a boundary (``symmetry``): half the work, and V exactly symmetric.
+
 ``build_value_function`` solves the game on first use (tqdm progress bar) and writes the result to
 ``cache_dir`` under a name holding a hash of every input (grid, vehicle parameters, human limits,
 steer_terms, solver settings, boundary treatment, table resolution and the source of the code that
@@ -21,6 +24,7 @@ import numpy as np
 from .cache_file import VERSION, read_value_file, write_value_file
 from .grid import Grid
 from .solver import SolverSettings, solve
+from .symmetry import MIRROR, foldable, half_grid, unfold
 from .value_function import ValueFunction
 from .vehicle_game import DIRECTION_RES, VehicleGame
 
@@ -54,7 +58,7 @@ PRESETS = {
 }
 
 _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",
-            "reachability/game.py", "reachability/grid.py", "reachability/relative_dynamics.py",
+            "reachability/game.py", "reachability/grid.py", "reachability/relative_dynamics.py", "reachability/symmetry.py",
             "vehicles/bicycle.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
 
 
@@ -83,7 +87,7 @@ def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
     """Hash of every input of the build (see the module doc)."""
     spec = {"version": VERSION, "grid": grid.to_dict(), "dynamics": game.description(),
             "settings": settings.to_dict(), "boundary": list(game.boundary(grid)), "table_res": DIRECTION_RES,
-            "code": code_hash()}
+            "folded": foldable(grid), "code": code_hash()}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -111,15 +115,19 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
     start = time.perf_counter()
     table = game.table(grid)
     table_time = time.perf_counter() - start
-    v0 = game.terminal_value(grid)
-    result = solve(grid, game.dynamics(grid, table), v0, settings, boundary=game.boundary(grid), progress=progress)
+    folded = foldable(grid)
+    solve_grid = half_grid(grid) if folded else grid
+    v0 = game.terminal_value(solve_grid)
+    result = solve(solve_grid, game.dynamics(solve_grid, table), v0, settings, boundary=game.boundary(solve_grid),
+                   reflection=MIRROR if folded else None, progress=progress)
+    values = unfold(result.values, grid) if folded else result.values
     meta = {"grid": grid.to_dict(), "dynamics": game.description(), "solver": settings.to_dict(),
-            "boundary": list(game.boundary(grid)), "convergence": result.record(),
+            "boundary": list(game.boundary(grid)), "folded": folded, "convergence": result.record(),
             "robot_table": {"res": table.res, "certified": table.certified,
                             "gap_per_unit_gradient_max": float(np.max(table.gap)), "build_time_s": table_time},
             "terminal_min": float(v0.min()), "preset": name, "key": path.stem.split("-")[-1], "code": code,
             "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-    return write_value_file(path, result.values, meta)
+    return write_value_file(path, values, meta)
 
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),

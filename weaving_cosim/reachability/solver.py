@@ -1,7 +1,10 @@
 """Level-set solver for the backward HJI PDE with the avoid-tube post-processing.
 
 In backward time tau = -t the value obeys dV/dtau = H(x, grad V) with V(0) = V0 (the terminal value), and
-the backward reachable tube takes V(tau) = min(V(tau), V0) (Mitchell, Bayen & Tomlin 2005).  Semi-discrete
+the backward reachable tube takes V(tau) = min(V(tau), V0) (Mitchell, Bayen & Tomlin 2005).  The exact tube
+value is the minimum of V0 along a game trajectory, so min V0 <= V <= V0: each stage is clipped to that
+interval (the lower clip keeps non-monotone schemes and outflow faces from inventing values below every
+terminal value; it is inactive where the scheme behaves).  Semi-discrete
 form with the Lax-Friedrichs numerical Hamiltonian (Crandall & Lions; Osher & Shu 1991):
 
     dV/dtau = H(x, (p- + p+) / 2) + sum_i alpha_i (p+_i - p-_i) / 2,
@@ -31,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from .grid import Grid
-from .schemes import BOUNDARIES, PERIODIC, block_derivatives, stencil_tables
+from .schemes import BOUNDARIES, PERIODIC, Reflection, block_derivatives, stencil_tables
 
 DISSIPATION = ("local", "global")
 
@@ -56,7 +59,7 @@ class SolverSettings:
     ignore_boundary: int = 1
     """Nodes next to non-periodic faces ignored by the convergence check."""
     tube: bool = True
-    """Avoid tube: V(tau) = min(V(tau), V0)."""
+    """Avoid tube: V(tau) = min(V(tau), V0), and V >= min V0 (see the module doc)."""
 
     def __post_init__(self) -> None:
         if self.space_order not in (1, 2):
@@ -118,9 +121,10 @@ BLOCK = 512
 
 
 @njit(parallel=True, fastmath=True)
-def _sweep(v, base, out, v0, shape, strides, spacing, lo, off, wts, order, alpha_global, use_global, c_base, c_new, dt,
-           tube, ham, partials, aux):
-    """out = c_base base + c_new (v + dt L(v)), then min with v0 if ``tube``; L the LF semi-discretisation."""
+def _sweep(v, base, out, v0, v_floor, shape, strides, spacing, lo, off, wts, flags, mirror_axis, flip_strides, order,
+           alpha_global, use_global, c_base, c_new, dt, tube, ham, partials, aux):
+    """out = c_base base + c_new (v + dt L(v)), then clipped to [v_floor, v0] if ``tube``; L the LF
+    semi-discretisation."""
     n = shape.shape[0]
     n_outer = shape[0] * shape[1] if n > 1 else shape[0]
     inner = v.shape[0] // n_outer
@@ -141,7 +145,7 @@ def _sweep(v, base, out, v0, shape, strides, spacing, lo, off, wts, order, alpha
         for start in range(0, inner, BLOCK):
             m = min(BLOCK, inner - start)
             block_derivatives(v, o * inner + start, m, start > 0, idx, first, shape, strides, spacing, lo, off, wts,
-                              order, xs, ps, jumps)
+                              flags, mirror_axis, flip_strides, order, xs, ps, jumps)
             ham(xs[:m], ps[:m], aux, hs[:m])
             if not use_global:
                 partials(xs[:m], aux, alphas[:m])
@@ -153,8 +157,8 @@ def _sweep(v, base, out, v0, shape, strides, spacing, lo, off, wts, order, alpha
                 val = c_new * (v[k] + dt * h)
                 if c_base != 0.0:
                     val += c_base * base[k]
-                if tube and v0[k] < val:
-                    val = v0[k]
+                if tube:
+                    val = min(max(val, v_floor), v0[k])
                 out[k] = val
 
 
@@ -194,8 +198,9 @@ def _alpha_max(shape, spacing, lo, partials, aux):
 
 
 @njit(cache=True, parallel=True)
-def _max_change(a, b, shape, margin):
-    """max |a - b| over nodes at least ``margin[d]`` nodes from the faces of axis d."""
+def _max_change(a, b, shape, margin_lo, margin_hi):
+    """max |a - b| over nodes at least ``margin_lo[d]`` / ``margin_hi[d]`` nodes from the lower / upper face
+    of axis d."""
     n = shape.shape[0]
     size = a.shape[0]
     n_outer = shape[0]
@@ -203,7 +208,7 @@ def _max_change(a, b, shape, margin):
     best = np.zeros(n_outer)
     for oo in prange(n_outer):
         o = np.int64(oo)
-        if o < margin[0] or o >= shape[0] - margin[0]:
+        if o < margin_lo[0] or o >= shape[0] - margin_hi[0]:
             continue
         for j in range(inner):
             rem = j
@@ -211,7 +216,7 @@ def _max_change(a, b, shape, margin):
             for d in range(n - 1, 0, -1):
                 i = rem % shape[d]
                 rem //= shape[d]
-                if i < margin[d] or i >= shape[d] - margin[d]:
+                if i < margin_lo[d] or i >= shape[d] - margin_hi[d]:
                     ok = False
             if ok:
                 k = o * inner + j
@@ -233,9 +238,12 @@ def boundary_codes(grid: Grid, boundary) -> np.ndarray:
 
 
 def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverSettings(),
-          boundary="extrapolate", progress: bool = False, callback: Callable[[float, np.ndarray], Any] | None = None
-          ) -> SolveResult:
-    """Solve dV/dtau = H(x, grad V) from V0 to convergence or ``settings.horizon`` (see the module doc)."""
+          boundary="extrapolate", reflection: Reflection | None = None, progress: bool = False,
+          callback: Callable[[float, np.ndarray], Any] | None = None) -> SolveResult:
+    """Solve dV/dtau = H(x, grad V) from V0 to convergence or ``settings.horizon`` (see the module doc).
+
+    ``reflection``: the grid is the half of a mirror-symmetric problem and the lower face of
+    ``reflection.axis`` is the mirror plane (``schemes.Reflection``; the dynamics must be symmetric)."""
     if not isinstance(grid, Grid):
         raise ValueError(f"grid must be a Grid, got {type(grid).__name__}")
     if not isinstance(settings, SolverSettings):
@@ -248,6 +256,10 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     if grid.ndim > 1 and min(grid.shape) < 3 and settings.space_order == 2:
         raise ValueError(f"ENO2 needs at least 3 nodes per axis, grid shape is {grid.shape}")
     bc = boundary_codes(grid, boundary)
+    if reflection is not None:
+        if not isinstance(reflection, Reflection):
+            raise ValueError(f"reflection must be a Reflection, got {type(reflection).__name__}")
+        reflection.check(grid)
     shape = np.asarray(grid.shape, dtype=np.int64)
     spacing, lo, strides = grid.spacing, np.asarray(grid.lo), grid.strides
     alpha_global, rate = _alpha_max(shape, spacing, lo, dynamics.partials, dynamics.aux)
@@ -256,8 +268,11 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     dt = settings.cfl / rate
     n_steps = int(math.ceil(settings.horizon / dt - 1e-9))
     dt = settings.horizon / n_steps
-    margin = np.array([0 if p else settings.ignore_boundary for p in grid.periodic], dtype=np.int64)
-    if np.any(shape <= 2 * margin):
+    margin_hi = np.array([0 if p else settings.ignore_boundary for p in grid.periodic], dtype=np.int64)
+    margin_lo = margin_hi.copy()
+    if reflection is not None:
+        margin_lo[reflection.axis] = 0  # the mirror plane is inside the problem
+    if np.any(shape <= margin_lo + margin_hi):
         raise ValueError(f"ignore_boundary={settings.ignore_boundary} leaves no interior nodes on grid {grid.shape}")
 
     v_terminal = np.ascontiguousarray(v0, dtype=np.float32).reshape(-1)
@@ -265,8 +280,11 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     stage = np.empty_like(v)
     snapshot = v.copy()
     use_global = settings.dissipation == "global"
-    off, wts = (t.reshape(-1) for t in stencil_tables(grid.shape, strides, bc))
-    args = (v_terminal, shape, strides, spacing, lo, off, wts, settings.space_order, alpha_global, use_global)
+    mirror_axis = -1 if reflection is None else reflection.axis
+    flip_strides = np.zeros(grid.ndim, dtype=np.int64) if reflection is None else reflection.flip_strides(grid)
+    off, wts, flags = (t.reshape(-1) for t in stencil_tables(grid.shape, strides, bc, mirror_axis))
+    args = (v_terminal, float(v_terminal.min()), shape, strides, spacing, lo, off, wts, flags, mirror_axis, flip_strides,
+            settings.space_order, alpha_global, use_global)
 
     bar = None
     if progress:
@@ -298,7 +316,7 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
                 bar.n = round(min(tau, settings.horizon), 6)
                 bar.refresh()
             if tau >= next_check - 1e-9 or steps == n_steps:
-                change = float(_max_change(v, snapshot, shape, margin))
+                change = float(_max_change(v, snapshot, shape, margin_lo, margin_hi))
                 history.append((tau, change))
                 snapshot[:] = v
                 next_check = tau + settings.check_every

@@ -1,41 +1,71 @@
-"""Mirror symmetry of the vehicle game and a conservative symmetrisation of a computed V.
+"""Mirror symmetry of the vehicle game: solve on half the grid, unfold to the whole.
 
 The game is symmetric under (x, y, psi, Ux, Uy, v_H, r) -> (x, -y, -psi, Ux, -Uy, v_H, -r), so the exact V
-is too.  A float32 solve breaks the symmetry slightly (near-ties of ENO2 and of the robot tables resolve
-differently on the two sides and grow near the box faces).  ``symmetrised`` replaces V by
-min(V, V o mirror): both are estimates of the same value, and the smaller one is the safe choice.
+is too.  On a grid symmetric about 0 on those axes with a node at y = 0, the solver works on the half
+y >= 0 (``half_grid``) with the y = 0 face as a mirror plane (``MIRROR``; the ghosts below it are
+mirrored nodes), which halves the work; ``unfold`` rebuilds the full array, exactly symmetric (on the
+plane y = 0, which the mirror maps onto itself, the two mirror images agree up to rounding and the
+smaller is kept).
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from .value_function import ValueFunction
+from .grid import Grid
+from .schemes import Reflection
 
 MIRROR_AXES = (1, 2, 4, 6)
 """y_rel, psi_rel, Uy, r change sign under the mirror."""
+MIRROR = Reflection(axis=1, flip=(2, 4, 6))
 
 
-def mirror(values: np.ndarray, grid) -> np.ndarray:
-    """V o mirror on a grid symmetric about 0 along ``MIRROR_AXES``."""
+def _check(grid: Grid) -> None:
     if grid.ndim != 7:
-        raise ValueError(f"mirror needs the 7-D vehicle grid, got {grid.ndim} axes")
+        raise ValueError(f"the mirror needs the 7-D vehicle grid, got {grid.ndim} axes")
     for i in MIRROR_AXES:
         if not np.isclose(grid.lo[i], -grid.hi[i]) or grid.periodic[i]:
             raise ValueError(f"grid axis {i} ({grid.names[i]}) spans [{grid.lo[i]}, {grid.hi[i]}], not symmetric about 0")
+
+
+def mirror(values: np.ndarray, grid: Grid) -> np.ndarray:
+    """V o mirror on a grid symmetric about 0 along ``MIRROR_AXES``."""
+    _check(grid)
     index = tuple(slice(None, None, -1) if i in MIRROR_AXES else slice(None) for i in range(7))
     return values[index]
 
 
-def asymmetry(vf: ValueFunction) -> dict:
+def asymmetry(values: np.ndarray, grid: Grid) -> dict:
     """max and mean |V - V o mirror| and the fraction of nodes where it exceeds 0.1."""
-    d = np.abs(vf.values - mirror(vf.values, vf.grid))
+    d = np.abs(values - mirror(values, grid))
     return {"max": float(d.max()), "mean": float(d.mean()), "fraction_above_0.1": float((d > 0.1).mean())}
 
 
-def symmetrised(vf: ValueFunction) -> ValueFunction:
-    """The same value function with V = min(V, V o mirror) (exactly symmetric, never more optimistic)."""
-    values = np.minimum(vf.values, mirror(vf.values, vf.grid))
-    return replace(vf, values=values, metadata={**vf.metadata, "symmetrised": True})
+def foldable(grid: Grid) -> bool:
+    """Whether ``grid`` is symmetric on the mirror axes with a node row at y = 0 (odd number of y nodes)."""
+    try:
+        _check(grid)
+    except ValueError:
+        return False
+    return grid.shape[1] % 2 == 1
+
+
+def half_grid(grid: Grid) -> Grid:
+    """The y >= 0 half of a ``foldable`` grid (same spacing)."""
+    if not foldable(grid):
+        raise ValueError(f"grid {grid.shape} over {list(zip(grid.lo, grid.hi))} cannot be folded: the mirror axes "
+                         f"{MIRROR_AXES} must be symmetric about 0 and y needs an odd number of nodes")
+    lo, shape = list(grid.lo), list(grid.shape)
+    lo[1], shape[1] = 0.0, (grid.shape[1] + 1) // 2
+    return Grid(tuple(lo), grid.hi, tuple(shape), grid.periodic, grid.names)
+
+
+def unfold(half: np.ndarray, grid: Grid) -> np.ndarray:
+    """The full grid's V from its y >= 0 half: V(y < 0) = V o mirror."""
+    expected = half_grid(grid).shape
+    if half.shape != expected:
+        raise ValueError(f"half-grid values have shape {half.shape}, expected {expected} for grid {grid.shape}")
+    plane = half[:, :1]
+    plane = np.minimum(plane, plane[:, :, ::-1, :, ::-1, :, ::-1])  # y = 0 maps onto itself: equal up to rounding
+    below = half[:, :0:-1, ::-1, :, ::-1, :, ::-1]
+    return np.ascontiguousarray(np.concatenate([below, plane, half[:, 1:]], axis=1))
