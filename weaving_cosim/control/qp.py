@@ -376,7 +376,8 @@ class TrackingQP:
                                self._l, self._u, verbose=False, warm_starting=True, polishing=False,
                                eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
                                rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
-                               adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5)
+                               adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5,
+                               check_dualgap=bool(s.osqp_check_dualgap))
         else:
             self.n_updates += 1
             self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],

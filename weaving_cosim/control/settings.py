@@ -63,14 +63,20 @@ class MPCSettings:
     """Fallback braking force [N] when no value function is available."""
     osqp_eps_abs: float = 1e-3
     osqp_eps_rel: float = 1e-3
-    osqp_max_iter: int = 300
+    osqp_max_iter: int = 200
     """Bounded solve time: an iterate stopped here is used if its primal residual <= accept_prim_res."""
     accept_prim_res: float = 0.05
     osqp_rho: float = 0.1
     osqp_alpha: float = 1.6
-    osqp_scaling: int = 10
+    osqp_scaling: int = 5
+    """Ruiz equilibration passes (OSQP redoes them, and refactorises, on every matrix update)."""
     osqp_adaptive_rho_interval: int = 50
     """Iterations between rho updates (fixed, so that runs are deterministic)."""
+    osqp_check_dualgap: bool = False
+    """OSQP 1.x's duality-gap test on top of the residual tests |r_prim| <= eps_abs + eps_rel max(|Ax|, |z|),
+    |r_dual| <= eps_abs + eps_rel max(|Px|, |A'y|, |q|).  Off (OSQP 0.6's rule): the gap between the L1 HJI
+    slack terms (w_hji = 500) and the large duals of the slew-rate rows they load closes slowly, and held
+    active-constraint steps at about 100 iterations where the residuals had converged after about 40."""
 
     def __post_init__(self) -> None:
         check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min",

@@ -124,7 +124,8 @@ def block_derivatives(v, k0, m, advance, idx, first, shape, strides, spacing, lo
             i = idx[d]
             xs[b, d] = lo[d] + i * spacing[d]
             st = strides[d]
-            if order <= i < shape[d] - order:
+            top = shape[d] - 1 - i
+            if i >= order and top >= order:
                 vm1 = v[k - st]
                 vp1 = v[k + st]
                 if order == 2:
@@ -136,11 +137,11 @@ def block_derivatives(v, k0, m, advance, idx, first, shape, strides, spacing, lo
                     for f in range(n):
                         flip += flip_strides[f] * (shape[f] - 1 - 2 * idx[f])
                 base = (d * n_max + i) * 10
-                vm1 = _ghost(v, k, base + 2, off, w, flags, flip)
-                vp1 = _ghost(v, k, base + 6, off, w, flags, flip)
+                vm1 = v[k - st] if i >= 1 else _ghost(v, k, base + 2, off, w, flags, flip)
+                vp1 = v[k + st] if top >= 1 else _ghost(v, k, base + 6, off, w, flags, flip)
                 if order == 2:
-                    vm2 = _ghost(v, k, base, off, w, flags, flip)
-                    vp2 = _ghost(v, k, base + 8, off, w, flags, flip)
+                    vm2 = v[k - 2 * st] if i >= 2 else _ghost(v, k, base, off, w, flags, flip)
+                    vp2 = v[k + 2 * st] if top >= 2 else _ghost(v, k, base + 8, off, w, flags, flip)
             dm = (v0 - vm1) * ih
             dp = (vp1 - v0) * ih
             if order == 2:

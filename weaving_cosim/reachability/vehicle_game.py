@@ -184,22 +184,29 @@ def robot_table(ux_axis, uy_axis, r_axis, params: VehicleParams = X1, steer_term
 
 @njit(cache=True, inline="always")
 def _cell(x, info):
-    """Table cell of the node with coordinates x; info = (lo, h, n) for Ux, Uy, r."""
-    iu = int(math.floor((x[3] - info[0]) / info[1] + 0.5))
-    iv = int(math.floor((x[4] - info[3]) / info[4] + 0.5))
-    ir = int(math.floor((x[6] - info[6]) / info[7] + 0.5))
+    """Table cell of the node with coordinates x; info = (lo, 1 / h, n) for Ux, Uy, r, then (lo, 1 / h) for psi."""
+    iu = int(math.floor((x[3] - info[0]) * info[1] + 0.5))
+    iv = int(math.floor((x[4] - info[3]) * info[4] + 0.5))
+    ir = int(math.floor((x[6] - info[6]) * info[7] + 0.5))
     return (iu * int(info[5]) + iv) * int(info[8]) + ir
+
+
+@njit(cache=True, inline="always")
+def _psi_trig(psi, info, trig):
+    """(cos psi, sin psi) of a node's psi_rel from the per-node-row table ``trig``."""
+    ip = int(math.floor((psi - info[9]) * info[10] + 0.5))
+    return trig[ip, 0], trig[ip, 1]
 
 
 @njit(cache=True, fastmath=True)
 def vehicle_hamiltonian(x, p, aux, out):
     """H at grid nodes: kinematics + closed-form human minimum + tabulated robot maximum."""
-    lim, info, points = aux[0], aux[1], aux[2]
+    lim, info, points, trig = aux[0], aux[1], aux[2], aux[4]
     res = points.shape[3] - 1
     for k in range(x.shape[0]):
         xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
-        h = (p[k, 0] * (vh * math.cos(psi) - ux + yr * r) + p[k, 1] * (vh * math.sin(psi) - uy - xr * r)
-             - p[k, 2] * r)
+        cp, sp = _psi_trig(psi, info, trig)
+        h = p[k, 0] * (vh * cp - ux + yr * r) + p[k, 1] * (vh * sp - uy - xr * r) - p[k, 2] * r
         omega, a = human_input_kernel(p[k, 2], p[k, 5], vh, lim)
         h += p[k, 2] * omega + p[k, 5] * a
         out[k] = h + robot_support(p[k, 3], p[k, 4], p[k, 6], points, _cell(x[k], info), res)
@@ -207,13 +214,14 @@ def vehicle_hamiltonian(x, p, aux, out):
 
 @njit(cache=True, fastmath=True)
 def vehicle_partials(x, aux, out):
-    lim, info, bounds = aux[0], aux[1], aux[3]
+    lim, info, bounds, trig = aux[0], aux[1], aux[3], aux[4]
     for k in range(x.shape[0]):
         xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
         v = max(vh, 1e-6)
         c = _cell(x[k], info)
-        out[k, 0] = abs(vh * math.cos(psi) - ux + yr * r)
-        out[k, 1] = abs(vh * math.sin(psi) - uy - xr * r)
+        cp, sp = _psi_trig(psi, info, trig)
+        out[k, 0] = abs(vh * cp - ux + yr * r)
+        out[k, 1] = abs(vh * sp - uy - xr * r)
         out[k, 2] = min(lim[3] * v, lim[0] / v) + abs(r)
         out[k, 3] = bounds[c, 0]
         out[k, 4] = bounds[c, 1]
@@ -248,9 +256,11 @@ class VehicleGame:
     def dynamics(self, grid: Grid, table: RobotTable | None = None) -> Dynamics:
         table = self.table(grid) if table is None else table
         h = grid.spacing
-        info = np.array([grid.lo[3], h[3], grid.shape[3], grid.lo[4], h[4], grid.shape[4], grid.lo[6], h[6],
-                         grid.shape[6]], dtype=np.float64)
-        aux = (self.human_limits.packed(), info, table.points, table.bounds)
+        info = np.array([grid.lo[3], 1 / h[3], grid.shape[3], grid.lo[4], 1 / h[4], grid.shape[4], grid.lo[6], 1 / h[6],
+                         grid.shape[6], grid.lo[2], 1 / h[2]], dtype=np.float64)
+        psi = grid.axis(2)
+        trig = np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], -1))
+        aux = (self.human_limits.packed(), info, table.points, table.bounds, trig)
         return Dynamics("vehicle", vehicle_hamiltonian, vehicle_partials, aux, self.description())
 
     def description(self) -> dict:
