@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from .grid import Grid
-from .solver import Dynamics
+from .solver import Dynamics, sweep_kernel
 
 
 @njit(cache=True)
@@ -39,6 +39,11 @@ def air3d_partials(x, aux, out):
         out[k, 2] = umax + dmax
 
 
+@njit(cache=True, parallel=True, fastmath=True)
+def air3d_sweep(v, base, out, c_base, c_new, dt, data, aux):
+    sweep_kernel(v, base, out, c_base, c_new, dt, data, air3d_hamiltonian, air3d_partials, aux)
+
+
 @dataclass(frozen=True)
 class Air3D:
     evader_speed: float = 5.0
@@ -54,7 +59,7 @@ class Air3D:
 
     def dynamics(self) -> Dynamics:
         aux = (np.array([self.evader_speed, self.pursuer_speed, self.evader_turn, self.pursuer_turn]),)
-        return Dynamics("air3d", air3d_hamiltonian, air3d_partials, aux, self.__dict__.copy())
+        return Dynamics("air3d", air3d_hamiltonian, air3d_partials, aux, self.__dict__.copy(), air3d_sweep)
 
     def terminal_value(self, grid: Grid) -> np.ndarray:
         if grid.ndim != 3:

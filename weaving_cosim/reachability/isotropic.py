@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from .grid import Grid
-from .solver import Dynamics
+from .solver import Dynamics, sweep_kernel
 
 
 @njit(cache=True)
@@ -31,6 +31,11 @@ def isotropic_partials(x, aux, out):
     out[:, :] = abs(aux[0][0] - aux[0][1])
 
 
+@njit(cache=True, parallel=True, fastmath=True)
+def isotropic_sweep(v, base, out, c_base, c_new, dt, data, aux):
+    sweep_kernel(v, base, out, c_base, c_new, dt, data, isotropic_hamiltonian, isotropic_partials, aux)
+
+
 @dataclass(frozen=True)
 class IsotropicGame:
     robot_speed: float = 0.5
@@ -44,7 +49,7 @@ class IsotropicGame:
 
     def dynamics(self) -> Dynamics:
         return Dynamics("isotropic", isotropic_hamiltonian, isotropic_partials,
-                        (np.array([self.robot_speed, self.human_speed]),), self.__dict__.copy())
+                        (np.array([self.robot_speed, self.human_speed]),), self.__dict__.copy(), isotropic_sweep)
 
     def terminal_value(self, grid: Grid) -> np.ndarray:
         x = grid.states()

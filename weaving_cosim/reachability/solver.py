@@ -16,8 +16,9 @@ Runge-Kutta of order 1 (forward Euler) or 2 (Heun), dt = cfl / max_x sum_i alpha
 Dynamics plug in as a ``Dynamics`` holding two compiled batch functions and their data:
 ``hamiltonian(x, p, aux, h_out)`` and ``partials(x, aux, alpha_out)``, x (m, n) node coordinates, p (m, n)
 gradients, h_out (m,) and alpha_out (m, n) filled with H and the partial bounds (batches amortise the
-call and array reference counting; the sweep passes ``BLOCK`` nodes at a time).  The sweep kernel is specialised to those functions;
-numba does not cache kernels that take functions as arguments, so each process compiles it once.
+call and array reference counting; the sweep passes ``BLOCK`` nodes at a time).  The fused sweep
+(``sweep_kernel``) is specialised to those functions; numba does not cache kernels that take functions as
+arguments, so a dynamics module compiles its own cached copy (``Dynamics.sweep``).
 
 Convergence: every ``check_every`` seconds of tau the maximum change of V since the last check (over the
 nodes at least ``ignore_boundary`` nodes from a non-periodic face) is compared with ``tol``.
@@ -93,6 +94,10 @@ class Dynamics:
     aux: tuple = ()
     description: dict = field(default_factory=dict)
     """JSON-serialisable parameters (go into cache files)."""
+    sweep: Callable | None = None
+    """``sweep_kernel`` compiled for these two functions (``@njit(cache=True, parallel=True, fastmath=True)``
+    around ``sweep_kernel(v, base, out, c_base, c_new, dt, data, hamiltonian, partials, aux)``), so that
+    numba caches it; None: a generic sweep compiled in every process."""
 
 
 @dataclass(frozen=True)
@@ -120,11 +125,13 @@ BLOCK = 512
 """Nodes per call of the dynamics' batch functions inside the sweep."""
 
 
-@njit(parallel=True, fastmath=True)
-def _sweep(v, base, out, v0, v_floor, shape, strides, spacing, lo, off, wts, flags, mirror_axis, flip_strides, order,
-           alpha_global, use_global, c_base, c_new, dt, tube, ham, partials, aux):
+@njit(inline="always")
+def sweep_kernel(v, base, out, c_base, c_new, dt, data, ham, partials, aux):
     """out = c_base base + c_new (v + dt L(v)), then clipped to [v_floor, v0] if ``tube``; L the LF
-    semi-discretisation."""
+    semi-discretisation; ``data`` the tuple ``solve`` prepares.  Inlined into a sweep compiled for one
+    pair of dynamics functions (``Dynamics.sweep``), which numba can cache."""
+    (v0, v_floor, shape, strides, spacing, lo, off, wts, flags, mirror_axis, flip_strides, order, alpha_global,
+     use_global, tube) = data
     n = shape.shape[0]
     n_outer = shape[0] * shape[1] if n > 1 else shape[0]
     inner = v.shape[0] // n_outer
@@ -162,39 +169,24 @@ def _sweep(v, base, out, v0, v_floor, shape, strides, spacing, lo, off, wts, fla
                 out[k] = val
 
 
-@njit(parallel=True)
-def _alpha_max(shape, spacing, lo, partials, aux):
-    """(max_x alpha_d(x) per axis, max_x sum_d alpha_d(x) / h_d)."""
-    n = shape.shape[0]
-    n_outer = shape[0]
-    size = 1
-    for d in range(n):
-        size *= shape[d]
-    inner = size // n_outer
-    amax = np.zeros((n_outer, n))
-    rate = np.zeros(n_outer)
-    for oo in prange(n_outer):
-        o = np.int64(oo)
-        xs = np.empty((inner, n))
-        alphas = np.empty((inner, n))
-        for j in range(inner):
-            rem = j
-            for d in range(n - 1, 0, -1):
-                xs[j, d] = lo[d] + (rem % shape[d]) * spacing[d]
-                rem //= shape[d]
-            xs[j, 0] = lo[0] + o * spacing[0]
-        partials(xs, aux, alphas)
-        for j in range(inner):
-            s = 0.0
-            for d in range(n):
-                amax[o, d] = max(amax[o, d], alphas[j, d])
-                s += alphas[j, d] / spacing[d]
-            rate[o] = max(rate[o], s)
-    out = np.zeros(n)
-    for d in range(n):
-        for o in range(n_outer):
-            out[d] = max(out[d], amax[o, d])
-    return out, rate.max()
+@njit(parallel=True, fastmath=True)
+def _generic_sweep(v, base, out, c_base, c_new, dt, data, ham, partials, aux):
+    """``sweep_kernel`` for dynamics without their own compiled sweep (compiled in every process)."""
+    sweep_kernel(v, base, out, c_base, c_new, dt, data, ham, partials, aux)
+
+
+def _alpha_max(grid: Grid, dynamics: Dynamics) -> tuple[np.ndarray, float]:
+    """(max_x alpha_d(x) per axis, max_x sum_d alpha_d(x) / h_d), one outer slab of nodes at a time."""
+    axes = [grid.axis(0)[:1]] + [grid.axis(i) for i in range(1, grid.ndim)]
+    rest = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, grid.ndim)
+    amax, rate = np.zeros(grid.ndim), 0.0
+    alphas = np.empty_like(rest)
+    for x0 in grid.axis(0):
+        rest[:, 0] = x0
+        dynamics.partials(rest, dynamics.aux, alphas)
+        amax = np.maximum(amax, alphas.max(axis=0))
+        rate = max(rate, float((alphas / grid.spacing).sum(axis=1).max()))
+    return amax, rate
 
 
 @njit(cache=True, parallel=True)
@@ -262,7 +254,7 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
         reflection.check(grid)
     shape = np.asarray(grid.shape, dtype=np.int64)
     spacing, lo, strides = grid.spacing, np.asarray(grid.lo), grid.strides
-    alpha_global, rate = _alpha_max(shape, spacing, lo, dynamics.partials, dynamics.aux)
+    alpha_global, rate = _alpha_max(grid, dynamics)
     if not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"{dynamics.name}: partial bounds give a non-positive or non-finite CFL rate {rate!r}")
     dt = settings.cfl / rate
@@ -283,8 +275,14 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     mirror_axis = -1 if reflection is None else reflection.axis
     flip_strides = np.zeros(grid.ndim, dtype=np.int64) if reflection is None else reflection.flip_strides(grid)
     off, wts, flags = (t.reshape(-1) for t in stencil_tables(grid.shape, strides, bc, mirror_axis))
-    args = (v_terminal, float(v_terminal.min()), shape, strides, spacing, lo, off, wts, flags, mirror_axis, flip_strides,
-            settings.space_order, alpha_global, use_global)
+    data = (v_terminal, float(v_terminal.min()), shape, strides, spacing, lo, off, wts, flags, mirror_axis,
+            flip_strides, settings.space_order, alpha_global, use_global, settings.tube)
+    if dynamics.sweep is not None:
+        def sweep(a, b, out, c_base, c_new):
+            dynamics.sweep(a, b, out, c_base, c_new, dt, data, dynamics.aux)
+    else:
+        def sweep(a, b, out, c_base, c_new):
+            _generic_sweep(a, b, out, c_base, c_new, dt, data, dynamics.hamiltonian, dynamics.partials, dynamics.aux)
 
     bar = None
     if progress:
@@ -298,17 +296,13 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     try:
         while steps < n_steps:
             t0 = time.perf_counter()
+            sweep(v, v, stage, 0.0, 1.0)
             if settings.time_order == 1:
-                _sweep(v, v, stage, *args, 0.0, 1.0, dt, settings.tube,
-                       dynamics.hamiltonian, dynamics.partials, dynamics.aux)
                 v, stage = stage, v
                 sweeps.append(time.perf_counter() - t0)
             else:
-                _sweep(v, v, stage, *args, 0.0, 1.0, dt, settings.tube,
-                       dynamics.hamiltonian, dynamics.partials, dynamics.aux)
                 t1 = time.perf_counter()
-                _sweep(stage, v, v, *args, 0.5, 0.5, dt, settings.tube,
-                       dynamics.hamiltonian, dynamics.partials, dynamics.aux)
+                sweep(stage, v, v, 0.5, 0.5)
                 sweeps += [t1 - t0, time.perf_counter() - t1]
             steps += 1
             tau = steps * dt

@@ -38,7 +38,7 @@ from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .game import GAP_TOL, fx_branch_and_bound, human_input_kernel, robot_input_kernel
 from .grid import Grid
 from .relative_dynamics import STATE, terminal_value
-from .solver import Dynamics
+from .solver import Dynamics, sweep_kernel
 
 DIRECTION_RES = 12
 """Squares per cube-map face edge of the robot tables."""
@@ -229,6 +229,11 @@ def vehicle_partials(x, aux, out):
         out[k, 6] = bounds[c, 2]
 
 
+@njit(cache=True, parallel=True, fastmath=True)
+def vehicle_sweep(v, base, out, c_base, c_new, dt, data, aux):
+    sweep_kernel(v, base, out, c_base, c_new, dt, data, vehicle_hamiltonian, vehicle_partials, aux)
+
+
 @dataclass(frozen=True)
 class VehicleGame:
     """The paper's game: robot X1 (bicycle, Fiala tires) maximises, human (unicycle) minimises."""
@@ -261,7 +266,7 @@ class VehicleGame:
         psi = grid.axis(2)
         trig = np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], -1))
         aux = (self.human_limits.packed(), info, table.points, table.bounds, trig)
-        return Dynamics("vehicle", vehicle_hamiltonian, vehicle_partials, aux, self.description())
+        return Dynamics("vehicle", vehicle_hamiltonian, vehicle_partials, aux, self.description(), vehicle_sweep)
 
     def description(self) -> dict:
         return {"name": "vehicle", "params": asdict(self.params), "human_limits": asdict(self.human_limits),
