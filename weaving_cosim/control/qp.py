@@ -338,6 +338,8 @@ class TrackingQP:
         """OSQP setups so far (1 after the first step: every later step updates in place)."""
         self.n_updates = 0
         self._x_warm = np.zeros(lay.n_var)
+        self._dualgap = int(settings.osqp_check_dualgap)
+        """OSQP's check_dualgap for the assembled step (``osqp_check_dualgap`` or, with HJI rows, ``_hji``)."""
 
     def triplets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows, cols, values) of the constraint matrix in construction order (a copy; see ``Layout``)."""
@@ -362,6 +364,8 @@ class TrackingQP:
                              self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
         self._a_hji[:, 0:2] = hji_m * self._scale
         self._l[self._hji_rows] = hji_lower
+        s = self.settings
+        self._dualgap = int(s.osqp_check_dualgap_hji if np.isfinite(hji_lower).any() else s.osqp_check_dualgap)
         return bool(ok)
 
     def push(self) -> None:
@@ -377,11 +381,13 @@ class TrackingQP:
                                eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
                                rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
                                adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5,
-                               check_dualgap=bool(s.osqp_check_dualgap))
+                               check_dualgap=self._dualgap)
         else:
             self.n_updates += 1
             self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
                                 Ax=self._a_vals[lay.a_order])
+            if self._solver.settings.check_dualgap != self._dualgap:
+                self._solver.update_settings(check_dualgap=self._dualgap)
 
     def solve(self, q_warm: np.ndarray, u_warm: np.ndarray, reset_dual: bool = False) -> QPSolution:
         """Solve from the primal warm start (q_warm (N+1, 6), u_warm (N+1, 2) SI; slacks 0)."""

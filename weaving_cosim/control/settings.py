@@ -72,11 +72,15 @@ class MPCSettings:
     """Ruiz equilibration passes (OSQP redoes them, and refactorises, on every matrix update)."""
     osqp_adaptive_rho_interval: int = 50
     """Iterations between rho updates (fixed, so that runs are deterministic)."""
-    osqp_check_dualgap: bool = False
+    osqp_check_dualgap: bool = True
     """OSQP 1.x's duality-gap test on top of the residual tests |r_prim| <= eps_abs + eps_rel max(|Ax|, |z|),
-    |r_dual| <= eps_abs + eps_rel max(|Px|, |A'y|, |q|).  Off (OSQP 0.6's rule): the gap between the L1 HJI
-    slack terms (w_hji = 500) and the large duals of the slew-rate rows they load closes slowly, and held
-    active-constraint steps at about 100 iterations where the residuals had converged after about 40."""
+    |r_dual| <= eps_abs + eps_rel max(|Px|, |A'y|, |q|), on steps without HJI rows: there the exact-penalty
+    weights in q (w_hji = 500 on the idle HJI slacks) make the dual tolerance 0.5, and the residual tests
+    alone stopped 25 m/s tracking at 4.8 cm lateral error (1.4 cm with the gap test)."""
+    osqp_check_dualgap_hji: bool = False
+    """The same on steps with HJI rows, where the residual tests alone are used (OSQP 0.6's rule): the gap,
+    dominated by the L1 HJI slack terms and the large duals of the slew-rate rows they load, closed slowly
+    and held those steps at ~100 iterations median (~40 without it) on the coarse-cache swerve."""
 
     def __post_init__(self) -> None:
         check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min",
