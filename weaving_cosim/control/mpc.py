@@ -27,7 +27,7 @@ from ..reachability.game import optimal_robot_input
 from ..reachability.relative_dynamics import relative_state
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from .qp import TrackingQP
-from .safety import worst_case_rows_kernel
+from .safety import capped_rows_kernel, worst_case_rows_kernel
 from .settings import MPCSettings, node_times
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
 
@@ -375,50 +375,37 @@ class SafeMPC(TrackingMPC):
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
         self._vf_params = value_function.params.packed()
         self._vf_limits = value_function.human_limits.packed()
-
-    def _capped_lower(self, m: np.ndarray, b: np.ndarray, u_prev: np.ndarray, ux: float) -> np.ndarray:
-        """Row lower bounds (k, n_hji_steps): -b, capped at M u_prev + reach_fraction (best_j - M u_prev),
-        best_j = max M u_j over the inputs reachable by step j (steering within delta_rate_max
-        (period + j dt_short) of the applied one, force limits at Ux)."""
-        p, s = self.params, self.settings
-        reach = p.delta_rate_max * (s.period + s.dt_short * np.arange(s.n_hji_steps))
-        d_lo = np.maximum(-p.delta_max, u_prev[0] - reach)
-        d_hi = np.minimum(p.delta_max, u_prev[0] + reach)
-        fx_hi = min(p.fx_max, p.p_max / ux)
-        best = (np.maximum(m[:, :1] * d_lo, m[:, :1] * d_hi)
-                + np.maximum(m[:, 1:] * p.fx_min, m[:, 1:] * fx_hi))
-        now = (m @ u_prev)[:, None]
-        return np.minimum(-b[:, None], now + s.hji_reach_fraction * (best - now))
+        # steering reach by step j: the slew rate over (period + j dt_short) from the applied steering
+        self._reach = self.params.delta_rate_max * (self.settings.period
+                                                    + self.settings.dt_short * np.arange(self.settings.n_hji_steps))
 
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         self._hji_m[:] = 0.0
         self._hji_lower[:] = -np.inf
+        n_h = 0 if x_rel is None else x_rel.shape[0]
+        self._slot_humans = np.zeros(0, dtype=np.int64)
+        self._shortfall = np.zeros(n_h)
         if query is None:
-            self._slot_humans = np.zeros(0, dtype=np.int64)
-            self._shortfall = np.zeros(0)
-            return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
+            return np.zeros(n_h, dtype=bool)
         values = np.asarray(query.value, dtype=float)
         critical = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values) & (values <= self.settings.eps)
+        constrained = np.zeros(n_h, dtype=bool)
+        if not critical.any():
+            return constrained
         idx = np.flatnonzero(critical)
         idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
         self._slot_humans = idx
-        self._shortfall = np.zeros(values.shape[0])
-        constrained = np.zeros(values.shape[0], dtype=bool)
-        if idx.size == 0:
-            return constrained
-        vf = self.value_function
+        vf, p = self.value_function, self.params
         grad = np.ascontiguousarray(np.asarray(query.gradient, dtype=float)[idx])
         xr = np.ascontiguousarray(x_rel[idx])
         m = np.empty((idx.size, 2))
         b = np.empty(idx.size)
         worst_case_rows_kernel(xr, grad, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), m, b)
-        lower = self._capped_lower(m, b, u_prev, float(x_rel[idx[0], 3]))
-        n_j = self.settings.n_hji_steps
-        self._shortfall = np.zeros(values.shape[0])
-        self._shortfall[idx] = np.maximum(-b[:, None] - lower, 0.0).max(axis=1)
-        for slot in range(idx.size):
-            self._hji_m[slot * n_j:(slot + 1) * n_j] = m[slot]
-            self._hji_lower[slot * n_j:(slot + 1) * n_j] = lower[slot]
+        shortfall = np.empty(idx.size)
+        capped_rows_kernel(m, b, u_prev, self._reach, p.delta_max, p.fx_min,
+                           min(p.fx_max, p.p_max / float(x_rel[idx[0], 3])), self.settings.hji_reach_fraction,
+                           self._hji_m, self._hji_lower, shortfall)
+        self._shortfall[idx] = shortfall
         constrained[idx] = True
         return constrained
 

@@ -54,6 +54,32 @@ def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
         m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac)
 
 
+@njit(cache=True)
+def capped_rows_kernel(m, b, u_r, reach, d_max, fx_min, fx_hi, fraction, m_rows, lower_rows, shortfall):
+    """Fill the rows of k humans for steps j < n_j = reach.size: m_rows[n_j i + j] = M_i and
+
+        lower_rows[n_j i + j] = min(-b_i, M_i u_r + fraction (best_ij - M_i u_r)),
+        best_ij = max M_i u over delta in [max(-d_max, delta_r - reach_j), min(d_max, delta_r + reach_j)],
+                  Fx in [fx_min, fx_hi] (a box: each term at one of its ends),
+
+    with shortfall[i] = max_j (-b_i - lower_ij) >= 0 (how far -b lay beyond the cap)."""
+    n_j = reach.shape[0]
+    for i in range(m.shape[0]):
+        m_d, m_f = m[i, 0], m[i, 1]
+        now = m_d * u_r[0] + m_f * u_r[1]
+        best_f = max(m_f * fx_min, m_f * fx_hi)
+        short = 0.0
+        for j in range(n_j):
+            d_lo = max(-d_max, u_r[0] - reach[j])
+            d_hi = min(d_max, u_r[0] + reach[j])
+            low = min(-b[i], now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
+            m_rows[n_j * i + j, 0] = m_d
+            m_rows[n_j * i + j, 1] = m_f
+            lower_rows[n_j * i + j] = low
+            short = max(short, -b[i] - low)
+        shortfall[i] = short
+
+
 def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):
     """(M (k, 2), b (k,)) of the linearised constraint for states ``x_rel`` (k, 7), gradients ``grad``
     (k, 7), worst-case human inputs ``u_h`` (k, 2) and the applied robot control ``u_r`` (delta, Fx)."""
