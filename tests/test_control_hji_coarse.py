@@ -35,8 +35,8 @@ def coarse_vf():
 
 
 def test_headline_with_the_coarse_value_function(coarse_vf):
-    """Slew-limited X1 actuator.  Measured: V min -1.54 / -0.36 / -0.34 (tracking / MPC+HJI / switching),
-    box distance min -0.59 / +0.97 / -0.28 m (switching collides too), mean |e| 0 / 1.29 / 2.65 m."""
+    """Slew-limited X1 actuator.  Measured: V min -1.54 / -0.34 / -0.34 (tracking / MPC+HJI / switching),
+    box distance min -0.59 / +0.97 / -0.31 m (switching collides too), mean |e| 0 / 1.52 / 2.65 m."""
     ref = lambda: NominalTrajectory.arc(8.0, 0.0, 15.0)  # noqa: E731
     _, v_track, d_track, _ = _run(TrackingMPC(ref(), value_function=coarse_vf))
     safe, v_safe, d_safe, e_safe = _run(SafeMPC(coarse_vf, ref()))

@@ -14,6 +14,7 @@ from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, Swit
                                    node_times, simulate_closed_loop)
 from weaving_cosim.control.linearize import path_dynamics_jacobian
 from weaving_cosim.control.qp import TrackingQP
+from weaving_cosim.control.safety import capped_rows_kernel
 from weaving_cosim.control.testing import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
 from weaving_cosim.vehicles import X1
@@ -91,6 +92,16 @@ def test_osqp_is_set_up_once_and_updated_in_place():
     res = run_swerve(ctrl, duration=2.0)
     assert res.series("constrained").any() and not res.series("constrained").all()
     assert ctrl.qp.n_setups == 1 and ctrl.qp.n_updates == len(res.infos) - 1
+
+
+def test_duality_gap_test_only_on_steps_without_hji_rows():
+    """OSQP's check_dualgap follows MPCSettings.osqp_check_dualgap / osqp_check_dualgap_hji step by step."""
+    ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
+    seen = []
+    for human in ([0.0, 40.0, 0.0, 8.0], [0.0, 3.0, 0.0, 8.0], [0.0, 40.0, 0.0, 8.0]):  # far, critical, far
+        _, info = ctrl.step([0, 0, 0, 8.0, 0, 0], [human], 0.0)
+        seen.append((bool(info.constrained.any()), ctrl.qp._solver.settings.check_dualgap))
+    assert seen == [(False, 1), (True, 0), (False, 1)]
 
 
 def test_qp_sparsity_is_fixed_and_every_row_is_mapped():
@@ -189,6 +200,26 @@ def test_several_humans_get_one_row_set_each():
     assert info.n_constraint_rows == 2 * MPCSettings().n_hji_steps
     assert info.in_grid.tolist() == [True, True, False] and np.isinf(info.values[2])
     assert np.isfinite(u).all()
+
+
+def test_hji_row_cap_is_the_reach_fraction_of_the_best_reachable_value():
+    """lower_j = min(-b, M u_r + f (best_j - M u_r)), best_j = max of M u over the corners of the input box
+    reachable by step j; shortfall = max_j (-b - lower_j)."""
+    rng = np.random.default_rng(5)
+    m, b = rng.normal(0.0, [3.0, 2e-5], (4, 2)), rng.normal(0.0, 0.5, 4)  # per rad, per N
+    u_r, reach = np.array([0.05, -2000.0]), 0.6 * (0.01 + 0.01 * np.arange(3))
+    d_max, fx_min, fx_hi, frac = 0.4, -16000.0, 5000.0, 0.9
+    m_rows, lower, short = np.zeros((12, 2)), np.full(12, -np.inf), np.empty(4)
+    capped_rows_kernel(m, b, u_r, reach, d_max, fx_min, fx_hi, frac, m_rows, lower, short)
+    for i in range(4):
+        now = m[i] @ u_r
+        for j in range(3):
+            deltas = (max(-d_max, u_r[0] - reach[j]), min(d_max, u_r[0] + reach[j]))
+            best = max(m[i] @ [d, f] for d in deltas for f in (fx_min, fx_hi))
+            assert lower[3 * i + j] == pytest.approx(min(-b[i], now + frac * (best - now)), rel=1e-12, abs=1e-12)
+            assert m_rows[3 * i + j].tolist() == m[i].tolist()
+        assert short[i] == pytest.approx(max(0.0, (-b[i] - lower[3 * i:3 * i + 3]).max()), abs=1e-12)
+    assert (short > 0).any() and (short == 0).any()  # both capped and uncapped rows were exercised
 
 
 # ---------------------------------------------------------------------------------------- bad input, faults
