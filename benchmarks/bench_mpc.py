@@ -11,6 +11,7 @@ preemption by other processes on a loaded machine; OSQP and the kernels run in t
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -59,7 +60,7 @@ def main() -> None:
     active = np.array([i.constrained.any() for i in infos])
     fields = ("total_time", "linearise_time", "safety_time", "update_time", "solve_time")
     print(f"SafeMPC.step, value function: {args.vf}, {len(infos)} steps ({active.sum()} with the HJI constraint "
-          f"active), closed-loop wall {wall:.1f} s")
+          f"active), closed-loop wall {wall:.1f} s, load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'':10s}" + "".join(f"{f.replace('_time', ''):>22s}" for f in fields) + f"{'iterations':>16s}"
           + f"{'thread CPU (total)':>24s}")
     for label, mask in (("inactive", ~active), ("active", active), ("all", np.ones_like(active))):
