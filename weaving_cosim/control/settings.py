@@ -64,7 +64,8 @@ class MPCSettings:
     osqp_eps_abs: float = 1e-3
     osqp_eps_rel: float = 1e-3
     osqp_max_iter: int = 200
-    """Bounded solve time: an iterate stopped here is used if its primal residual <= accept_prim_res."""
+    """Bounded solve time (a capped solve takes ~1.4 ms): an iterate stopped here is used if its primal
+    residual <= accept_prim_res."""
     accept_prim_res: float = 0.05
     osqp_rho: float = 0.1
     osqp_alpha: float = 1.6
@@ -79,8 +80,8 @@ class MPCSettings:
     alone stopped 25 m/s tracking at 4.8 cm lateral error (1.4 cm with the gap test)."""
     osqp_check_dualgap_hji: bool = False
     """The same on steps with HJI rows, where the residual tests alone are used (OSQP 0.6's rule): the gap,
-    dominated by the L1 HJI slack terms and the large duals of the slew-rate rows they load, closed slowly
-    and held those steps at ~100 iterations median (~40 without it) on the coarse-cache swerve."""
+    dominated by the L1 HJI slack terms and the large duals of the slew-rate rows they load, closes slowly:
+    98 iterations median on those steps of the coarse-cache swerve with it, 50 without."""
 
     def __post_init__(self) -> None:
         check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min",
