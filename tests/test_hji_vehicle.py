@@ -100,37 +100,64 @@ def test_robot_table_is_conservative_and_accurate():
     assert table.certified and (table.gap > 0).all()
 
 
-def test_closed_loop_optimal_control_keeps_v_up(coarse):
-    """Optimal robot control vs worst-case human, simulated through relative_dynamics (RK4, 10 ms)."""
-    _, vf = coarse
-    rng = np.random.default_rng(0)
+def near_boundary_starts(vf, band, n=20, seed=0):
+    """The first ``n`` of uniform random states around a car-following pose with ``band[0] < V < band[1]``."""
     lo, hi = np.array([-8, -4, -0.3, 5, -0.3, 5, -0.2]), np.array([8, 4, 0.3, 10, 0.3, 10, 0.2])
-    cand = lo + (hi - lo) * rng.random((3000, 7))
+    cand = lo + (hi - lo) * np.random.default_rng(seed).random((6000, 7))
     value = vf.evaluate(cand).value
-    starts = cand[(value > 0.05) & (value < 0.6)][:8]
+    return cand[(value > band[0]) & (value < band[1])][:n]
 
-    def run(controller):
-        drops, collided = [], 0
-        for x0 in starts:
-            x, v_start, v_min, sep = x0.copy(), float(vf.evaluate(x0).value), np.inf, np.inf
-            for _ in range(100):
-                q = vf.evaluate(x)
-                u_h = worst_case_human_input(q.gradient, x)
-                x = rk4(lambda s: relative_dynamics(s, controller(q.gradient, x), u_h, steer_terms=False), x, 0.01)
-                sep = min(sep, float(terminal_value(x)))
-                if not vf.evaluate(x).in_grid:
-                    break
-                v_min = min(v_min, float(vf.evaluate(x).value))
-            drops.append(v_start - v_min)
-            collided += sep <= 0
-        return np.array(drops), collided
 
-    opt_drop, opt_hits = run(lambda g, x: optimal_robot_input(g, x))
-    passive_drop, passive_hits = run(lambda g, x: np.array([0.0, X1.drag_0 + X1.drag_1 * x[3]]))
-    # coarse grid (5 nodes on Ux, Uy, v_H, r): measured median drops ~0.2 vs ~2.1, collisions 2/8 vs 8/8
-    assert np.median(opt_drop) < 0.3 and np.median(passive_drop) > 1.0
-    assert opt_hits <= 2 and passive_hits >= 6
+def closed_loop(vf, starts, controller, steps=100):
+    """(V(start) - min V along the run, collided) per start: ``controller(grad V, x)`` against the worst-case
+    human of the same gradient, simulated through relative_dynamics (RK4, 10 ms, 1 s or until out of grid)."""
+    drops, collided = [], []
+    for x0 in starts:
+        x, v_start, v_min, sep = x0.copy(), float(vf.evaluate(x0).value), np.inf, np.inf
+        for _ in range(steps):
+            q = vf.evaluate(x)
+            u_h = worst_case_human_input(q.gradient, x)
+            x = rk4(lambda s: relative_dynamics(s, controller(q.gradient, x), u_h, steer_terms=False), x, 0.01)
+            sep = min(sep, float(terminal_value(x)))
+            if not vf.evaluate(x).in_grid:
+                break
+            v_min = min(v_min, float(vf.evaluate(x).value))
+        drops.append(v_start - v_min)
+        collided.append(sep <= 0)
+    return np.array(drops), np.array(collided)
+
+
+def optimal(grad, x):
+    return optimal_robot_input(grad, x)
+
+
+def passive(grad, x):
+    return np.array([0.0, X1.drag_0 + X1.drag_1 * x[3]])
+
+
+def test_closed_loop_optimal_control_keeps_v_up(coarse):
+    _, vf = coarse
+    starts = near_boundary_starts(vf, (0.05, 0.6), n=8)
+    opt_drop, opt_hits = closed_loop(vf, starts, optimal)
+    passive_drop, passive_hits = closed_loop(vf, starts, passive)
+    # coarse grid (5 nodes on Ux, Uy, v_H, r): measured median drops ~0.2 vs ~2.0, collisions 2/8 vs 8/8
     assert len(starts) == 8
+    assert np.median(opt_drop) < 0.3 and np.median(passive_drop) > 1.0
+    assert opt_hits.sum() <= 2 and passive_hits.sum() >= 6
+
+
+@pytest.mark.slow
+def test_closed_loop_on_the_medium_grid():
+    """On the medium grid, from 20 states with 0.4 < V < 1 (beyond the interpolation error near the box
+    corners that sets eps = 0.4), the optimal control never collides and V does not fall at the median,
+    while coasting collides in most runs (measured: 0/20, median drop -0.008 m; coasting 13/20)."""
+    vf = ValueFunction.load(build_value_function("medium", progress=False))
+    starts = near_boundary_starts(vf, (0.4, 1.0))
+    opt_drop, opt_hits = closed_loop(vf, starts, optimal)
+    passive_drop, passive_hits = closed_loop(vf, starts, passive)
+    assert len(starts) == 20
+    assert opt_hits.sum() == 0 and np.median(opt_drop) <= 0.01 and np.mean(opt_drop <= 0.05) >= 0.8
+    assert passive_hits.sum() >= 10 and np.median(passive_drop) > 1.0
 
 
 def test_cache_hit_mismatch_and_corruption(coarse, tmp_path, monkeypatch):
