@@ -19,7 +19,7 @@ def test_build_info_plot(tmp_path, capsys):
     assert vf.grid.shape == (5, 5, 5, 3, 3, 3, 3) and vf.metadata["solver"]["space_order"] == 1
     assert main(["hji", "info", str(files[0])]) == 0
     info = capsys.readouterr().out
-    assert "space order 1" in info and "x_rel" in info and "converged" in info
+    assert "space order 1" in info and "x_rel" in info and "converged" in info and "y >= 0 half" in info
     png = tmp_path / "slices.png"
     assert main(["hji", "plot", str(files[0]), "--out", str(png), "--vh", "6,8"]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -184,6 +184,12 @@ def test_cache_hit_mismatch_and_corruption(coarse, tmp_path, monkeypatch):
         read_value_file(tmp_path / "missing.npz")
 
 
+def test_cache_key_ignores_prose_not_code():
+    doc = 'def f(x):\n    """V."""\n    return x + 1  # note\nN = 3\n"""About N."""\n'
+    assert build_module._code_only(doc) == build_module._code_only("def f(x):\n    return x + 1\nN = 3\n")
+    assert build_module._code_only(doc) != build_module._code_only("def f(x):\n    return x + 2\nN = 3\n")
+
+
 def test_interrupted_build_leaves_no_file(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

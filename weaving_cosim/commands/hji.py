@@ -95,7 +95,8 @@ def run_info(args: argparse.Namespace) -> int:
     for name, lo, hi, n in zip(grid["names"], grid["lo"], grid["hi"], grid["shape"]):
         print(f"  {name:8s} [{lo:8.3f}, {hi:8.3f}] x {n}")
     print(f"  nodes {values.size:,}; solver: space order {solver['space_order']}, time order {solver['time_order']}, "
-          f"{solver['dissipation']} LF, cfl {solver['cfl']}, tube {solver['tube']}")
+          f"{solver['dissipation']} LF, cfl {solver['cfl']}, tube {solver['tube']}, "
+          f"{'solved on the y >= 0 half (mirror)' if meta.get('folded') else 'solved on the full grid'}")
     print(f"  horizon reached {conv['time']:.3f} s of {solver['horizon']:g} s in {conv['steps']} steps "
           f"(dt {conv['dt']:.4g} s), converged {conv['converged']} (tol {solver['tol']}); wall {conv['wall_time_s']:.1f} s, "
           f"sweep {conv['sweep_time_s'] * 1e3:.1f} ms")

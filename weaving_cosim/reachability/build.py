@@ -11,6 +11,7 @@ determines V); later calls with the same inputs return the cached file after ver
 
 from __future__ import annotations
 
+import ast
 import datetime
 import hashlib
 import json
@@ -53,8 +54,8 @@ PRESETS = {
                      "354,375 nodes, ENO2/RK2 to 2 s: the test suite's grid (under a minute)"),
     "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=3.0, tol=1e-3),
                      "1,863,225 nodes, ENO2/RK2 to 3 s (a reference grid of stack-facts.md)"),
-    "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=3.0, tol=1e-3),
-                    "9,979,281 nodes (the paper's grid), ENO2/RK2 to 3 s (the paper: 3 to 5 s; V settles after 2-3 s)"),
+    "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
+                    "9,979,281 nodes (the paper's grid), ENO2/RK2 to convergence or 5 s (the paper: 3 to 5 s)"),
 }
 
 _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",
@@ -62,13 +63,26 @@ _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/v
             "vehicles/bicycle.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
 
 
+def _code_only(source: str) -> str:
+    """The module's syntax tree without its string statements (docstrings, attribute docs; comments are not
+    in the tree): edits to prose keep the caches."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list):
+            kept = [s for s in body if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant)
+                                            and isinstance(s.value.value, str))]
+            node.body = kept or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def code_hash() -> str:
-    """SHA-256 (16 hex digits) of the sources that determine V."""
+    """SHA-256 (16 hex digits) of the code (not the docstrings or comments) of the sources that determine V."""
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()
     for rel in _SOURCES:
         digest.update(rel.encode())
-        digest.update((root / rel).read_bytes())
+        digest.update(_code_only((root / rel).read_text()).encode())
     return digest.hexdigest()[:16]
 
 
