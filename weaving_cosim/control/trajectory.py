@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..geometry import wrap_angle
+from ..geometry import wrap_angle_scalar
 from ..validation import as_finite_array
 
 FIELDS = ("t", "s", "v", "a", "x", "y", "heading", "curvature")
@@ -98,6 +98,42 @@ def project_kernel(data, px, py):
             best_u = u
             best_e = (dx * (py - qy) - dy * (px - qx)) / math.sqrt(l2)
     return best_i, best_u, best_e
+
+
+@njit(cache=True)
+def projected_row_kernel(data, px, py, row):
+    """Sample row (8,) at the closest point of the polyline to (px, py) into ``row``: interpolated along
+    its segment, or beyond an end the straight extension of the end segment with the end sample held
+    (s, x, y, t advanced, A = curvature = 0).  Returns (signed offset e, extended)."""
+    i, u, e = project_kernel(data, px, py)
+    w = min(max(u, 0.0), 1.0)
+    for c in range(8):
+        row[c] = data[i, c] + w * (data[i + 1, c] - data[i, c])
+    extended = u < 0.0 or u > 1.0
+    if extended:
+        sx, sy = data[i + 1, I_X] - data[i, I_X], data[i + 1, I_Y] - data[i, I_Y]
+        length = math.hypot(sx, sy)
+        along = (u if u < 0.0 else u - 1.0) * length
+        end = 0 if u < 0.0 else data.shape[0] - 1
+        for c in range(8):
+            row[c] = data[end, c]
+        row[I_S] += along
+        row[I_X] += along * sx / length
+        row[I_Y] += along * sy / length
+        row[I_T] += along / row[I_V] if row[I_V] > 0 else 0.0
+        row[I_A] = 0.0
+        row[I_CURVATURE] = 0.0
+    return e, extended
+
+
+@njit(cache=True)
+def tracking_errors_kernel(data, px, py, psi, t):
+    """(ds, e, dpsi) = (s_proj - s(t), e, wrap(psi - heading(s_proj))) of the pose (px, py, psi) at t."""
+    row = np.empty(8)
+    e, _ = projected_row_kernel(data, px, py, row)
+    ref = np.empty((1, 8))
+    interpolate_kernel(data, np.array([t]), ref)
+    return row[I_S] - ref[0, I_S], e, wrap_angle_scalar(psi - row[I_HEADING])
 
 
 @dataclass(frozen=True)
@@ -216,31 +252,17 @@ class NominalTrajectory:
 
     def project(self, x: float, y: float) -> Projection:
         """Closest point of the sample polyline to the global position (x, y) [m]."""
-        px = float(as_finite_array(x, "x"))
-        py = float(as_finite_array(y, "y"))
-        i, u, e = project_kernel(self._data, px, py)
-        d = self._data
-        seg = d[i + 1] - d[i]
-        row = d[i] + min(max(u, 0.0), 1.0) * seg
-        ext = u < 0.0 or u > 1.0
-        if ext:  # beyond an end: straight extension of the end segment, end sample held
-            end = d[0] if u < 0.0 else d[-1]
-            length = math.hypot(seg[I_X], seg[I_Y])
-            along = (u if u < 0.0 else u - 1.0) * length
-            row = end.copy()
-            row[I_S] += along
-            row[I_X] += along * seg[I_X] / length
-            row[I_Y] += along * seg[I_Y] / length
-            row[I_T] += along / row[I_V] if row[I_V] > 0 else 0.0
-            row[I_A] = row[I_CURVATURE] = 0.0
+        row = np.empty(8)
+        e, ext = projected_row_kernel(self._data, float(as_finite_array(x, "x")), float(as_finite_array(y, "y")),
+                                      row)
         return Projection(float(row[I_S]), float(e), TrajectorySample.from_row(row, ext))
 
     def tracking_errors(self, x: float, y: float, psi: float, t: float) -> tuple[float, float, float]:
         """(ds [m], e [m], dpsi [rad]) of the global pose (x, y, psi) against the nominal sample at t."""
-        proj = self.project(x, y)
-        ref_s = self.sample(t).s
-        psi = float(as_finite_array(psi, "psi"))
-        return proj.s - ref_s, proj.e, float(wrap_angle(psi - proj.sample.heading))
+        ds, e, dpsi = tracking_errors_kernel(self._data, float(as_finite_array(x, "x")),
+                                             float(as_finite_array(y, "y")), float(as_finite_array(psi, "psi")),
+                                             float(as_finite_array(t, "t")))
+        return float(ds), float(e), float(dpsi)
 
     # ------------------------------------------------------------ constructors
     @classmethod
