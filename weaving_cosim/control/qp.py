@@ -369,7 +369,8 @@ class TrackingQP:
         return bool(ok)
 
     def push(self) -> None:
-        """Hand the assembled data to OSQP: setup on the first call, in-place ``update`` afterwards."""
+        """Hand the assembled data to OSQP: setup on the first call, in-place ``update`` afterwards, with
+        OSQP's duality-gap test set for the step (``MPCSettings.osqp_check_dualgap`` / ``_hji``)."""
         lay = self.layout
         if self._solver is None:
             s = self.settings
