@@ -7,18 +7,21 @@ the grid (729 on the paper's grid).  Without the steer terms the optimal steerin
 each convex and positively homogeneous (keeping the branches apart keeps the steering switch exact).
 Each branch is tabulated per (Ux, Uy, r) over directions: a cube map with
 ``DIRECTION_RES`` x ``DIRECTION_RES`` squares per face; at every square corner q_c (a point on the cube's
-surface) the table holds the branch maximiser a_c (``game.fx_branch_and_bound``, certified over Fx) and
-the certified upper value h_c >= h+-(q_c).  A node evaluates the corners x 2 branches of its square:
+surface) the table holds the certified upper values h_c >= h+-(q_c) of both branches and the maximiser
+a_c of the better branch there (``game.fx_branch_and_bound``, certified over Fx).  A node evaluates the
+four corners of its square:
 
-    H_table(q) = max_{c, branch} q . a_c    (achievable accelerations: H_table <= h(q), never optimistic)
+    H_table(q) = max_c q . a_c              (achievable accelerations: H_table <= h(q), never optimistic)
     h(q) <= max_branch sum_c w_c h_c        (q / |q|_inf = sum_c w_c q_c, w_c >= 0 bilinear; sublinearity)
 
 so the per-node error h - H_table is certified by the difference; ``RobotTable.gap`` holds its maximum
 per unit |q| over a 9 x 9 sample of each square (concave in w, so the sample can slightly understate the
 supremum).  That certificate is loose where h+- have kinks (flat pieces of a curve's hull, where the
 maximiser jumps along the curve): about 0.47 per unit |q| on the paper's grid at ``DIRECTION_RES`` 12,
-while the error measured against the branch and bound at random directions is about 0.02 per unit |q|
-(``tests/test_hji_vehicle.py``).  With ``steer_terms=True`` both "branches" hold the sampled-steering
+while the error measured against the branch and bound over 3000 random (cell, direction) pairs of the
+paper's grid is 0 at the median, 0.019 per unit |q| at p99 and 0.078 at most (``tests/test_hji_vehicle.py``
+checks <= 0.05).  Keeping only the better branch at each corner (instead of both) measured the same
+errors and makes the lookup 4 dot products instead of 8.  With ``steer_terms=True`` both "branches" hold the sampled-steering
 optimum of ``game.robot_input_kernel`` and the bound is not certified.
 
 The human's term is the closed form of ``game.human_input_kernel``.  Partial bounds |dH/dp_i| <= |f_i|:
@@ -86,8 +89,26 @@ def _build_tables(ux_axis, uy_axis, r_axis, p, delta_max, steer_terms, res, tol)
 
 
 @njit(cache=True, parallel=True)
+def _better_branch(points, res):
+    """(n_cells, 6, res + 1, res + 1, 3): at each corner q_c the branch maximiser with the larger q_c . a."""
+    ncell = points.shape[0]
+    best = np.empty((ncell, 6, res + 1, res + 1, 3))
+    for cc in prange(ncell):
+        c = np.int64(cc)
+        for face in range(6):
+            for i in range(res + 1):
+                for j in range(res + 1):
+                    q = _face_direction(face, i, j, res)
+                    a0, a1 = points[c, 0, face, i, j], points[c, 1, face, i, j]
+                    pick = a0 if q[0] * a0[0] + q[1] * a0[1] + q[2] * a0[2] >= q[0] * a1[0] + q[1] * a1[1] + q[2] * a1[2] else a1
+                    best[c, face, i, j, :] = pick
+    return best
+
+
+@njit(cache=True, parallel=True)
 def _table_gap(points, upper, res):
-    """Max over cells, squares and a 9 x 9 sample of bilinear weights of the certified error per unit |q|."""
+    """Max over cells, squares and a 9 x 9 sample of bilinear weights of the certified error per unit |q|
+    (``points`` the corner maximisers, ``upper`` the per-branch upper values)."""
     ncell = points.shape[0]
     worst = np.zeros(ncell)
     for cc in prange(ncell):
@@ -107,20 +128,17 @@ def _table_gap(points, upper, res):
                             for b in range(2):
                                 up = max(up, w[0] * upper[c, b, face, i, j] + w[1] * upper[c, b, face, i + 1, j]
                                          + w[2] * upper[c, b, face, i, j + 1] + w[3] * upper[c, b, face, i + 1, j + 1])
-                                for di in range(2):
-                                    for dj in range(2):
-                                        a = points[c, b, face, i + di, j + dj]
-                                        low = max(low, q[0] * a[0] + q[1] * a[1] + q[2] * a[2])
+                            for di in range(2):
+                                for dj in range(2):
+                                    a = points[c, face, i + di, j + dj]
+                                    low = max(low, q[0] * a[0] + q[1] * a[1] + q[2] * a[2])
                             worst[c] = max(worst[c], (up - low) / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2))
     return worst
 
 
 @njit(cache=True, inline="always")
 def robot_support(q0, q1, q2, points, c, res):
-    """Tabulated max q . a over the corners x 2 branches of the cube-map square containing q = (p3, p4, p6).
-
-    A q on a grid line of the face uses the corners of both squares it borders, so the lookup commutes
-    with the game's mirror symmetry (every corner is an achievable point, so more corners only help)."""
+    """Tabulated max q . a over the four corners of the cube-map square containing q = (p3, p4, p6)."""
     b0, b1, b2 = abs(q0), abs(q1), abs(q2)
     if b0 >= b1 and b0 >= b2:
         axis, big, e1, e2, lead = 0, b0, q1, q2, q0
@@ -133,16 +151,12 @@ def robot_support(q0, q1, q2, points, c, res):
     face = 2 * axis + (1 if lead < 0.0 else 0)
     s = (e1 / big + 1.0) * 0.5 * res
     t = (e2 / big + 1.0) * 0.5 * res
-    i_lo, i_hi = max(int(math.ceil(s)) - 1, 0), min(int(math.floor(s)) + 1, res)
-    j_lo, j_hi = max(int(math.ceil(t)) - 1, 0), min(int(math.floor(t)) + 1, res)
+    i0 = min(int(s), res - 1)
+    j0 = min(int(t), res - 1)
     best = -math.inf
-    for b in range(2):
-        for i in range(i_lo, i_hi + 1):
-            for j in range(j_lo, j_hi + 1):
-                val = (q0 * points[c, b, face, i, j, 0] + q1 * points[c, b, face, i, j, 1]
-                       + q2 * points[c, b, face, i, j, 2])
-                if val > best:
-                    best = val
+    for i in range(i0, i0 + 2):
+        for j in range(j0, j0 + 2):
+            best = max(best, q0 * points[c, face, i, j, 0] + q1 * points[c, face, i, j, 1] + q2 * points[c, face, i, j, 2])
     return best
 
 
@@ -151,7 +165,7 @@ class RobotTable:
     """Cube-map tables of the robot's support function per (Ux, Uy, r); cell c = (iUx n_Uy + iUy) n_r + ir."""
 
     points: np.ndarray
-    """(n_cells, 2, 6, res + 1, res + 1, 3) branch maximisers (dUx, dUy, dr) at the square corners."""
+    """(n_cells, 6, res + 1, res + 1, 3) maximisers (dUx, dUy, dr) of the better branch at the square corners."""
     upper: np.ndarray
     """(n_cells, 2, 6, res + 1, res + 1) certified upper values h_c."""
     bounds: np.ndarray
@@ -163,7 +177,7 @@ class RobotTable:
 
     @property
     def res(self) -> int:
-        return self.points.shape[3] - 1
+        return self.points.shape[2] - 1
 
 
 def robot_table(ux_axis, uy_axis, r_axis, params: VehicleParams = X1, steer_terms: bool = False,
@@ -179,7 +193,8 @@ def robot_table(ux_axis, uy_axis, r_axis, params: VehicleParams = X1, steer_term
     mid = res // 2  # face centres are +-e_i: h(+-e_i) bounds |accel_i|
     top = upper.max(axis=1)
     bounds = np.stack([np.maximum(top[:, 2 * i, mid, mid], top[:, 2 * i + 1, mid, mid]) for i in range(3)], -1)
-    return RobotTable(points, upper, bounds, _table_gap(points, upper, int(res)), not steer_terms)
+    best = _better_branch(points, int(res))
+    return RobotTable(best, upper, bounds, _table_gap(best, upper, int(res)), not steer_terms)
 
 
 @njit(cache=True, inline="always")
@@ -202,7 +217,7 @@ def _psi_trig(psi, info, trig):
 def vehicle_hamiltonian(x, p, aux, out):
     """H at grid nodes: kinematics + closed-form human minimum + tabulated robot maximum."""
     lim, info, points, trig = aux[0], aux[1], aux[2], aux[4]
-    res = points.shape[3] - 1
+    res = points.shape[2] - 1
     for k in range(x.shape[0]):
         xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
         cp, sp = _psi_trig(psi, info, trig)
