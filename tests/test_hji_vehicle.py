@@ -147,11 +147,13 @@ def test_closed_loop_optimal_control_keeps_v_up(coarse):
 
 
 @pytest.mark.slow
-def test_closed_loop_on_the_medium_grid():
-    """On the medium grid, from 20 states with 0.4 < V < 1 (beyond the interpolation error near the box
-    corners that sets eps = 0.4), the optimal control never collides and V does not fall at the median,
-    while coasting collides in most runs (measured: 0/20, median drop -0.008 m; coasting 13/20)."""
-    vf = ValueFunction.load(build_value_function("medium", progress=False))
+@pytest.mark.parametrize("preset", ["medium", "paper"])
+def test_closed_loop_on_the_fine_grids(preset):
+    """On the medium and paper grids, from 20 states with 0.4 < V < 1 (beyond the interpolation error near
+    the box corners that sets eps = 0.4), the optimal control never collides and V does not fall at the
+    median, while coasting collides in most runs (measured: 0/20 on both, median drop -0.008 / -0.007 m;
+    coasting 13/20 and 15/20).  The paper grid builds in about 8 minutes on 2 cores if not cached."""
+    vf = ValueFunction.load(build_value_function(preset, progress=False))
     starts = near_boundary_starts(vf, (0.4, 1.0))
     opt_drop, opt_hits = closed_loop(vf, starts, optimal)
     passive_drop, passive_hits = closed_loop(vf, starts, passive)
