@@ -101,6 +101,16 @@ def test_half_grid_solve_with_reflection_equals_the_full_solve():
               reflection=Reflection(0, (1,)))
 
 
+def test_dynamics_without_their_own_sweep_use_the_generic_one():
+    from dataclasses import replace
+
+    g = Grid((-3.0, -3.0), (3.0, 3.0), (31, 31))
+    settings = SolverSettings(horizon=0.3, tol=None)
+    own = solve(g, GAME.dynamics(), GAME.terminal_value(g), settings)
+    generic = solve(g, replace(GAME.dynamics(), sweep=None), GAME.terminal_value(g), settings)
+    np.testing.assert_allclose(generic.values, own.values, atol=1e-6)
+
+
 def radius_error(shape, lo, hi, order, horizon=1.0):
     g = Grid(lo, hi, shape)
     r = solve(g, GAME.dynamics(), GAME.terminal_value(g),
