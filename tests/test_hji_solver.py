@@ -39,12 +39,12 @@ def derivatives(v, shape, codes, spacing, order, reflection=None):
     n, size = len(shape), int(np.prod(shape))
     strides = [int(np.prod(shape[i + 1:])) for i in range(n)]
     axis = -1 if reflection is None else reflection.axis
-    flip = np.array([s if f in (reflection.flip if reflection else ()) else 0 for f, s in enumerate(strides)])
+    flip = (reflection or Reflection(0)).flip_strides(Grid((0.0,) * n, (1.0,) * n, shape))
     off, w, flags = stencil_tables(shape, strides, codes, axis)
     xs, ps, jumps = np.empty((size, n)), np.empty((size, n)), np.empty((size, n))
     block_derivatives(np.asarray(v, dtype=np.float64).ravel(), 0, size, False, np.zeros(n, dtype=np.int64), 0,
                       np.asarray(shape), np.asarray(strides), np.asarray(spacing, dtype=float), np.zeros(n),
-                      off.ravel(), w.ravel(), flags.ravel(), axis, flip.astype(np.int64), order, xs, ps, jumps)
+                      off.ravel(), w.ravel(), flags.ravel(), axis, flip, order, xs, ps, jumps)
     return ps - jumps, ps + jumps, xs
 
 

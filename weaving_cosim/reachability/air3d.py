@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..validation import check_number_fields
 from .grid import Grid
 from .solver import Dynamics, sweep_kernel
 
@@ -53,9 +54,7 @@ class Air3D:
     radius: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("evader_speed", "pursuer_speed", "evader_turn", "pursuer_turn", "radius"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"Air3D.{name} must be > 0, got {getattr(self, name)!r}")
+        check_number_fields(self, positive=("evader_speed", "pursuer_speed", "evader_turn", "pursuer_turn", "radius"))
 
     def dynamics(self) -> Dynamics:
         aux = (np.array([self.evader_speed, self.pursuer_speed, self.evader_turn, self.pursuer_turn]),)
