@@ -160,7 +160,8 @@ def _table_html(df: pd.DataFrame) -> str:
 def write_report(out_dir: str | Path) -> Path:
     """Write ``report.html``, ``tables/{summary,by_controller,paired}.csv`` and ``figures/*.png`` into the
     batch folder ``out_dir``; returns the report path."""
-    from weaving_cosim.batch.store import ResultStore, atomic_write_bytes
+    from weaving_cosim.atomic import atomic_write_bytes
+    from weaving_cosim.batch.store import ResultStore
     from weaving_cosim.cosim import build_network, load_network_map
 
     out = Path(out_dir)

@@ -20,7 +20,8 @@ from pathlib import Path
 import pandas as pd
 from tqdm import tqdm
 
-from .store import ResultStore, atomic_write_json
+from ..atomic import atomic_write_json
+from .store import ResultStore
 from .sweep import Sweep, case_dict
 
 

@@ -9,15 +9,13 @@ Layout of an output folder::
     cases/<case_id>/summary.json   summary row (written last: its presence marks the case done)
     summary.parquet, summary.csv   all summary rows, rebuilt after every batch
 
-Every file is written to a temporary name in the same folder and renamed into place, so an interrupted
-batch never leaves a half-written file under a final name.
+Every file is written with ``weaving_cosim.atomic``, so an interrupted batch never leaves a half-written
+file under a final name.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import threading
 from pathlib import Path
 from typing import Any
@@ -25,37 +23,8 @@ from typing import Any
 import pandas as pd
 import pyarrow.parquet as pq
 
+from ..atomic import atomic_write_bytes, atomic_write_json, atomic_write_parquet
 from .sweep import Sweep
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, json.dumps(obj, indent=1, sort_keys=True, default=str).encode())
-
-
-def atomic_write_parquet(path: Path, df: pd.DataFrame) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        df.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class ResultStore:

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from .store import atomic_write_json, atomic_write_parquet
+from ..atomic import atomic_write_json, atomic_write_parquet
 
 
 def run_case_dir(case_dir: Path) -> dict:

@@ -41,10 +41,7 @@ Kalman filter).
 from __future__ import annotations
 
 import functools
-import json
 import math
-import os
-import tempfile
 import time
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -52,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..atomic import atomic_write_json, atomic_write_parquet
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.relative_dynamics import relative_state
 from ..scenario import Scenario
@@ -137,22 +135,10 @@ def info_columns(info, human_ids: list[str]) -> dict:
 
 
 def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``log.parquet`` and ``summary.json`` into ``out_dir`` atomically (temp file + os.replace)."""
+    """Write ``log.parquet`` and ``summary.json`` into ``out_dir`` (``weaving_cosim.atomic``)."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = out / "log.parquet", out / "summary.json"
-    for path, write in ((paths[0], lambda p: result.log.to_parquet(p, index=False)),
-                        (paths[1], lambda p: Path(p).write_text(json.dumps(result.summary, indent=2,
-                                                                           default=str) + "\n"))):
-        fd, tmp = tempfile.mkstemp(dir=out, suffix=".tmp")
-        os.close(fd)
-        try:
-            write(tmp)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-    return paths
+    return (atomic_write_parquet(out / "log.parquet", result.log),
+            atomic_write_json(out / "summary.json", result.summary, indent=2))
 
 
 def _place(conn, vid: str, pose, length: float, speed: float, plugin: bool, keep_modes: bool = False,

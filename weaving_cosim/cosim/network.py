@@ -9,10 +9,10 @@ file and renames it into place (atomic; concurrent builds of the same sources ar
 from __future__ import annotations
 
 import hashlib
-import os
 import subprocess
-import tempfile
 from pathlib import Path
+
+from ..atomic import atomic_write
 
 SCENARIO_ROOT = Path(__file__).resolve().parents[2] / "sumo_scenarios"
 """The ``sumo_scenarios/`` folder of the repository (networks, demand, vehicle types, scenarios)."""
@@ -67,17 +67,14 @@ def build_network(name: str) -> Path:
     cmd = [sumo_binary("netconvert")]
     for flag, src in zip(flags, sources):
         cmd += [flag, str(src)]
-    fd, tmp = tempfile.mkstemp(suffix=".net.xml", dir=folder)
-    os.close(fd)
-    try:
-        proc = subprocess.run(cmd + ["--output-file", tmp, *NETCONVERT_OPTIONS], capture_output=True, text=True)
+
+    def netconvert(tmp: Path) -> None:
+        proc = subprocess.run(cmd + ["--output-file", str(tmp), *NETCONVERT_OPTIONS], capture_output=True, text=True)
         if proc.returncode != 0:
             raise ValueError(f"netconvert failed for network {name!r} (exit {proc.returncode}):\n"
                              f"{proc.stderr.strip() or proc.stdout.strip()}")
-        for stale in folder.glob(f"{name}.*.net.xml"):
-            stale.unlink(missing_ok=True)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+
+    for stale in folder.glob(f"{name}.*.net.xml"):
+        stale.unlink(missing_ok=True)
+    atomic_write(out, netconvert)
     return out

@@ -5,20 +5,20 @@ Layout: an uncompressed ``.npz`` (zip) holding
   ``meta``     UTF-8 JSON (uint8): format name and version, grid, dynamics (name, vehicle parameters,
                human limits, steer_terms), solver settings, horizon, convergence record, creation time,
   ``checksum`` SHA-256 (hex, uint8) of the JSON text followed by the raw bytes of ``values``.
-Written to a temporary file in the target folder, flushed and fsync'ed, then moved into place with
-``os.replace``, so a crash or Ctrl-C never leaves a half-written file under the final name.
+Written with ``weaving_cosim.atomic``, so a crash or Ctrl-C never leaves a half-written file under the
+final name.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from ..atomic import atomic_write
 
 FORMAT = "weaving-cosim-hji-value"
 VERSION = 1
@@ -38,20 +38,14 @@ def write_value_file(path, values: np.ndarray, meta: dict) -> Path:
         raise ValueError(f"refusing to write {path}: the value array holds NaN or inf")
     full = {"format": FORMAT, "version": VERSION, **meta}
     text = json.dumps(full, sort_keys=True)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    mac = checksum(text, values)
+
+    def save(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
             np.savez(fh, values=values, meta=np.frombuffer(text.encode(), dtype=np.uint8),
-                     checksum=np.frombuffer(checksum(text, values).encode(), dtype=np.uint8))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+                     checksum=np.frombuffer(mac.encode(), dtype=np.uint8))
+
+    atomic_write(path, save)
     return path
 
 
