@@ -42,7 +42,7 @@ def test_killed_batch_resumes_to_the_full_result_set(tmp_path):
         while time.time() < deadline:  # wait for one finished case and one running
             manifest = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
             done = [k for k, v in manifest.items() if v.get("status") == "done"]
-            running = list(out.glob("cases/*/pid"))
+            running = [k for k, v in manifest.items() if v.get("status") == "running"]
             if done and running:
                 break
             assert proc.poll() is None, "batch ended before it could be killed"

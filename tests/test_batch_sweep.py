@@ -45,7 +45,7 @@ def test_behaviour_change_drops_parameters_of_the_old_behaviour(tmp_path):
     ('[parameters]\n"humans.3.speed" = [1.0]\n', "humans.3.speed.*not a key"),
     ('[parameters]\n"robot.speed" = []\n', "non-empty list"),
     ("seeds = []\n", "seeds"),
-    ('mode = "zip"\n[parameters]\n"robot.speed" = [8.0, 9.0]\n"seed" = [1]\n', "equal length"),
+    ('mode = "zip"\n[parameters]\n"robot.speed" = [8.0, 9.0]\n"duration" = [1.0]\n', "equal length"),
     ('[parameters]\n"robot.speed" = [99.0]\n', "robot.speed.*must be a number in"),
     ("colour = 1\n", "unknown key 'colour'"),
 ])

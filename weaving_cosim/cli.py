@@ -3,6 +3,9 @@
 Each module in ``weaving_cosim.commands`` defines ``register(subparsers)``, adding one subcommand whose
 parser has ``func`` set (a callable taking the parsed args and returning an exit code).  Command modules
 import their heavy dependencies inside ``func`` so that ``--help`` stays fast.
+
+Ctrl-C (SIGINT) and SIGTERM stop any command: one line on stderr, exit code 130 / 143
+(``weaving_cosim.interrupt``); what an interrupted command leaves on disk is in the README's "Guarantees".
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import pkgutil
 import sys
 
 from . import __version__, commands
+from .interrupt import exit_code, handle_sigterm
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,10 +37,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        with handle_sigterm():
+            return int(args.func(args) or 0)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (``Terminated``)
+        code = exit_code(exc)
+        print(f"weaving-cosim {args.command}: {'terminated (SIGTERM)' if code == 143 else 'interrupted (SIGINT)'}; "
+              f"unfinished results were not saved", file=sys.stderr)
+        return code
     except (ValueError, FileNotFoundError) as exc:
         print(f"weaving-cosim {args.command}: error: {exc}", file=sys.stderr)
         return 1

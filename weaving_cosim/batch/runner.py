@@ -4,25 +4,44 @@ Each case runs in its own child process (``weaving_cosim.batch.worker``) under a
 crash or hang is recorded as that case's failure and the batch goes on.  ``execute_case`` is the unit of
 work on both back ends: local runs call it from a thread pool (``workers`` at a time), Dask runs submit it
 to the cluster (the output folder must then be visible to the workers).  Rerunning a batch on the same
-folder runs only the cases that are missing, failed or whose files are unreadable.
+folder runs only the cases that are not done (missing, failed, interrupted, or with unreadable files).
+
+Locks (``lock``): a batch holds its folder's ``batch.lock`` from start to end (a second batch on the folder
+is refused, naming the holder); ``execute_case`` holds the case's ``case.lock`` from before it writes
+``case.json`` until the worker has exited and shares it with the worker, so no case runs twice at once.
+Workers end with their parent: each asks the kernel for SIGTERM when its parent dies
+(``interrupt.die_with_parent``, covering SIGKILL of the runner), and on Ctrl-C / SIGTERM (or any error)
+the runner stops the workers it started, records their cases as ``interrupted`` and writes no summary
+table.  A Dask task already running cannot be stopped: it finishes, and its case lock keeps a resumed
+batch from running the case at the same time.
 """
 
 from __future__ import annotations
 
+import json
+import os
 import signal
 import subprocess
 import sys
+import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import pandas as pd
 from tqdm import tqdm
 
 from ..atomic import atomic_write_json
-from .store import ResultStore
+from .lock import LockedError, describe
+from .store import ResultStore, case_lock, check_case_dir, remove_temporaries
 from .sweep import Sweep, case_dict
+
+CASE_LOCK_WAIT = 30.0
+"""Seconds a case waits for its folder's lock (a worker of a killed batch ends well within it)."""
+STOP_GRACE = 5.0
+"""Seconds stopped workers get to exit after SIGTERM before SIGKILL."""
 
 
 @dataclass(frozen=True)
@@ -36,46 +55,122 @@ class BatchResult:
     skipped: int
 
 
-def execute_case(case_dir: str, timeout: float | None) -> dict:
-    """Run the case in ``case_dir`` in a child process; returns {status, error, seconds}.
+class WorkerSet:
+    """The worker processes of one batch, so that Ctrl-C / SIGTERM can stop them all."""
 
-    The child's pid is written to ``case_dir/pid`` while it runs.  A non-zero exit, a signal, or running
-    past ``timeout`` [s] (the child is killed) is a failure whose error says which.
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._procs: set[subprocess.Popen] = set()
+        self.stopping = threading.Event()
+
+    def start(self, cmd: list[str], on_start=None, **popen) -> subprocess.Popen | None:
+        """Start ``cmd`` (None once ``stop`` was called); ``on_start(pid)`` runs before any ``stop``."""
+        with self._lock:
+            if self.stopping.is_set():
+                return None
+            proc = subprocess.Popen(cmd, **popen)
+            self._procs.add(proc)
+            try:
+                if on_start is not None:
+                    on_start(proc.pid)
+            except BaseException:
+                proc.kill()
+                proc.wait()
+                raise
+            return proc
+
+    def finished(self, proc: subprocess.Popen) -> None:
+        with self._lock:
+            self._procs.discard(proc)
+
+    def stop(self, grace: float = STOP_GRACE) -> None:
+        """Start no more workers; SIGTERM the running ones, SIGKILL those still alive ``grace`` s later."""
+        with self._lock:
+            self.stopping.set()
+            procs = list(self._procs)
+        for proc in procs:
+            proc.terminate()
+        deadline = time.monotonic() + grace
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def case_spec(sweep: Sweep, case) -> dict:
+    """The content of a case's ``case.json``: the case and its fully resolved scenario."""
+    return {**case.to_json(), "scenario": case_dict(sweep.base, case),
+            "source": f"{sweep.source} [case {case.case_id}: {case.label()}]"}
+
+
+def execute_case(case_dir: str, spec: dict, timeout: float | None, workers: WorkerSet | None = None,
+                 on_start=None) -> dict:
+    """Run case ``spec`` (``case_spec``) in ``case_dir`` in a worker process, holding the case lock;
+    returns {status: done | failed | interrupted, error, seconds}.
+
+    A case whose results are already complete for this ``spec`` (finished by the worker of an interrupted
+    batch) is done without running.  A non-zero exit, a signal, or running past ``timeout`` [s] (the
+    worker is killed) is a failure whose error says which; ``on_start(pid)`` is called when the worker runs.
     """
-    d = Path(case_dir)
-    t0 = time.perf_counter()
+    d, t0 = Path(case_dir), time.perf_counter()
+    workers = workers or WorkerSet()
+    lock = case_lock(d)
+    try:
+        lock.acquire(wait=CASE_LOCK_WAIT, stop=workers.stopping)
+    except LockedError as exc:
+        return _outcome(t0, "interrupted" if workers.stopping.is_set() else "failed", str(exc))
+    try:
+        remove_temporaries(d)
+        if check_case_dir(d) is None and _read_json(d / "case.json") == _as_written(spec):
+            return _outcome(t0, "done")
+        atomic_write_json(d / "case.json", spec)
+        for stale in ("summary.json", "log.parquet"):
+            (d / stale).unlink(missing_ok=True)
+        return _run_worker(d, lock.fd, timeout, workers, on_start, t0)
+    finally:
+        lock.release()
+
+
+def _run_worker(d: Path, lock_fd: int, timeout, workers: WorkerSet, on_start, t0: float) -> dict:
     with open(d / "stderr.txt", "wb") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "weaving_cosim.batch.worker", str(d)],
-                                stdout=subprocess.DEVNULL, stderr=err)
-        (d / "pid").write_text(str(proc.pid))
+        proc = workers.start([sys.executable, "-m", "weaving_cosim.batch.worker", str(d), str(os.getpid())],
+                             on_start, stdout=subprocess.DEVNULL, stderr=err, pass_fds=(lock_fd,))
+        if proc is None:
+            return _outcome(t0, "interrupted", "the batch was stopping")
         try:
             code = proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-            return {"status": "failed", "error": f"timed out after {timeout:g} s",
-                    "seconds": time.perf_counter() - t0}
+            return _outcome(t0, "failed", f"timed out after {timeout:g} s")
         finally:
-            (d / "pid").unlink(missing_ok=True)
-    seconds = time.perf_counter() - t0
+            workers.finished(proc)
     if code == 0:
-        return {"status": "done", "error": "", "seconds": seconds}
+        return _outcome(t0, "done")
+    if workers.stopping.is_set():
+        return _outcome(t0, "interrupted", "stopped with the batch")
     if code < 0:
-        error = f"killed by signal {signal.Signals(-code).name}"
-    else:
-        lines = (d / "stderr.txt").read_text(errors="replace").strip().splitlines()
-        error = f"exit code {code}: {lines[-1] if lines else 'no error output'}"
-    return {"status": "failed", "error": error, "seconds": seconds}
+        return _outcome(t0, "failed", f"killed by signal {signal.Signals(-code).name}")
+    lines = (d / "stderr.txt").read_text(errors="replace").strip().splitlines()
+    return _outcome(t0, "failed", f"exit code {code}: {lines[-1] if lines else 'no error output'}")
 
 
-def prepare_case(store: ResultStore, sweep: Sweep, case) -> Path:
-    d = store.case_dir(case.case_id)
-    d.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(d / "case.json", {**case.to_json(), "scenario": case_dict(sweep.base, case),
-                                        "source": f"{sweep.source} [case {case.case_id}: {case.label()}]"})
-    for stale in ("summary.json", "log.parquet"):
-        (d / stale).unlink(missing_ok=True)
-    return d
+def _outcome(t0: float, status: str, error: str = "") -> dict:
+    return {"status": status, "error": error, "seconds": time.perf_counter() - t0}
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _as_written(obj) -> object:
+    """``obj`` as it reads back from ``atomic_write_json``."""
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
 def prebuild(sweep: Sweep, cases) -> None:
@@ -98,49 +193,60 @@ def prebuild(sweep: Sweep, cases) -> None:
 
 def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: str | None = None,
               timeout: float | None = 600.0, force: bool = False, progress: bool = True) -> BatchResult:
-    """Run the missing or failed cases of ``sweep`` into ``out_dir``; see the module docstring."""
+    """Run the cases of ``sweep`` not done yet into ``out_dir``, holding its batch lock; see the module
+    docstring.  The summary table is written when every submitted case has ended."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if timeout is not None and not timeout > 0:
         raise ValueError(f"timeout must be > 0 s, got {timeout}")
     store = ResultStore(out_dir)
-    store.open_for(sweep, force=force)
-    manifest = store.manifest()
-    todo = []
-    for case in sweep.cases:
-        problem = store.check_case(case.case_id)
-        if problem is None and manifest.get(case.case_id, {}).get("status") == "done":
-            continue
-        if problem is None:  # results complete but the manifest missed it (interrupted before updating)
-            store.update(case.case_id, status="done", error="")
-            continue
-        if problem != "no summary":
-            print(f"case {case.case_id}: {problem}; running it again", file=sys.stderr)
-        todo.append(case)
-    prebuild(sweep, todo)
+    with store.lock().acquire() as lock:
+        if lock.previous:
+            print(f"{out_dir}: taking over the batch lock of {describe(lock.previous)}, which has ended",
+                  file=sys.stderr)
+        store.open_for(sweep, force=force)
+        problems = {c.case_id: store.check_case(c.case_id) for c in sweep.cases}
+        manifest = store.reconcile(problems)
+        todo = [c for c in sweep.cases if problems[c.case_id] is not None]
+        for case in todo:
+            if problems[case.case_id] != "no summary":
+                print(f"case {case.case_id}: {problems[case.case_id]}; running it again", file=sys.stderr)
+        prebuild(sweep, todo)
+        failed = _run_cases(store, sweep, todo, manifest, workers, scheduler, timeout, progress)
+        summary = store.summaries([c.case_id for c in sweep.cases])
+        store.write_summary_table(summary)
+    return BatchResult(out_dir=Path(out_dir), summary=summary, failed=failed, ran=len(todo),
+                       skipped=len(sweep.cases) - len(todo))
+
+
+def _run_cases(store: ResultStore, sweep: Sweep, todo, manifest: dict, workers: int, scheduler: str | None,
+               timeout: float | None, progress: bool) -> dict[str, str]:
+    """Submit ``todo`` and record each outcome; on any exception (Ctrl-C, SIGTERM) stop the workers and
+    mark the cases that did not end ``interrupted``.  Returns the failed cases (id -> error)."""
     failed: dict[str, str] = {}
     bar = tqdm(total=len(todo), desc=f"batch {sweep.name}", unit="case", disable=not progress,
                initial=0, dynamic_ncols=True)
+    running, futures = WorkerSet(), {}
     client = pool = None
     try:
         if scheduler:
             from dask.distributed import Client  # optional extra: pip install 'weaving-cosim[dask]'
 
             client = Client(scheduler)
-            submit = client.submit
         else:
             pool = ThreadPoolExecutor(max_workers=workers)
-            submit = pool.submit
-        futures: dict[Future, object] = {}
         for case in todo:
-            d = prepare_case(store, sweep, case)
+            d = store.case_dir(case.case_id)
+            d.mkdir(parents=True, exist_ok=True)
             attempts = manifest.get(case.case_id, {}).get("attempts", 0) + 1
             store.update(case.case_id, status="queued", error="", attempts=attempts)
-            kwargs = {"pure": False} if client is not None else {}
-            futures[submit(execute_case, str(d), timeout, **kwargs)] = case
-        completed = as_completed(futures) if client is None else _dask_as_completed(futures)
+            spec = case_spec(sweep, case)
+            fut = (client.submit(execute_case, str(d), spec, timeout, pure=False) if client is not None else
+                   pool.submit(execute_case, str(d), spec, timeout, running, partial(store.mark_running, case.case_id)))
+            futures[fut] = case
+        completed = as_completed(list(futures)) if client is None else _dask_as_completed(futures)
         for fut in completed:
-            case = futures[fut]
+            case = futures.pop(fut)
             outcome = fut.result()
             if outcome["status"] == "done" and store.check_case(case.case_id) is not None:
                 outcome = {**outcome, "status": "failed", "error": store.check_case(case.case_id)}
@@ -149,18 +255,18 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
                 failed[case.case_id] = outcome["error"]
                 bar.write(f"case {case.case_id} ({case.label()}) failed: {outcome['error']}")
             bar.update(1)
-    finally:  # on Ctrl-C: start no further case (running ones get the same SIGINT and stop)
+    finally:
+        running.stop()
         bar.close()
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
         if client is not None:
+            client.cancel(list(futures))
             client.close()
-    summary = store.summaries([c.case_id for c in sweep.cases])
-    store.write_summary_table(summary)
-    return BatchResult(out_dir=Path(out_dir), summary=summary, failed=failed, ran=len(todo),
-                       skipped=len(sweep.cases) - len(todo))
-
-
+        if futures:
+            store.update_many([c.case_id for c in futures.values()], status="interrupted",
+                              error="the batch stopped before the case ended")
+    return failed
 def _dask_as_completed(futures):
     from dask.distributed import as_completed as dask_as_completed
 

@@ -12,7 +12,10 @@ A sweep is a TOML file::
 
 Every parameter is a dotted key of the base scenario's dict (``Scenario.to_dict()``, defaults filled in;
 list items by index).  Each case is (overrides, seed); its id is a hash of both, so it is the same
-wherever and whenever the sweep is expanded.  When an override changes ``humans.N.behaviour``, that
+wherever and whenever the sweep is expanded.  Override values are canonical: each is the value the
+validated scenario holds (``2`` for a number in metres becomes ``2.0``), so two spellings of one value
+are one case, and a list naming a value twice is refused.  Seeds are set by ``seeds`` only (a
+``"seed"`` parameter is refused: the runner sets each case's seed).  When an override changes ``humans.N.behaviour``, that
 human's behaviour parameters not defined for the new behaviour are dropped (explicit overrides of them
 still apply and are validated).
 """
@@ -150,6 +153,9 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
     if not isinstance(params, dict):
         raise ValueError(f"{source}: key 'parameters' must be a table of dotted keys -> lists, got {params!r}")
     for key, values in params.items():
+        if key == "seed":
+            raise ValueError(f"{source}: key 'parameters.\"seed\"': seeds are set by the top-level key 'seeds' "
+                             f"(e.g. seeds = [1, 2, 3] or {{ start = 1, count = 3 }}), not in [parameters]")
         try:
             _lookup(base, key)
         except (KeyError, IndexError, ValueError, TypeError):
@@ -158,25 +164,57 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
                              f"'humans.0.behaviour'") from None
         if not isinstance(values, list) or not values:
             raise ValueError(f"{source}: key 'parameters.\"{key}\"' must be a non-empty list of values, got {values!r}")
-    keys = list(params)
     if mode == "zip":
         lengths = {k: len(v) for k, v in params.items()}
         if len(set(lengths.values())) > 1:
             raise ValueError(f"{source}: mode 'zip' needs lists of equal length, got {lengths}")
-        combos = list(zip(*params.values())) if keys else [()]
+        rows = [(i,) * len(params) for i in range(next(iter(lengths.values()), 1))]
     else:
-        combos = list(itertools.product(*params.values()))
-    cases = []
-    for combo in combos:
-        overrides = tuple(zip(keys, combo))
-        for seed in seeds:
-            cases.append(Case(case_id(overrides, seed), overrides, seed))
+        rows = list(itertools.product(*(range(len(v)) for v in params.values())))
+    combos = _canonical_combos(base, params, rows, mode == "zip", source)
+    cases = tuple(Case(case_id(overrides, seed), overrides, seed) for overrides in combos for seed in seeds)
     if not cases:
         raise ValueError(f"{source}: the sweep expands to no cases")
-    sweep = Sweep(name=str(d.get("name") or Path(source).stem), source=source, base=base, cases=tuple(cases))
-    for case in sweep.cases:  # every case must validate before anything runs
-        sweep.scenario(case)
-    return sweep
+    return Sweep(name=str(d.get("name") or Path(source).stem), source=source, base=base, cases=cases)
+
+
+def _blob(value: Any) -> str:
+    """Comparable form of a canonical value (values may be lists or tables)."""
+    return json.dumps(value, sort_keys=True)
+
+
+def _canonical_combos(base: dict, params: dict, rows: list[tuple[int, ...]], zipped: bool, source: str) -> list[tuple]:
+    """The overrides of each row (one index into each parameter list) with every value in its canonical
+    form (the validated scenario's, see the module docstring); every combination is validated here, before
+    anything runs.  ValueError naming the key if a list holds one value twice (product mode), or naming the
+    entries if two rows of the lists are one case (zip mode)."""
+    keys = list(params)
+    canonical: dict[tuple[str, int], Any] = {}
+    combos = []
+    for row in rows:
+        overrides = tuple((k, params[k][i]) for k, i in zip(keys, row))
+        where = f"{source} [{', '.join(f'{k}={v!r}' for k, v in overrides) or 'base scenario'}]"
+        validated = scenario_from_dict(apply_overrides(base, overrides), where).to_dict()
+        for k, i in zip(keys, row):
+            node, last = _lookup(validated, k)
+            canonical.setdefault((k, i), node[last])
+        combos.append(tuple((k, canonical[(k, i)]) for k, i in zip(keys, row)))
+    if not zipped:
+        for k in keys:
+            seen: dict[str, int] = {}
+            for i, raw in enumerate(params[k]):
+                j = seen.setdefault(_blob(canonical[(k, i)]), i)
+                if j != i:
+                    raise ValueError(f"{source}: key 'parameters.\"{k}\"' lists the value {canonical[(k, i)]!r} twice "
+                                     f"(entries {j + 1} and {i + 1}: {params[k][j]!r} and {raw!r}); each value may "
+                                     f"appear once")
+    seen_rows: dict[str, int] = {}
+    for i, combo in enumerate(combos):
+        j = seen_rows.setdefault(_blob(combo), i)
+        if j != i:
+            raise ValueError(f"{source}: mode 'zip': entries {j + 1} and {i + 1} of the parameter lists are the "
+                             f"same case ({', '.join(f'{k} = {v!r}' for k, v in combo)}); each may appear once")
+    return combos
 
 
 def load_sweep(path: str | Path) -> Sweep:

@@ -1,8 +1,11 @@
-"""Run one batch case in this process: ``python -m weaving_cosim.batch.worker CASE_DIR``.
+"""Run one batch case in this process: ``python -m weaving_cosim.batch.worker CASE_DIR PARENT_PID``.
 
 Reads ``CASE_DIR/case.json`` (the case and its resolved scenario dict), runs the co-simulation and writes
 ``log.parquet`` then ``summary.json`` atomically (the summary last, marking the case done).  One case
-per process: libsumo holds one simulation per process.
+per process: libsumo holds one simulation per process.  The worker ends with its parent ``PARENT_PID``
+(SIGTERM from the kernel when the parent dies, ``interrupt.die_with_parent``); SIGTERM and SIGINT stop it
+with exit code 143 / 130 and nothing written under a final name.  It runs under the case lock its parent
+holds and passed it (``runner.execute_case``).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import time
 from pathlib import Path
 
 from ..atomic import atomic_write_json, atomic_write_parquet
+from ..interrupt import die_with_parent, exit_code, handle_sigterm
 
 
 def run_case_dir(case_dir: Path) -> dict:
@@ -38,10 +42,16 @@ def run_case_dir(case_dir: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m weaving_cosim.batch.worker CASE_DIR", file=sys.stderr)
+    if len(argv) != 2 or not argv[1].isdigit():
+        print("usage: python -m weaving_cosim.batch.worker CASE_DIR PARENT_PID", file=sys.stderr)
         return 2
-    run_case_dir(Path(argv[0]))
+    try:
+        with handle_sigterm():
+            die_with_parent(int(argv[1]))
+            run_case_dir(Path(argv[0]))
+    except KeyboardInterrupt as exc:
+        print(f"worker: {str(exc) or 'interrupted'}", file=sys.stderr)
+        return exit_code(exc)
     return 0
 
 

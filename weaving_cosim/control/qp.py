@@ -402,6 +402,8 @@ class TrackingQP:
         else:
             self._solver.warm_start(x=x)
         res = self._solver.solve(raise_error=False)
+        if res.info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C: stop, never a hold step
+            raise KeyboardInterrupt("OSQP solve interrupted by SIGINT")
         status = res.info.status
         z = res.x
         usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER
