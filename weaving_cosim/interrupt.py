@@ -1,4 +1,4 @@
-"""Ctrl-C and SIGTERM: how a command stops, and how a batch worker ends with its parent.
+"""Ctrl-C and SIGTERM: how a command stops.
 
 SIGINT raises ``KeyboardInterrupt`` (Python's default), SIGTERM raises ``Terminated`` (a subclass, so
 every ``except KeyboardInterrupt`` and every ``finally`` treats both alike: SUMO is closed, temporary
@@ -10,15 +10,8 @@ during a solve; ``control.qp`` turns its "interrupted" status back into ``Keyboa
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import os
 import signal
-import sys
 import threading
-
-PR_SET_PDEATHSIG = 1
-"""prctl(2) option: the signal this process gets when the thread that forked it exits (Linux)."""
-
 
 class Terminated(KeyboardInterrupt):
     """Raised in the main thread by the SIGTERM handler of ``handle_sigterm``."""
@@ -44,15 +37,3 @@ def handle_sigterm():
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-def die_with_parent(parent_pid: int, sig: int = signal.SIGTERM) -> None:
-    """Ask the kernel to send ``sig`` to this process when its parent dies (Linux ``PR_SET_PDEATHSIG``;
-    a no-op elsewhere), and raise ``Terminated`` if the parent ``parent_pid`` is already gone (it died
-    before the request was made)."""
-    if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(None, use_errno=True)
-        if libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
-            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed")
-    if os.getppid() != parent_pid:
-        raise Terminated(f"parent process {parent_pid} is gone")

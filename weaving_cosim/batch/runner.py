@@ -9,8 +9,8 @@ folder runs only the cases that are not done (missing, failed, interrupted, or w
 Locks (``lock``): a batch holds its folder's ``batch.lock`` from start to end (a second batch on the folder
 is refused, naming the holder); ``execute_case`` holds the case's ``case.lock`` from before it writes
 ``case.json`` until the worker has exited and shares it with the worker, so no case runs twice at once.
-Workers end with their parent: each asks the kernel for SIGTERM when its parent dies
-(``interrupt.die_with_parent``, covering SIGKILL of the runner), and on Ctrl-C / SIGTERM (or any error)
+Workers end with their parent: each asks the kernel for SIGKILL when its parent dies
+(``worker``; this covers SIGKILL of the runner), and on Ctrl-C / SIGTERM (or any error)
 the runner stops the workers it started, records their cases as ``interrupted`` and writes no summary
 table.  A Dask task already running cannot be stopped: it finishes, and its case lock keeps a resumed
 batch from running the case at the same time.
@@ -37,6 +37,7 @@ from ..atomic import atomic_write_json
 from .lock import LockedError, describe
 from .store import ResultStore, case_lock, check_case_dir, remove_temporaries
 from .sweep import Sweep, case_dict
+from .worker import worker_command
 
 CASE_LOCK_WAIT = 30.0
 """Seconds a case waits for its folder's lock (a worker of a killed batch ends well within it)."""
@@ -116,6 +117,8 @@ def execute_case(case_dir: str, spec: dict, timeout: float | None, workers: Work
     """
     d, t0 = Path(case_dir), time.perf_counter()
     workers = workers or WorkerSet()
+    if workers.stopping.is_set():
+        return _outcome(t0, "interrupted", "the batch was stopping")
     lock = case_lock(d)
     try:
         lock.acquire(wait=CASE_LOCK_WAIT, stop=workers.stopping)
@@ -135,8 +138,8 @@ def execute_case(case_dir: str, spec: dict, timeout: float | None, workers: Work
 
 def _run_worker(d: Path, lock_fd: int, timeout, workers: WorkerSet, on_start, t0: float) -> dict:
     with open(d / "stderr.txt", "wb") as err:
-        proc = workers.start([sys.executable, "-m", "weaving_cosim.batch.worker", str(d), str(os.getpid())],
-                             on_start, stdout=subprocess.DEVNULL, stderr=err, pass_fds=(lock_fd,))
+        proc = workers.start(worker_command(d, os.getpid()), on_start, stdout=subprocess.DEVNULL, stderr=err,
+                             pass_fds=(lock_fd,))
         if proc is None:
             return _outcome(t0, "interrupted", "the batch was stopping")
         try:
@@ -255,11 +258,13 @@ def _run_cases(store: ResultStore, sweep: Sweep, todo, manifest: dict, workers: 
                 failed[case.case_id] = outcome["error"]
                 bar.write(f"case {case.case_id} ({case.label()}) failed: {outcome['error']}")
             bar.update(1)
-    finally:
+    finally:  # after Ctrl-C / SIGTERM: drop the queued cases, stop the running ones
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
         running.stop()
         bar.close()
         if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+            pool.shutdown(wait=True)
         if client is not None:
             client.cancel(list(futures))
             client.close()

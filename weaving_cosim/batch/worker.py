@@ -1,11 +1,13 @@
-"""Run one batch case in this process: ``python -m weaving_cosim.batch.worker CASE_DIR PARENT_PID``.
+"""Run one batch case in a worker process: ``worker_command(CASE_DIR, PARENT_PID)``.
 
 Reads ``CASE_DIR/case.json`` (the case and its resolved scenario dict), runs the co-simulation and writes
 ``log.parquet`` then ``summary.json`` atomically (the summary last, marking the case done).  One case
-per process: libsumo holds one simulation per process.  The worker ends with its parent ``PARENT_PID``
-(SIGTERM from the kernel when the parent dies, ``interrupt.die_with_parent``); SIGTERM and SIGINT stop it
-with exit code 143 / 130 and nothing written under a final name.  It runs under the case lock its parent
-holds and passed it (``runner.execute_case``).
+per process: libsumo holds one simulation per process.  The worker ends with its parent: its first
+statements, before any import of this package (numba alone takes a second), ask Linux for SIGKILL when
+the parent dies (``prctl(PR_SET_PDEATHSIG)``; at once, even inside SUMO; the next batch removes what it
+left) and exit if the parent is already gone.  SIGTERM and SIGINT stop it with exit code 143 / 130 and
+nothing written under a final name.  It runs under the case lock its parent holds and passed it
+(``runner.execute_case``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,23 @@ import time
 from pathlib import Path
 
 from ..atomic import atomic_write_json, atomic_write_parquet
-from ..interrupt import die_with_parent, exit_code, handle_sigterm
+from ..interrupt import exit_code, handle_sigterm
+
+
+_BOOT = """import ctypes, os, signal, sys
+if sys.platform.startswith("linux") and ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0) != 0:
+    sys.exit("worker: prctl(PR_SET_PDEATHSIG) failed")
+if os.getppid() != int(sys.argv[2]):
+    sys.exit("worker: parent process is gone")
+from weaving_cosim.batch.worker import main
+sys.exit(main())
+"""
+"""The worker's program (``python -c``): PR_SET_PDEATHSIG = 1 (prctl(2)), then ``main``."""
+
+
+def worker_command(case_dir: Path, parent_pid: int) -> list[str]:
+    """Command line of a worker for ``case_dir`` that dies with process ``parent_pid`` (see the docstring)."""
+    return [sys.executable, "-c", _BOOT, str(case_dir), str(parent_pid)]
 
 
 def run_case_dir(case_dir: Path) -> dict:
@@ -42,12 +60,11 @@ def run_case_dir(case_dir: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2 or not argv[1].isdigit():
+    if len(argv) != 2:
         print("usage: python -m weaving_cosim.batch.worker CASE_DIR PARENT_PID", file=sys.stderr)
         return 2
     try:
         with handle_sigterm():
-            die_with_parent(int(argv[1]))
             run_case_dir(Path(argv[0]))
     except KeyboardInterrupt as exc:
         print(f"worker: {str(exc) or 'interrupted'}", file=sys.stderr)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..cosim import run_scenario
+    from ..cosim.loop import write_outputs
     from ..scenario import load_scenario, scenario_from_dict
 
     scenario = load_scenario(args.scenario)
@@ -33,7 +35,10 @@ def run(args: argparse.Namespace) -> int:
             d["duration"] = args.duration
         d["sumo"]["gui"] = d["sumo"]["gui"] or args.gui
         scenario = scenario_from_dict(d, scenario.source)
-    result = run_scenario(scenario, out_dir=args.out, progress=not args.no_progress)
+    result = run_scenario(scenario, progress=not args.no_progress)  # Ctrl-C / SIGTERM: nothing written
+    if args.out:  # summary.json last: a folder without one holds no complete result
+        (Path(args.out) / "summary.json").unlink(missing_ok=True)
+        write_outputs(result, args.out)
     s = result.summary
 
     def num(v, fmt):
