@@ -25,8 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--force", action="store_true", help="rebuild even if a cached file exists")
     b.set_defaults(func=run_build)
 
-    i = hsub.add_parser("info", help="print what a cache file holds")
+    i = hsub.add_parser("info", help="verify a cache file and print what it holds")
     i.add_argument("file")
+    i.add_argument("--ndim", type=int, default=None, help="fail unless the value function has this dimension")
     i.set_defaults(func=run_info)
 
     q = hsub.add_parser("plot", help="PNG of V over (x_rel, y_rel) slices, like the paper's figure 3")
@@ -57,7 +58,7 @@ def _settings(args, base):
 
 
 def run_build(args: argparse.Namespace) -> int:
-    from ..reachability.build import PRESETS, build_value_function, cache_path, resolve
+    from ..reachability.build import PRESETS, build_value_function, cache_path, check_cached, resolve
     from ..reachability.solver import SolverSettings
     from ..reachability.vehicle_game import VehicleGame
 
@@ -76,24 +77,39 @@ def run_build(args: argparse.Namespace) -> int:
     name, grid, _ = resolve(target, settings)
     path = cache_path(target, game, settings, args.cache_dir)
     cached = path.exists() and not args.force
+    if cached:
+        check_cached(path, grid)  # a broken file: the error says to pass --force or delete it
     print(f"HJI {name} grid {grid.shape} ({grid.size:,} nodes), order {settings.space_order}/{settings.time_order}, "
-          f"horizon {settings.horizon:g} s: {'cached' if cached else 'building'} {path}")
-    build_value_function(target, game, settings, args.cache_dir, progress=True, force=args.force)
+          f"horizon {settings.horizon:g} s: {'cached (verified)' if cached else 'building'} {path}")
+    if not cached:
+        build_value_function(target, game, settings, args.cache_dir, progress=True, force=True)
     print(path)
     return 0
 
 
 def run_info(args: argparse.Namespace) -> int:
+    from ..reachability.value_function import verify_value_file
+
+    values, meta, model = verify_value_file(args.file, args.ndim)  # the checks of ValueFunction.load
+    g = model.grid
+    print(f"{args.file}: format {meta['format']} v{meta['version']}, created {meta.get('created')}, "
+          f"preset {meta.get('preset')}, code {meta.get('code')}; verified ({g.ndim}-D)")
+    for name, lo, hi, n in zip(g.names, g.lo, g.hi, g.shape):
+        print(f"  {name:8s} [{lo:8.3f}, {hi:8.3f}] x {n}")
+    if "convergence" not in meta:
+        print(f"  nodes {values.size:,}; no solver record; V: min {values.min():.3f}, max {values.max():.3f}")
+        return 0
+    try:
+        _print_record(meta, values)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{args.file}: incomplete solver record in its metadata ({exc!r})") from None
+    return 0
+
+
+def _print_record(meta: dict, values) -> None:
     import numpy as np
 
-    from ..reachability.cache_file import read_value_file
-
-    values, meta = read_value_file(args.file)
-    grid, conv, solver = meta["grid"], meta["convergence"], meta["solver"]
-    print(f"{args.file}: format {meta['format']} v{meta['version']}, created {meta.get('created')}, "
-          f"preset {meta.get('preset')}, code {meta.get('code')}")
-    for name, lo, hi, n in zip(grid["names"], grid["lo"], grid["hi"], grid["shape"]):
-        print(f"  {name:8s} [{lo:8.3f}, {hi:8.3f}] x {n}")
+    conv, solver = meta["convergence"], meta["solver"]
     print(f"  nodes {values.size:,}; solver: space order {solver['space_order']}, time order {solver['time_order']}, "
           f"{solver['dissipation']} LF, cfl {solver['cfl']}, tube {solver['tube']}, "
           f"{'solved on the y >= 0 half (mirror)' if meta.get('folded') else 'solved on the full grid'}")
@@ -105,7 +121,6 @@ def run_info(args: argparse.Namespace) -> int:
     print(f"  dynamics {dyn['name']}, steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
     print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
           f"unsafe (V <= 0) {np.mean(values <= 0) * 100:.1f} % of nodes")
-    return 0
 
 
 def run_plot(args: argparse.Namespace) -> int:
@@ -119,9 +134,7 @@ def run_plot(args: argparse.Namespace) -> int:
 
     from ..reachability.value_function import ValueFunction
 
-    vf = ValueFunction.load(args.file, out_of_grid="clamp")
-    if vf.grid.ndim != 7:
-        raise ValueError(f"{args.file}: plot needs the 7-D vehicle value function, got {vf.grid.ndim} axes")
+    vf = ValueFunction.load(args.file, out_of_grid="clamp", ndim=7)  # the vehicle game's relative state
     try:
         speeds = [float(s) for s in args.vh.split(",")]
     except ValueError as exc:

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .cache_file import VERSION, read_value_file, write_value_file
+from .cache_file import VERSION, write_value_file
 from .grid import Grid
 from .solver import SolverSettings, solve
 from .symmetry import MIRROR, foldable, half_grid, unfold
-from .value_function import ValueFunction
+from .value_function import ValueFunction, verify_value_file
 from .vehicle_game import DIRECTION_RES, VehicleGame
 
 RANGES = ((-15.0, 15.0), (-5.0, 5.0), (-math.pi / 2, math.pi / 2), (1.0, 12.0), (-2.0, 2.0), (1.0, 12.0), (-1.0, 1.0))
@@ -111,20 +111,30 @@ def cache_path(preset_or_grid="paper", game: VehicleGame = VehicleGame(), settin
     return Path(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
 
 
+def check_cached(path: Path, grid: Grid) -> Path:
+    """``path`` after ``verify_value_file`` (format, checksum, finite values, a ``grid.ndim``-D grid); a
+    ValueError naming the file and saying how to rebuild it otherwise."""
+    try:
+        verify_value_file(path, ndim=grid.ndim)
+    except ValueError as exc:
+        raise ValueError(f"cached {exc}; rebuild it: rerun `weaving-cosim hji build` with --force "
+                         f"(force=True in Python), or delete the file") from None
+    return path
+
+
 def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
                          settings: SolverSettings | None = None, cache_dir="hji_cache", progress: bool = True,
                          force: bool = False) -> Path:
     """Path of the cached value function for these inputs, solving and writing it first if needed.
 
     ``preset_or_grid``: a name of ``PRESETS``, a 7-D ``Grid`` or 7 sizes over the paper's box.  A cached
-    file that fails verification raises (delete it or pass ``force=True`` to rebuild)."""
+    file that fails verification raises, saying to delete it or pass ``force=True`` (``check_cached``)."""
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame, got {type(game).__name__}")
     name, grid, settings = resolve(preset_or_grid, settings)
     path = cache_path(name if name != "custom" else grid, game, settings, cache_dir)
     if path.exists() and not force:
-        read_value_file(path)  # verify (checksum, format) before handing it out
-        return path
+        return check_cached(path, grid)
     code = code_hash()  # of the sources this build runs with
     start = time.perf_counter()
     table = game.table(grid)

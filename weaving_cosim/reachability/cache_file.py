@@ -49,12 +49,22 @@ def write_value_file(path, values: np.ndarray, meta: dict) -> Path:
     return path
 
 
+ZIP_MAGIC = b"PK\x03\x04"
+"""First bytes of an ``.npz`` (zip) archive."""
+
+
 def read_value_file(path) -> tuple[np.ndarray, dict]:
-    """(values, meta) from a cache file; ValueError naming the file if it is truncated, corrupted,
-    of another format or version, or fails its checksum."""
+    """(values, meta) from a cache file; ValueError naming the file if it is not an ``.npz`` archive, is
+    truncated or corrupted, of another format or version, fails its checksum, or holds NaN / inf."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"value-function file {path} does not exist")
+    with open(path, "rb") as fh:
+        head = fh.read(len(ZIP_MAGIC))
+    if head != ZIP_MAGIC:
+        kind = "empty" if not head else "an .npy array" if head.startswith(b"\x93NUM") else "not an .npz archive"
+        raise ValueError(f"value-function file {path} is {kind}: expected a value function written by "
+                         f"`weaving-cosim hji build` (an .npz archive of {FORMAT!r})")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = {"values", "meta", "checksum"} - set(data.files)
@@ -68,11 +78,15 @@ def read_value_file(path) -> tuple[np.ndarray, dict]:
     except ValueError as exc:
         if str(path) in str(exc):
             raise
+        if "allow_pickle" in str(exc):
+            raise ValueError(f"value-function file {path} holds pickled (object) data, which is never loaded") from None
         raise ValueError(f"value-function file {path} is truncated or corrupted ({exc})") from exc
     try:
         meta = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"value-function file {path}: metadata is not valid JSON ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise ValueError(f"value-function file {path}: metadata is not a JSON object")
     if meta.get("format") != FORMAT:
         raise ValueError(f"value-function file {path} has format {meta.get('format')!r}, expected {FORMAT!r}")
     if meta.get("version") != VERSION:
@@ -80,7 +94,12 @@ def read_value_file(path) -> tuple[np.ndarray, dict]:
                          f"this code reads version {VERSION}: rebuild it")
     if checksum(text, values) != stored:
         raise ValueError(f"value-function file {path} fails its checksum (corrupted): rebuild it")
-    if values.dtype != np.float32 or list(values.shape) != list(meta.get("grid", {}).get("shape", [])):
+    grid = meta.get("grid")
+    shape = grid.get("shape") if isinstance(grid, dict) else None
+    if values.dtype != np.float32 or not isinstance(shape, list) or list(values.shape) != shape:
         raise ValueError(f"value-function file {path}: values of shape {values.shape} / {values.dtype} do not "
-                         f"match the grid {meta.get('grid', {}).get('shape')}")
+                         f"match the grid shape {shape}")
+    if not np.isfinite(values).all():
+        raise ValueError(f"value-function file {path} holds {np.count_nonzero(~np.isfinite(values))} NaN or inf "
+                         f"values: rebuild it")
     return values, meta

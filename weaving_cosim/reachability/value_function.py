@@ -135,28 +135,27 @@ class ValueFunction:
                                                np.asarray(self.grid.periodic), self.grid.strides))
 
     @classmethod
-    def load(cls, path, out_of_grid: str = "inf", *, grid: Grid | None = None, params: VehicleParams | None = None,
-             human_limits: HumanLimits | None = None, steer_terms: bool | None = None) -> "ValueFunction":
-        """Read a cache file.  Any of ``grid``, ``params``, ``human_limits``, ``steer_terms`` given must
-        match the file, else ValueError listing what differs."""
-        values, meta = read_value_file(path)
-        dyn = meta.get("dynamics", {})
-        file_grid = Grid.from_dict(meta["grid"])
-        file_params = VehicleParams(**dyn["params"]) if dyn.get("params") else None
-        file_limits = HumanLimits(**dyn["human_limits"]) if dyn.get("human_limits") else None
-        file_steer = bool(dyn.get("steer_terms", False))
+    def load(cls, path, out_of_grid: str = "inf", *, ndim: int | None = None, grid: Grid | None = None,
+             params: VehicleParams | None = None, human_limits: HumanLimits | None = None,
+             steer_terms: bool | None = None) -> "ValueFunction":
+        """Read and verify a cache file (``verify_value_file``).  ``ndim`` (the state dimension the caller
+        evaluates V at) and any of ``grid``, ``params``, ``human_limits``, ``steer_terms`` given must match
+        the file, else ValueError naming the file and listing what differs."""
+        values, meta, model = verify_value_file(path, ndim)
         diffs = []
-        if grid is not None and grid != file_grid:
-            diffs += _dict_diff("grid", file_grid.to_dict(), grid.to_dict())
+        if grid is not None and grid != model.grid:
+            diffs += _dict_diff("grid", model.grid.to_dict(), grid.to_dict())
         if params is not None:
-            diffs += _dict_diff("params", asdict(file_params) if file_params else {}, asdict(params))
+            diffs += _dict_diff("params", asdict(model.params) if model.params else {}, asdict(params))
         if human_limits is not None:
-            diffs += _dict_diff("human_limits", asdict(file_limits) if file_limits else {}, asdict(human_limits))
-        if steer_terms is not None and bool(steer_terms) != file_steer:
-            diffs.append(f"steer_terms: file {file_steer}, expected {bool(steer_terms)}")
+            diffs += _dict_diff("human_limits", asdict(model.human_limits) if model.human_limits else {},
+                                asdict(human_limits))
+        if steer_terms is not None and bool(steer_terms) != model.steer_terms:
+            diffs.append(f"steer_terms: file {model.steer_terms}, expected {bool(steer_terms)}")
         if diffs:
             raise ValueError(f"value-function file {path} does not match the requested model: " + "; ".join(diffs))
-        return cls(file_grid, values, file_params, file_limits, file_steer, out_of_grid, meta, Path(path))
+        return cls(model.grid, values, model.params, model.human_limits, model.steer_terms, out_of_grid, meta,
+                   Path(path))
 
     def with_out_of_grid(self, policy: str) -> "ValueFunction":
         """The same value function with another out-of-grid policy (shares the arrays)."""
@@ -186,6 +185,37 @@ class ValueFunction:
     def value(self, x) -> np.ndarray:
         """V only (same interpolation as ``evaluate``)."""
         return self.evaluate(x).value
+
+
+@dataclass(frozen=True)
+class FileModel:
+    """The grid and the vehicle game a value file says it was solved on (``params`` etc. None if none)."""
+
+    grid: Grid
+    params: VehicleParams | None
+    human_limits: HumanLimits | None
+    steer_terms: bool
+
+
+def verify_value_file(path, ndim: int | None = None) -> tuple[np.ndarray, dict, FileModel]:
+    """(values, meta, model) of a value file after every check ``ValueFunction.load`` makes: those of
+    ``read_value_file`` (format, checksum, shape, finite values), a readable grid and model, and, if
+    ``ndim`` is given, a grid of that dimension.  Every error is a ValueError naming the file."""
+    values, meta = read_value_file(path)
+    dyn = meta.get("dynamics", {})
+    try:
+        if not isinstance(dyn, dict):
+            raise ValueError(f"'dynamics' must be a table, got {dyn!r}")
+        model = FileModel(Grid.from_dict(meta["grid"]),
+                          VehicleParams(**dyn["params"]) if dyn.get("params") else None,
+                          HumanLimits(**dyn["human_limits"]) if dyn.get("human_limits") else None,
+                          bool(dyn.get("steer_terms", False)))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"value-function file {path}: unreadable grid or model in its metadata ({exc})") from None
+    if ndim is not None and model.grid.ndim != ndim:
+        raise ValueError(f"value-function file {path} holds a {model.grid.ndim}-D value function "
+                         f"(axes {', '.join(model.grid.names)}), but a {ndim}-D one is needed here")
+    return values, meta, model
 
 
 def _dict_diff(prefix: str, have: dict, want: dict) -> list[str]:
