@@ -81,12 +81,14 @@ class FileLock:
         stop = stop or threading.Event()
         while True:
             try:
-                return self._try()
+                if self._try():
+                    return self
             except LockedError:
                 if time.monotonic() >= deadline or stop.wait(poll):
                     raise
 
-    def _try(self) -> "FileLock":
+    def _try(self) -> bool:
+        """Take the lock now (True), or False if the file was replaced meanwhile (retry at once)."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -96,7 +98,8 @@ class FileLock:
                 raise LockedError(f"{self.what} is locked by {describe(read_info(self.path))} "
                                   f"(lock file {self.path})") from None
             if os.fstat(fd).st_ino != _inode(self.path):  # removed by its releasing holder meanwhile
-                raise LockedError(f"{self.what}: lock file {self.path} changed while taking it")
+                os.close(fd)
+                return False
             info = read_info(self.path)
             if info and info.get("pid") != os.getpid() and holder_alive(info):
                 raise LockedError(f"{self.what} is locked by {describe(info)} (lock file {self.path}; its "
@@ -110,7 +113,7 @@ class FileLock:
             os.close(fd)
             raise
         self.fd = fd
-        return self
+        return True
 
     def release(self) -> None:
         """Remove the lock file and drop the lock (idempotent)."""

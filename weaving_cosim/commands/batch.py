@@ -9,7 +9,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="run every case of a sweep file (resumes an interrupted batch)",
                        description="Expand a sweep TOML file over its parameter lists and seeds and run every "
                                    "case, one process per case; rerunning on the same --out runs only the "
-                                   "missing or failed cases.")
+                                   "cases not done (missing, failed or interrupted).  One batch per folder "
+                                   "at a time; Ctrl-C or SIGTERM stops the workers and writes no summary.")
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--out", required=True, help="output folder (one sweep per folder)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
