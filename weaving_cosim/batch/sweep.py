@@ -15,9 +15,9 @@ list items by index).  Each case is (overrides, seed); its id is a hash of both,
 wherever and whenever the sweep is expanded.  Override values are canonical: each is the value the
 validated scenario holds (``2`` for a number in metres becomes ``2.0``), so two spellings of one value
 are one case, and a list naming a value twice is refused.  Seeds are set by ``seeds`` only (a
-``"seed"`` parameter is refused: the runner sets each case's seed).  When an override changes ``humans.N.behaviour``, that
-human's behaviour parameters not defined for the new behaviour are dropped (explicit overrides of them
-still apply and are validated).
+``"seed"`` parameter is refused: the runner sets each case's seed).  When an override changes
+``humans.N.behaviour``, that human's behaviour parameters not defined for the new behaviour are dropped
+(explicit overrides of them still apply and are validated).
 """
 
 from __future__ import annotations
