@@ -1,5 +1,5 @@
-"""The vehicle game's value function on the coarse preset: tube property, shape, symmetry, closed loop,
-velocity faces, and the cache file."""
+"""The vehicle game's value function on the coarse preset (the ``coarse`` fixture of ``conftest.py``): tube
+property, shape, symmetry, closed loop, velocity faces, and the cache file."""
 
 import numpy as np
 import pytest
@@ -15,13 +15,6 @@ from weaving_cosim.reachability.symmetry import asymmetry, foldable, half_grid, 
 from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
 from weaving_cosim.vehicles import X1
 from weaving_cosim.vehicles.integrate import rk4
-
-
-@pytest.fixture(scope="session")
-def coarse(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("hji_cache")
-    path = build_value_function("coarse", cache_dir=folder, progress=False)
-    return path, ValueFunction.load(path)
 
 
 def test_tube_property_and_velocity_faces(coarse):

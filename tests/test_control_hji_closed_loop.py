@@ -1,0 +1,199 @@
+"""SafeMPC and SwitchingController in closed loop on the solver-built coarse value function (``conftest.py``).
+
+Safety buffer: on this grid the interpolant of V0 overstates the box distance by up to
+``coarse_interpolation_error.over`` (about 0.7 m) near its zero level, so with the paper's eps = 0.05 a
+state at distance 0 can read V ~ 0.7 and the constraint stays off until after contact (measured: the
+careless drift then overlaps the boxes by 0.1 m).  The tests use eps = that measured overstatement, so V
+<= eps wherever the true distance is <= 0, and start from states with V > eps.  What must hold then
+(the 7-D game's guarantee, up to the interpolation error): box distance > 0, V >= -(the measured
+understatement), and on every constrained step the applied input satisfies the HJI row of that step up
+to the solver's tolerance, the slack sigma_HJI and the reported shortfall of the capped row.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, SwitchingController, simulate_closed_loop
+from weaving_cosim.control.mpc import avoidance_input
+from weaving_cosim.control.safety import hji_constraint
+from weaving_cosim.reachability import relative_state, terminal_value, worst_case_human_input
+
+LANE = 3.7
+ROBOT0 = [0.0, 0.0, 0.0, 8.0, 0.0, 0.0]
+STARTS = {"side": [0.0, 4.5, 0.0, 8.0], "behind": [-6.0, LANE, 0.0, 9.0], "ahead": [6.0, LANE, 0.0, 7.0]}
+"""Human starts (global x, y, psi, v) against the robot at the origin at 8 m/s: beside it 4.5 m to the left,
+6 m behind and faster, 6 m ahead and slower (one lane to the left)."""
+
+
+class Observed:
+    """A controller that remembers the robot state it was last given (for humans that react to the robot)."""
+
+    def __init__(self, inner):
+        self.inner, self.robot = inner, None
+
+    def step(self, robot, humans, t):
+        self.robot = np.asarray(robot, dtype=float).copy()
+        return self.inner.step(robot, humans, t)
+
+
+def heading_rate(human, psi_target):
+    """omega steering the human's heading to ``psi_target`` with gain 3 1/s."""
+    return 3.0 * (psi_target - human[2])
+
+
+def careless(vf, seen):
+    """Drifts from t = 1 s at 1 m/s lateral speed into the robot's lane (towards y = 0) without regard."""
+    def policy(t, h):
+        psi_d = -np.arcsin(1.0 / h[0, 3]) if t >= 1.0 and h[0, 1] > 0.0 else 0.0
+        return np.array([[heading_rate(h[0], psi_d), 0.0]])
+    return policy
+
+
+def aggressive(vf, seen):
+    """Cuts in towards the robot's current y at up to 2 m/s lateral speed, keeping its speed."""
+    def policy(t, h):
+        limit = np.arcsin(min(2.0 / h[0, 3], 1.0))
+        return np.array([[heading_rate(h[0], np.clip(0.8 * (seen.robot[1] - h[0, 1]), -limit, limit)), 0.0]])
+    return policy
+
+
+def worst_case(vf, seen):
+    """u_H* = argmin_uH grad V . f at the current relative state (the game's worst case)."""
+    def policy(t, h):
+        x = relative_state(seen.robot, h)
+        q = vf.evaluate(x)
+        return worst_case_human_input(q.gradient, x) if q.in_grid.all() else np.zeros((1, 2))
+    return policy
+
+
+def run(controller, vf, human0, behaviour, duration):
+    seen = Observed(controller)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # rare QP faults are handled (hold) and counted
+        res = simulate_closed_loop(seen, ROBOT0, [human0], duration=duration, human_policy=behaviour(vf, seen))
+    x_rel = relative_state(res.robot, res.humans[:, 0])
+    return res, x_rel, terminal_value(x_rel)
+
+
+def hji_row_residuals(res, x_rel, vf, settings):
+    """Per constrained step: M u_0 + b + sigma_HJI + shortfall + tol (>= 0 when the row holds), with M, b
+    recomputed from the step's state, the worst-case human of its gradient and the control applied the
+    step before (``safety.hji_constraint``); tol = the primal residual the controller accepts plus OSQP's
+    relative tolerance on the row's value."""
+    out = []
+    for i, info in enumerate(res.infos):
+        if not info.constrained[0] or i == 0:
+            continue
+        q = vf.evaluate(x_rel[i])
+        u_h = worst_case_human_input(q.gradient, x_rel[i])
+        m, b = hji_constraint(x_rel[i], q.gradient, res.controls[i - 1], u_h, vf.params, vf.steer_terms)
+        row = float(m[0] @ res.controls[i] + b[0])
+        tol = settings.accept_prim_res + settings.osqp_eps_rel * abs(float(m[0] @ res.controls[i]))
+        out.append(row + info.hji_slack[0] + info.hji_shortfall[0] + tol)
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def settings(coarse_interpolation_error):
+    return MPCSettings(eps=coarse_interpolation_error.over)
+
+
+def check_safe(res, dist, vf, settings, interp):
+    values = res.series("values")[:, 0]
+    assert values[0] > settings.eps and res.series("in_grid")[:, 0].all()
+    assert dist.min() > 0.0
+    assert values.min() >= -interp.under
+
+
+CASES = [("careless", "side"), ("careless", "behind"), ("careless", "ahead"),
+         ("aggressive", "behind"), ("aggressive", "ahead"),
+         pytest.param("aggressive", "side", marks=pytest.mark.xfail(
+             strict=True, reason="steering slew limit: the HJI row asks for more than the actuator reaches "
+                                 "(shortfall ~4 m/s), V falls to about -0.8 (issues #13/#14)")),
+         pytest.param("worst_case", "side", marks=pytest.mark.xfail(
+             strict=True, reason="steering slew limit (7-D game steers instantly): the worst-case human beside "
+                                 "the robot makes it collide while in the grid (issues #13/#14)")),
+         ("worst_case", "ahead")]
+BEHAVIOURS = {"careless": (careless, 5.0), "aggressive": (aggressive, 4.0), "worst_case": (worst_case, 1.5)}
+"""Durations: the worst-case human is run for 1.5 s, the time it stays inside the grid's speed box from 7-9 m/s."""
+
+
+@pytest.mark.parametrize("behaviour,start", CASES)
+def test_safe_mpc_on_the_solved_value_function(coarse, coarse_interpolation_error, settings, behaviour, start):
+    _, vf = coarse
+    policy, duration = BEHAVIOURS[behaviour]
+    res, x_rel, dist = run(SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings), vf,
+                           STARTS[start], policy, duration)
+    check_safe(res, dist, vf, settings, coarse_interpolation_error)
+    assert res.series("constrained")[:, 0].any()
+    residual = hji_row_residuals(res, x_rel, vf, settings)
+    assert residual.size > 0 and residual.min() >= 0.0
+
+
+@pytest.mark.parametrize("behaviour,start", [c for c in CASES if not hasattr(c, "marks")])
+def test_switching_controller_on_the_solved_value_function(coarse, coarse_interpolation_error, settings,
+                                                           behaviour, start):
+    _, vf = coarse
+    policy, duration = BEHAVIOURS[behaviour]
+    ctrl = SwitchingController(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings)
+    res, x_rel, dist = run(ctrl, vf, STARTS[start], policy, duration)
+    check_safe(res, dist, vf, settings, coarse_interpolation_error)
+    values = res.series("values")[:, 0]
+    avoid = np.array([i.mode == "avoid" for i in res.infos])
+    np.testing.assert_array_equal(avoid, values <= settings.eps)  # switches exactly when V <= eps
+
+
+def test_fallback_avoid_is_the_optimal_avoidance_input(coarse, settings):
+    """QP that never solves (1 ADMM iteration, no inaccurate iterate accepted) with a human at V <= eps: the
+    first fault holds the control, every later one applies the optimal avoidance input (slew-limited)."""
+    _, vf = coarse
+    s = MPCSettings(**{**settings.__dict__, "osqp_max_iter": 1, "accept_prim_res": 1e-12})
+    ctrl = SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 5.0), settings=s)
+    human = [0.0, 3.2, 0.0, 8.0]
+    controls = []
+    with pytest.warns(RuntimeWarning, match="applying fallback-avoid"):
+        for k in range(3):
+            before = ctrl.applied_control
+            u, info = ctrl.step(ROBOT0, [human], 0.01 * k)
+            controls.append((info.mode, u, before))
+    assert info.values[0] <= s.eps and info.fallback_count == 2
+    assert [m for m, _, _ in controls] == ["hold", "fallback-avoid", "fallback-avoid"]
+    x_rel = relative_state(np.array(ROBOT0), np.array([human]))
+    q = vf.evaluate(x_rel)
+    for _, u, before in controls[1:]:
+        step = vf.params.delta_rate_max * s.period
+        expected = avoidance_input(vf, x_rel, q)
+        expected[0] = np.clip(expected[0], before[0] - step, before[0] + step)
+        np.testing.assert_allclose(u, expected, rtol=1e-9)
+
+
+def test_human_leaving_through_the_lower_x_face(coarse, settings):
+    """A slower human falls behind out of the grid (x_rel < -15 m): from that step on it is flagged out of
+    grid, V = +inf and unconstrained; inside, the same run is judged by V."""
+    _, vf = coarse
+    res, x_rel, dist = run(SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings), vf,
+                           [-10.0, LANE, 0.0, 4.0], lambda vf, seen: (lambda t, h: np.zeros((1, 2))), 2.0)
+    in_grid = res.series("in_grid")[:, 0]
+    assert in_grid[0] and not in_grid[-1]
+    np.testing.assert_array_equal(in_grid, x_rel[:, 0] >= vf.grid.lo[0])  # leaves through the lower x face
+    out = ~in_grid
+    assert np.isinf(res.series("values")[out, 0]).all() and not res.series("constrained")[out, 0].any()
+    assert dist.min() > 0.0
+
+
+@pytest.mark.xfail(strict=True, reason="a human slowing below the grid's 1 m/s speed face reads V = +inf and the "
+                                       "robot drives into it (issue #14: off the grid is not safe)")
+def test_human_stopping_ahead_leaves_through_the_lower_speed_face(coarse, settings):
+    """Human 14 m ahead in the robot's lane at 4 m/s brakes at 4 m/s^2 to a stop: it crosses v_H = 1 m/s (the
+    lower speed face) 0.75 s in, then stands; the robot at 8 m/s must not hit it."""
+    _, vf = coarse
+
+    def brake(vf, seen):
+        return lambda t, h: np.array([[0.0, -4.0 if h[0, 3] > 0.05 else -h[0, 3] / 0.01]])
+
+    res, x_rel, dist = run(SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings), vf,
+                           [14.0, 0.0, 0.0, 4.0], brake, 4.0)
+    assert res.series("values")[0, 0] > settings.eps
+    assert dist.min() > 0.0
