@@ -101,23 +101,22 @@ def settings(coarse_interpolation_error):
 
 
 def check_safe(res, dist, vf, settings, interp):
-    values = res.series("values")[:, 0]
-    assert values[0] > settings.eps and res.series("in_grid")[:, 0].all()
+    """Started with V > eps in the grid; never touched; V >= -(interpolation understatement) while in the grid."""
+    values, in_grid = res.series("values")[:, 0], res.series("in_grid")[:, 0]
+    assert values[0] > settings.eps and in_grid[0]
     assert dist.min() > 0.0
-    assert values.min() >= -interp.under
+    assert values[in_grid].min() >= -interp.under
 
 
 CASES = [("careless", "side"), ("careless", "behind"), ("careless", "ahead"),
-         ("aggressive", "behind"), ("aggressive", "ahead"),
-         pytest.param("aggressive", "side", marks=pytest.mark.xfail(
-             strict=True, reason="steering slew limit: the HJI row asks for more than the actuator reaches "
-                                 "(shortfall ~4 m/s), V falls to about -0.8 (issues #13/#14)")),
+         ("aggressive", "side"), ("aggressive", "behind"), ("aggressive", "ahead"),
          pytest.param("worst_case", "side", marks=pytest.mark.xfail(
              strict=True, reason="steering slew limit (7-D game steers instantly): the worst-case human beside "
                                  "the robot makes it collide while in the grid (issues #13/#14)")),
          ("worst_case", "ahead")]
 BEHAVIOURS = {"careless": (careless, 5.0), "aggressive": (aggressive, 4.0), "worst_case": (worst_case, 1.5)}
-"""Durations: the worst-case human is run for 1.5 s, the time it stays inside the grid's speed box from 7-9 m/s."""
+"""Durations [s]; the worst-case human ahead brakes through the grid's lower speed face (v_H = 1 m/s) after
+about 1.45 s (from then on V = +inf, see the lower-face tests below)."""
 
 
 @pytest.mark.parametrize("behaviour,start", CASES)
@@ -132,7 +131,13 @@ def test_safe_mpc_on_the_solved_value_function(coarse, coarse_interpolation_erro
     assert residual.size > 0 and residual.min() >= 0.0
 
 
-@pytest.mark.parametrize("behaviour,start", [c for c in CASES if not hasattr(c, "marks")])
+SWITCHING_CASES = [pytest.param(*c, marks=pytest.mark.xfail(
+    strict=True, raises=ValueError, reason="the avoidance input brakes the robot to a stop: Ux reaches 0, below "
+                                           "the grid and the bicycle model's domain (issue #14, viability)"))
+                   if c == ("aggressive", "side") else c for c in CASES if not hasattr(c, "marks")]
+
+
+@pytest.mark.parametrize("behaviour,start", SWITCHING_CASES)
 def test_switching_controller_on_the_solved_value_function(coarse, coarse_interpolation_error, settings,
                                                            behaviour, start):
     _, vf = coarse
@@ -177,7 +182,7 @@ def test_human_leaving_through_the_lower_x_face(coarse, settings):
                            [-10.0, LANE, 0.0, 4.0], lambda vf, seen: (lambda t, h: np.zeros((1, 2))), 2.0)
     in_grid = res.series("in_grid")[:, 0]
     assert in_grid[0] and not in_grid[-1]
-    np.testing.assert_array_equal(in_grid, x_rel[:, 0] >= vf.grid.lo[0])  # leaves through the lower x face
+    np.testing.assert_array_equal(in_grid, (x_rel[:, 0] - vf.grid.lo[0]) / vf.grid.spacing[0] >= -1e-9)  # lower x face
     out = ~in_grid
     assert np.isinf(res.series("values")[out, 0]).all() and not res.series("constrained")[out, 0].any()
     assert dist.min() > 0.0
