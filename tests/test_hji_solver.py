@@ -101,6 +101,25 @@ def test_half_grid_solve_with_reflection_equals_the_full_solve():
               reflection=Reflection(0, (1,)))
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_neumann_face_is_the_saturated_state_and_extrapolation_the_open_line(order):
+    """1-D isotropic game on x in [0.5, 3.5] from V0 = x - 1 (= |x| - R there), speed c = b - a = 0.5, tube off
+    (so no clip hides the faces).  Derivation: V(tau, x) = min of V0 over the states reachable in tau.
+    If x saturates at the lower face (a speed box: the state cannot leave it, the Neumann treatment) the
+    reachable set is [max(x - c tau, 0.5), ...] and V = max(x - c tau, 0.5) - 1, so V = -0.5 on and next to
+    the face at tau = 1.  On the open line (what linear extrapolation continues) V = max(x - c tau, 0) - 1:
+    -1.0 on the face, -0.95 at the next node."""
+    g = Grid((0.5,), (3.5,), (61,))
+    settings = SolverSettings(space_order=order, time_order=order, horizon=1.0, tol=None, tube=False)
+    x, c = g.axis(0), GAME.human_speed - GAME.robot_speed
+    saturated = solve(g, GAME.dynamics(), x - 1.0, settings, boundary="neumann").values
+    open_line = solve(g, GAME.dynamics(), x - 1.0, settings, boundary="extrapolate").values
+    np.testing.assert_allclose(saturated[:3], np.maximum(x[:3] - c, 0.5) - 1.0, atol=1e-4)
+    np.testing.assert_allclose(open_line[:3], np.maximum(x[:3] - c, 0.0) - 1.0, atol=1e-4)
+    # the two differ by c tau - (x - x_face) near the face and agree away from it (beyond the kink at x = 1)
+    np.testing.assert_allclose(saturated[x > 1.2], open_line[x > 1.2], atol=1e-3)
+
+
 def test_dynamics_without_their_own_sweep_use_the_generic_one():
     from dataclasses import replace
 

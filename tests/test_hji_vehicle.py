@@ -11,22 +11,53 @@ from weaving_cosim.reachability import build as build_module
 from weaving_cosim.reachability.cache_file import read_value_file
 from weaving_cosim.reachability.build import vehicle_grid
 from weaving_cosim.reachability.game import solve_game
-from weaving_cosim.reachability.symmetry import asymmetry, foldable, half_grid, unfold
+from weaving_cosim.reachability.solver import SolverSettings, solve
+from weaving_cosim.reachability.symmetry import MIRROR, asymmetry, foldable, half_grid, unfold
 from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
 from weaving_cosim.vehicles import X1
 from weaving_cosim.vehicles.integrate import rk4
 
 
-def test_tube_property_and_velocity_faces(coarse):
+def test_tube_property(coarse):
+    """The solver clips every stage to [min V0, V0] (``solver`` module doc), so these only check that the
+    build ran the tube; the face treatment is tested without the clip below."""
     _, vf = coarse
     v0 = VehicleGame().terminal_value(vf.grid)
     assert (vf.values <= v0 + 1e-6).all()  # V(t) = min(V(t), V0)
-    # Neumann faces on Ux and v_H: no value below the terminal minimum (plain extrapolation gave ~ -11)
     assert vf.values.min() >= v0.min() - 1e-3
-    for axis in (3, 5):
-        face = np.take(vf.values, 0, axis=axis)
-        assert face.min() >= v0.min() - 1e-3
     assert 0.05 < np.mean(vf.values <= 0) < 0.5
+    assert vf.metadata["boundary"] == list(VehicleGame.boundary(vf.grid))
+
+
+def test_speed_faces_keep_v_above_the_terminal_minimum_without_the_clip():
+    """Without the tube (and its clip), first order: V(tau, x) = V0 at a state reachable from x, so min V0 <= V
+    everywhere (exact).  With the game's speed-face treatment (Neumann on Ux and v_H: the speed saturates)
+    the monotone first-order scheme keeps that; extrapolating the speed faces instead invents values below
+    min V0 there (on this grid about 0.27 m below after 1 s)."""
+    game, grid = VehicleGame(), vehicle_grid((5, 5, 3, 3, 3, 3, 3))
+    dyn, v0 = game.dynamics(grid), game.terminal_value(grid)
+    settings = SolverSettings(space_order=1, time_order=1, horizon=1.0, tol=None, tube=False)
+    faces = solve(grid, dyn, v0, settings, boundary=game.boundary(grid)).values
+    assert faces.min() >= v0.min() - 1e-4
+    extrapolated = solve(grid, dyn, v0, settings, boundary="extrapolate").values
+    assert extrapolated.min() < v0.min() - 0.1
+    low = np.unravel_index(np.argmin(extrapolated), grid.shape)
+    assert low[3] in (0, grid.shape[3] - 1) or low[5] in (0, grid.shape[5] - 1)  # at a speed face
+
+
+def test_half_solve_with_the_mirror_equals_the_full_grid_solve():
+    """The build's half solve (mirror plane y = 0, ghosts from mirrored nodes with psi, Uy, r flipped) against
+    a plain solve of the whole grid, ENO2/RK2 with the build's faces: equal at every node, in particular in
+    the cells on and next to the mirror plane."""
+    game, grid = VehicleGame(), vehicle_grid((7, 5, 5, 3, 3, 3, 3))
+    half = half_grid(grid)
+    settings = SolverSettings(horizon=0.5, tol=None)
+    full = solve(grid, game.dynamics(grid), game.terminal_value(grid), settings, boundary=game.boundary(grid))
+    folded = solve(half, game.dynamics(half), game.terminal_value(half), settings, boundary=game.boundary(half),
+                   reflection=MIRROR)
+    assert np.abs(full.values - game.terminal_value(grid)).max() > 1.0  # the solve moved V
+    np.testing.assert_allclose(unfold(folded.values, grid), full.values, atol=1e-3)
+    np.testing.assert_allclose(folded.values[:, :2], full.values[:, 2:4], atol=1e-3)  # y = 0 and y = h rows
 
 
 def test_slices_match_reference_solves_and_paper_shape(coarse):
