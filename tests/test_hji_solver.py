@@ -130,10 +130,10 @@ def test_dynamics_without_their_own_sweep_use_the_generic_one():
     np.testing.assert_allclose(generic.values, own.values, atol=1e-6)
 
 
-def radius_error(shape, lo, hi, order, horizon=1.0):
+def radius_error(shape, lo, hi, order, horizon=1.0, dissipation="local"):
     g = Grid(lo, hi, shape)
     r = solve(g, GAME.dynamics(), GAME.terminal_value(g),
-              SolverSettings(space_order=order, time_order=order, horizon=horizon, tol=None))
+              SolverSettings(space_order=order, time_order=order, horizon=horizon, tol=None, dissipation=dissipation))
     exact = GAME.radius + (GAME.human_speed - GAME.robot_speed) * r.time
     measure = (r.values <= 0).sum() * np.prod(g.spacing)
     radius = measure / 2 if g.ndim == 1 else math.sqrt(measure / math.pi)
@@ -156,12 +156,43 @@ def test_second_order_beats_first_order_in_2d():
     assert radius_error((81, 81), (-3.0, -3.0), (3.0, 3.0), 2)[0] < radius_error((81, 81), (-3.0, -3.0), (3.0, 3.0), 1)[0]
 
 
-def test_global_lax_friedrichs_and_tube():
+def test_global_lax_friedrichs_accuracy_and_tube():
+    """The isotropic game's partial bounds are constant, so global LF is the local scheme there: the same
+    accuracy against the closed form (radius and values away from the kink)."""
     g = Grid((-3.0, -3.0), (3.0, 3.0), (61, 61))
     v0 = GAME.terminal_value(g)
     a = solve(g, GAME.dynamics(), v0, SolverSettings(dissipation="global", horizon=0.5, tol=None))
     assert (a.values <= v0).all()
-    assert radius_error((61, 61), (-3.0, -3.0), (3.0, 3.0), 2, 0.5)[0] < 0.05
+    err, r, g = radius_error((81, 81), (-3.0, -3.0), (3.0, 3.0), 2, 0.5, dissipation="global")
+    assert err < 0.05
+    far = np.linalg.norm(g.states(), axis=-1) > 1.0
+    assert np.abs(r.values - GAME.exact(g, r.time))[far].max() < 0.03
+
+
+@pytest.mark.parametrize("dissipation", ["local", "global"])
+def test_one_step_is_the_lax_friedrichs_update_with_the_chosen_bounds(dissipation):
+    """One forward-Euler step of air3d (partial bounds vary with the state), recomputed here from the
+    module doc's formula: V1 = V0 + dt (H(x, (D- + D+)/2) + sum_i alpha_i (D+ - D-)/2) with alpha_i the
+    node's bounds (local) or their grid maximum (global); the two settings give different V1."""
+    game, g = Air3D(), air3d_grid((21, 16, 20))
+    v0 = game.terminal_value(g)
+    dt = 1e-3  # below the CFL step: one step
+    r = solve(g, game.dynamics(), v0, SolverSettings(space_order=2, time_order=1, horizon=dt, tol=None,
+                                                     dissipation=dissipation, tube=False))
+    assert r.steps == 1 and r.dt == pytest.approx(dt)
+    dm, dp, _ = derivatives(v0, g.shape, (EXTRAPOLATE, EXTRAPOLATE, PERIODIC), g.spacing, 2)
+    x = g.states().reshape(-1, 3)
+    dyn = game.dynamics()
+    h, alpha = np.empty(g.size), np.empty((g.size, 3))
+    dyn.hamiltonian(x, 0.5 * (dm + dp), dyn.aux, h)
+    dyn.partials(x, dyn.aux, alpha)
+    if dissipation == "global":
+        alpha = np.broadcast_to(alpha.max(axis=0), alpha.shape)
+    expected = v0.reshape(-1) + dt * (h + (alpha * 0.5 * (dp - dm)).sum(-1))
+    np.testing.assert_allclose(r.values.reshape(-1), expected, atol=2e-6)
+    other = solve(g, game.dynamics(), v0, SolverSettings(space_order=2, time_order=1, horizon=dt, tol=None, tube=False,
+                                                         dissipation="global" if dissipation == "local" else "local"))
+    assert np.abs(other.values - r.values).max() > 1e-4
 
 
 def test_convergence_stop_and_record():
