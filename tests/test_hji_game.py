@@ -112,3 +112,59 @@ def test_broadcasting_and_validation():
         hamiltonian(grad[:3], x)
     with pytest.raises(ValueError, match="HumanLimits"):
         worst_case_human_input(grad, x, limits=X1)
+
+
+# ------------------------------------------------------------------------- the solver's grid Hamiltonian
+@pytest.fixture(scope="module")
+def table_game():
+    """The vehicle game's grid Hamiltonian on a small grid (27 table cells) and random nodes of it."""
+    from weaving_cosim.reachability import VehicleGame, vehicle_grid
+
+    game, grid = VehicleGame(), vehicle_grid((5, 5, 5, 3, 3, 3, 3))
+    table = game.table(grid)
+    dyn = game.dynamics(grid, table)
+    rng = np.random.default_rng(11)
+    idx = np.stack([rng.integers(0, n, 300) for n in grid.shape], -1)
+    x = np.stack([grid.axis(d)[idx[:, d]] for d in range(7)], -1)
+    cell = (idx[:, 3] * grid.shape[4] + idx[:, 4]) * grid.shape[6] + idx[:, 6]
+    return dyn, table, x, cell
+
+
+def test_grid_hamiltonian_brackets_the_game_hamiltonian(table_game):
+    """At grid nodes H_table <= H <= H_table + gap |q| (``vehicle_game`` module doc): the table's
+    accelerations are achievable (so H_table is never optimistic) and its error per unit |q|, q = (p3, p4, p6),
+    is at most the cell's ``RobotTable.gap``.  H is the point-wise game (branch and bound, certified to
+    ``GameSolution.gap``), independent of the table."""
+    dyn, table, x, cell = table_game
+    p = np.random.default_rng(12).normal(size=x.shape) * [1, 1, 3, 1, 1, 1, 3]
+    h_table = np.empty(len(x))
+    dyn.hamiltonian(x, p, dyn.aux, h_table)
+    sol = solve_game(p, x)
+    q = np.linalg.norm(p[:, [3, 4, 6]], axis=-1)
+    assert (h_table <= sol.hamiltonian + sol.gap + 1e-9).all()
+    assert (sol.hamiltonian <= h_table + table.gap[cell] * q + 1e-9).all()
+    assert (sol.hamiltonian - h_table).max() > 1e-6  # the bracket is not trivially tight: the table errs
+
+
+def test_partial_bounds_cover_the_hamiltonians_slopes(table_game):
+    """alpha_i >= |dH/dp_i| (the solver's partial bounds): central differences of the point-wise H along
+    each p_i, at gradients dominated by +-e_i (where the slope is the largest |f_i| the inputs reach), stay
+    within alpha_i (plus the certified gaps over the step) and reach at least 90 % of it for some sign."""
+    dyn, table, x, cell = table_game
+    x = x[:40]
+    alpha = np.empty(x.shape)
+    dyn.partials(x, dyn.aux, alpha)
+    rng = np.random.default_rng(13)
+    step = 0.05
+    for i in range(7):
+        best = np.zeros(len(x))
+        for sign in (1.0, -1.0):
+            p = 0.01 * rng.normal(size=x.shape)
+            p[:, i] = sign
+            e = np.zeros(7)
+            e[i] = step
+            hi, lo = solve_game(p + e, x), solve_game(p - e, x)
+            slope = np.abs(hi.hamiltonian - lo.hamiltonian) / (2 * step)
+            assert (slope <= alpha[:, i] + (hi.gap + lo.gap) / (2 * step) + 1e-9).all(), f"axis {i}"
+            best = np.maximum(best, slope)
+        assert (best >= 0.9 * alpha[:, i]).all(), f"axis {i}: bound loose by {np.min(best / alpha[:, i]):.2f}"
