@@ -72,3 +72,50 @@ def test_file_roundtrip(tmp_path):
     with pytest.raises(ValueError, match="NaN"):
         write_value_file(tmp_path / "w.npz", np.full((2, 2), np.nan, np.float32), {"grid": {"shape": [2, 2]}})
     assert not (tmp_path / "w.npz").exists()
+
+
+# spacing 0.5, 0.25 and 0.1 on the three axes: a kernel that used one axis' spacing for another misreads
+UNEVEN = Grid((-2.0, 1.0, -0.3), (2.0, 3.0, 0.5), (9, 9, 9), names=("a", "b", "c"))
+
+
+def field_gradient(x):
+    """Exact gradient of ``field``: each component is multilinear in the other two coordinates."""
+    a, b, c = x[..., 0], x[..., 1], x[..., 2]
+    return np.stack([0.5 + 0.3 * c + 0.1 * b * c, -0.2 + 0.1 * a * c, 0.3 * a + 0.1 * a * b], -1)
+
+
+def test_gradient_is_exact_per_axis_on_an_uneven_grid():
+    """Central (one-sided on faces) differences are exact for a field linear along each axis, and the
+    gradient components are multilinear, so the interpolated gradient equals the exact one everywhere."""
+    assert len(set(np.round(UNEVEN.spacing, 9))) == 3
+    vf = ValueFunction(UNEVEN, field(UNEVEN.states()), params=None, human_limits=None)
+    pts = np.random.default_rng(1).uniform(UNEVEN.lo, UNEVEN.hi, (200, 3))
+    q = vf.evaluate(pts)
+    np.testing.assert_allclose(q.value, field(pts), atol=1e-5)
+    np.testing.assert_allclose(q.gradient, field_gradient(pts), atol=1e-5)
+    nodes = UNEVEN.states().reshape(-1, 3)  # including every face node
+    np.testing.assert_allclose(vf.evaluate(nodes).gradient, field_gradient(nodes), atol=1e-5)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("face", ["lower", "upper"])
+def test_every_face_on_and_just_past(axis, face):
+    """On the face: in grid, exact value.  Just past it (1e-6 of a cell): out of grid; "inf" gives V = +inf and
+    a zero gradient, "clamp" the value and gradient of the nearest face point."""
+    vf = ValueFunction(UNEVEN, field(UNEVEN.states()), params=None, human_limits=None)
+    clamp = vf.with_out_of_grid("clamp")
+    centre = 0.5 * (np.array(UNEVEN.lo) + np.array(UNEVEN.hi)) + 0.013  # off the node lines
+    on = centre.copy()
+    on[axis] = UNEVEN.lo[axis] if face == "lower" else UNEVEN.hi[axis]
+    past = on.copy()
+    past[axis] += (-1 if face == "lower" else 1) * 1e-6 * UNEVEN.spacing[axis]
+    farther = on.copy()
+    farther[axis] += (-1 if face == "lower" else 1) * 2.0 * UNEVEN.spacing[axis]
+    q = vf.evaluate(np.array([on, past, farther]))
+    assert q.in_grid.tolist() == [True, False, False]
+    assert q.value[0] == pytest.approx(field(on), abs=1e-5)
+    assert np.isinf(q.value[1:]).all() and (q.gradient[1:] == 0).all()
+    c = clamp.evaluate(np.array([on, past, farther]))
+    assert c.in_grid.tolist() == [True, False, False]
+    np.testing.assert_allclose(c.value, field(on), atol=1e-5)
+    np.testing.assert_allclose(c.gradient, np.broadcast_to(field_gradient(on), (3, 3)), atol=1e-5)
