@@ -11,6 +11,8 @@ import pytest
 from weaving_cosim.control.trajectory import NominalTrajectory
 from weaving_cosim.geometry import box_signed_distance
 from weaving_cosim.planning import InteractionPlanner, PlannerRoad, PlannerSettings, RewardWeights
+from weaving_cosim.planning.actions import rollout
+from weaving_cosim.planning.planner import robot_road_state
 from weaving_cosim.planning.closed_loop import run_closed_loop
 
 ROAD = PlannerRoad((0.0, 3.7), 3.7, 0.0, 135.0)
@@ -148,17 +150,30 @@ def test_output_trajectory_is_consistent_and_covers_the_mpc_horizon():
     assert np.allclose(dh, 0.5 * (traj.curvature[1:] + traj.curvature[:-1]), atol=0.01)
 
 
-def test_replans_every_ply_with_the_committed_action_prepended():
-    planner = InteractionPlanner()
+@pytest.mark.parametrize("goal_lane", [0, 1])
+def test_replans_every_ply_with_the_committed_action_prepended(goal_lane):
+    """The second plan's first ply (3 steps of 0.1 s) is the first plan's chosen action, rolled out from the
+    new state: compared with ``actions.rollout`` of that command, and its direction follows the target
+    lane (towards y = 3.7 for the other lane, staying at y = 0 for the own lane)."""
+    planner = InteractionPlanner(goal_lane=goal_lane)
     assert planner.replan_period == pytest.approx(0.3) and planner.due(0.0)
     planner.plan(0.0, [0, 0, 0, 8, 0, 0], [], ROAD)
     first = planner.last_info
     assert first.committed == (0.0, 0.0) and not planner.due(0.2) and planner.due(0.3)
-    traj = planner.plan(0.3, [2.4, 0, 0, 8, 0, 0], [], ROAD)
+    robot = [2.4, 0, 0, 8, 0, 0]
+    traj = planner.plan(0.3, robot, [], ROAD)
     assert planner.last_info.committed == first.actions[0]
     a0, y0 = first.actions[0]
-    assert np.allclose(traj.y[1:4], traj.y[1:4]) and (np.sign(np.diff(traj.y[:4])) == np.sign(y0 - 0.0 + 1e-12)).all()
-    assert traj.v[3] - traj.v[0] == pytest.approx(a0 * 0.3, abs=0.2)
+    assert y0 == ROAD.lane_y[goal_lane]  # free road: the first ply heads for the goal lane
+    lib = planner.settings.actions
+    ply = rollout(lib, robot_road_state(np.array(robot, dtype=float)), np.full((1, 3), a0), np.full((1, 3), y0))
+    np.testing.assert_allclose(traj.y[:4], ply.y[0], atol=1e-9)
+    np.testing.assert_allclose(traj.v[:4], np.hypot(ply.v[0], ply.vy[0]), atol=1e-9)
+    if y0 > 0.0:
+        assert (np.diff(traj.y[:4]) > 0).all()
+    else:
+        assert np.abs(traj.y[:4]).max() < 1e-9
+    assert ply.v[0, 3] - ply.v[0, 0] == pytest.approx(a0 * 0.3, abs=1e-9)  # v_{k+1} = v_k + a dt while v > 0
 
 
 def test_history_keyed_by_id_survives_reordering():
