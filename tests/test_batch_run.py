@@ -93,25 +93,42 @@ def test_folder_of_another_sweep_is_refused_unless_forced(tmp_path):
     assert run_batch(other, out, force=True, progress=False).ran == 1
 
 
-def test_dask_local_cluster_gives_the_same_summary_as_local_workers(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
+def test_dask_process_cluster_gives_the_same_summary_as_local_workers(tmp_path):
+    """Two worker processes (as on a real cluster: each imports the package and runs its own libsumo).
+    dask is in the ``test`` extra, so a missing dask fails here instead of skipping."""
+    from dask import distributed
+
     sweep = load_sweep(make_sweep(tmp_path, seeds=2))
     local = run_batch(sweep, tmp_path / "local", workers=2, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         remote = run_batch(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
     assert not local.failed and not remote.failed
     pd.testing.assert_frame_equal(deterministic(local.summary), deterministic(remote.summary))
 
 
-def test_report_has_tables_and_figures(tmp_path):
+def test_report_has_tables_figures_and_the_paired_comparison(tmp_path, coarse):
+    """Tracking-only and MPC+HJI (the solved coarse V) on the same two seeds: the page renders the paired
+    comparison, and its mean min-distance difference is the one recomputed from the summary (per seed,
+    MPC+HJI minus tracking-only, averaged)."""
+    vf_path, _ = coarse
+    sweep_path = make_sweep(tmp_path, seeds=2, controllers=("tracking", "safe"))
+    sweep_path.write_text(sweep_path.read_text() + f'"value_function.path" = ["{vf_path}"]\n')
     out = tmp_path / "out"
-    run_batch(load_sweep(make_sweep(tmp_path, seeds=2)), out, progress=False)
+    result = run_batch(load_sweep(sweep_path), out, progress=False)
+    assert not result.failed
     page = write_report(out).read_text()
     assert page.count("data:image/png;base64,") == 3
     assert "By controller" in page and "tracking-only MPC" in page
     table = pd.read_csv(out / "tables" / "by_controller.csv")
-    assert table.loc[0, "n"] == 2 and "min_distance_lo" in table.columns
+    assert table["n"].tolist() == [2, 2] and "min_distance_lo" in table.columns
+    summary = result.summary.set_index(["controller", "seed"])["min_distance"]
+    expected = float((summary["safe"] - summary["tracking"]).mean())
+    paired = pd.read_csv(out / "tables" / "paired.csv")
+    assert paired["controller"].tolist() == ["safe"] and paired.loc[0, "pairs"] == 2
+    assert paired.loc[0, "min_distance_diff"] == pytest.approx(expected, abs=1e-9)
+    section = page.split("Paired comparison against tracking-only MPC")[1].split("<h2>")[0]
+    assert "<td>safe</td>" in section and f"<td>{expected:.3g}</td>" in section
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "distributions.png", "time_lapse.png", "v_over_time.png"]
 
