@@ -64,8 +64,8 @@ def test_slices_match_reference_solves_and_paper_shape(coarse):
     _, vf = coarse
     ys = np.array([3.4, 4.3, 5.0])
     states = np.stack(np.broadcast_arrays(0.0, ys, 0.0, 8.0, 0.0, 8.0, 0.0), -1)
-    # independent hj_reachability brute-force reference (stack-facts.md section 3): about 0.05-0.09,
-    # 0.83-0.87, 1.44-1.48 at second/third order
+    # independent reference: the same game solved with hj_reachability and a brute-force Hamiltonian on the
+    # coarse and on a 13x13x9x7x5x7x5 grid gave about 0.05-0.09, 0.83-0.87, 1.44-1.48 (second/third order)
     np.testing.assert_allclose(vf.evaluate(states).value, [0.07, 0.85, 1.46], atol=0.12)
     # unsafe to be just behind a slower car: the human 6 m ahead at 4 m/s is worse than 6 m behind
     ahead, behind = vf.evaluate(np.array([[6.0, 0, 0, 8, 0, 4, 0], [-6.0, 0, 0, 8, 0, 4, 0]])).value
@@ -159,15 +159,20 @@ def passive(grad, x):
     return np.array([0.0, X1.drag_0 + X1.drag_1 * x[3]])
 
 
-def test_closed_loop_optimal_control_keeps_v_up(coarse):
+def test_closed_loop_optimal_control_keeps_v_up(coarse, coarse_interpolation_error):
+    """Bounds derived from the measured interpolation error (``conftest``): the interpolant lies within
+    [V - under, V + over] of the grid's V, so a start reading V > over has V > 0 (no collision under the
+    optimal control: the game's guarantee, simulated with the game's own dynamics), and along a run where
+    the exact V does not fall (the optimal control) the interpolant falls by at most over + under.
+    Coasting is not bound by that: it falls further and collides."""
     _, vf = coarse
-    starts = near_boundary_starts(vf, (0.05, 0.6), n=8)
+    err = coarse_interpolation_error
+    starts = near_boundary_starts(vf, (err.over, err.over + 0.6), n=8)
     opt_drop, opt_hits = closed_loop(vf, starts, optimal)
     passive_drop, passive_hits = closed_loop(vf, starts, passive)
-    # coarse grid (5 nodes on Ux, Uy, v_H, r): measured median drops ~0.2 vs ~2.0, collisions 2/8 vs 8/8
     assert len(starts) == 8
-    assert np.median(opt_drop) < 0.3 and np.median(passive_drop) > 1.0
-    assert opt_hits.sum() <= 2 and passive_hits.sum() >= 6
+    assert opt_hits.sum() == 0 and passive_hits.sum() > 0
+    assert np.median(opt_drop) <= err.over + err.under < np.median(passive_drop)
 
 
 @pytest.mark.slow
@@ -249,7 +254,8 @@ def test_build_inputs_are_validated(tmp_path):
 
 @pytest.mark.slow
 def test_first_order_is_more_optimistic_than_second(coarse):
-    """stack-facts.md: first vs third order flips ~3 % of node signs, first order optimistic for the robot."""
+    """First vs third order flipped about 3 % of the node signs in the independent hj_reachability solves of
+    this game (see ``test_slices_match_reference_solves_and_paper_shape``), first order the more optimistic."""
     path, second = coarse
     settings = PRESETS["coarse"].settings
     first_path = build_value_function("coarse", settings=settings.__class__(**{**settings.to_dict(), "space_order": 1,
