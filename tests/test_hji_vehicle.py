@@ -1,5 +1,5 @@
-"""The vehicle game's value function on the coarse preset: tube property, shape, symmetry, closed loop,
-velocity faces, and the cache file."""
+"""The vehicle game's value function on the coarse preset (the ``coarse`` fixture of ``conftest.py``): tube
+property, shape, symmetry, closed loop, velocity faces, and the cache file."""
 
 import numpy as np
 import pytest
@@ -11,37 +11,61 @@ from weaving_cosim.reachability import build as build_module
 from weaving_cosim.reachability.cache_file import read_value_file
 from weaving_cosim.reachability.build import vehicle_grid
 from weaving_cosim.reachability.game import solve_game
-from weaving_cosim.reachability.symmetry import asymmetry, foldable, half_grid, unfold
+from weaving_cosim.reachability.solver import SolverSettings, solve
+from weaving_cosim.reachability.symmetry import MIRROR, asymmetry, foldable, half_grid, unfold
 from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
 from weaving_cosim.vehicles import X1
 from weaving_cosim.vehicles.integrate import rk4
 
 
-@pytest.fixture(scope="session")
-def coarse(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("hji_cache")
-    path = build_value_function("coarse", cache_dir=folder, progress=False)
-    return path, ValueFunction.load(path)
-
-
-def test_tube_property_and_velocity_faces(coarse):
+def test_tube_property(coarse):
+    """The solver clips every stage to [min V0, V0] (``solver`` module doc), so these only check that the
+    build ran the tube; the face treatment is tested without the clip below."""
     _, vf = coarse
     v0 = VehicleGame().terminal_value(vf.grid)
     assert (vf.values <= v0 + 1e-6).all()  # V(t) = min(V(t), V0)
-    # Neumann faces on Ux and v_H: no value below the terminal minimum (plain extrapolation gave ~ -11)
     assert vf.values.min() >= v0.min() - 1e-3
-    for axis in (3, 5):
-        face = np.take(vf.values, 0, axis=axis)
-        assert face.min() >= v0.min() - 1e-3
     assert 0.05 < np.mean(vf.values <= 0) < 0.5
+    assert vf.metadata["boundary"] == list(VehicleGame.boundary(vf.grid))
+
+
+def test_speed_faces_keep_v_above_the_terminal_minimum_without_the_clip():
+    """Without the tube (and its clip), first order: V(tau, x) = V0 at a state reachable from x, so min V0 <= V
+    everywhere (exact).  With the game's speed-face treatment (Neumann on Ux and v_H: the speed saturates)
+    the monotone first-order scheme keeps that; extrapolating the speed faces instead invents values below
+    min V0 there (on this grid about 0.27 m below after 1 s)."""
+    game, grid = VehicleGame(), vehicle_grid((5, 5, 3, 3, 3, 3, 3))
+    dyn, v0 = game.dynamics(grid), game.terminal_value(grid)
+    settings = SolverSettings(space_order=1, time_order=1, horizon=1.0, tol=None, tube=False)
+    faces = solve(grid, dyn, v0, settings, boundary=game.boundary(grid)).values
+    assert faces.min() >= v0.min() - 1e-4
+    extrapolated = solve(grid, dyn, v0, settings, boundary="extrapolate").values
+    assert extrapolated.min() < v0.min() - 0.1
+    low = np.unravel_index(np.argmin(extrapolated), grid.shape)
+    assert low[3] in (0, grid.shape[3] - 1) or low[5] in (0, grid.shape[5] - 1)  # at a speed face
+
+
+def test_half_solve_with_the_mirror_equals_the_full_grid_solve():
+    """The build's half solve (mirror plane y = 0, ghosts from mirrored nodes with psi, Uy, r flipped) against
+    a plain solve of the whole grid, ENO2/RK2 with the build's faces: equal at every node, in particular in
+    the cells on and next to the mirror plane."""
+    game, grid = VehicleGame(), vehicle_grid((7, 5, 5, 3, 3, 3, 3))
+    half = half_grid(grid)
+    settings = SolverSettings(horizon=0.5, tol=None)
+    full = solve(grid, game.dynamics(grid), game.terminal_value(grid), settings, boundary=game.boundary(grid))
+    folded = solve(half, game.dynamics(half), game.terminal_value(half), settings, boundary=game.boundary(half),
+                   reflection=MIRROR)
+    assert np.abs(full.values - game.terminal_value(grid)).max() > 1.0  # the solve moved V
+    np.testing.assert_allclose(unfold(folded.values, grid), full.values, atol=1e-3)
+    np.testing.assert_allclose(folded.values[:, :2], full.values[:, 2:4], atol=1e-3)  # y = 0 and y = h rows
 
 
 def test_slices_match_reference_solves_and_paper_shape(coarse):
     _, vf = coarse
     ys = np.array([3.4, 4.3, 5.0])
     states = np.stack(np.broadcast_arrays(0.0, ys, 0.0, 8.0, 0.0, 8.0, 0.0), -1)
-    # independent hj_reachability brute-force reference (stack-facts.md section 3): about 0.05-0.09,
-    # 0.83-0.87, 1.44-1.48 at second/third order
+    # independent reference: the same game solved with hj_reachability and a brute-force Hamiltonian on the
+    # coarse and on a 13x13x9x7x5x7x5 grid gave about 0.05-0.09, 0.83-0.87, 1.44-1.48 (second/third order)
     np.testing.assert_allclose(vf.evaluate(states).value, [0.07, 0.85, 1.46], atol=0.12)
     # unsafe to be just behind a slower car: the human 6 m ahead at 4 m/s is worse than 6 m behind
     ahead, behind = vf.evaluate(np.array([[6.0, 0, 0, 8, 0, 4, 0], [-6.0, 0, 0, 8, 0, 4, 0]])).value
@@ -135,15 +159,20 @@ def passive(grad, x):
     return np.array([0.0, X1.drag_0 + X1.drag_1 * x[3]])
 
 
-def test_closed_loop_optimal_control_keeps_v_up(coarse):
+def test_closed_loop_optimal_control_keeps_v_up(coarse, coarse_interpolation_error):
+    """Bounds derived from the measured interpolation error (``conftest``): the interpolant lies within
+    [V - under, V + over] of the grid's V, so a start reading V > over has V > 0 (no collision under the
+    optimal control: the game's guarantee, simulated with the game's own dynamics), and along a run where
+    the exact V does not fall (the optimal control) the interpolant falls by at most over + under.
+    Coasting is not bound by that: it falls further and collides."""
     _, vf = coarse
-    starts = near_boundary_starts(vf, (0.05, 0.6), n=8)
+    err = coarse_interpolation_error
+    starts = near_boundary_starts(vf, (err.over, err.over + 0.6), n=8)
     opt_drop, opt_hits = closed_loop(vf, starts, optimal)
     passive_drop, passive_hits = closed_loop(vf, starts, passive)
-    # coarse grid (5 nodes on Ux, Uy, v_H, r): measured median drops ~0.2 vs ~2.0, collisions 2/8 vs 8/8
     assert len(starts) == 8
-    assert np.median(opt_drop) < 0.3 and np.median(passive_drop) > 1.0
-    assert opt_hits.sum() <= 2 and passive_hits.sum() >= 6
+    assert opt_hits.sum() == 0 and passive_hits.sum() > 0
+    assert np.median(opt_drop) <= err.over + err.under < np.median(passive_drop)
 
 
 @pytest.mark.slow
@@ -225,7 +254,8 @@ def test_build_inputs_are_validated(tmp_path):
 
 @pytest.mark.slow
 def test_first_order_is_more_optimistic_than_second(coarse):
-    """stack-facts.md: first vs third order flips ~3 % of node signs, first order optimistic for the robot."""
+    """First vs third order flipped about 3 % of the node signs in the independent hj_reachability solves of
+    this game (see ``test_slices_match_reference_solves_and_paper_shape``), first order the more optimistic."""
     path, second = coarse
     settings = PRESETS["coarse"].settings
     first_path = build_value_function("coarse", settings=settings.__class__(**{**settings.to_dict(), "space_order": 1,
