@@ -18,13 +18,14 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=16, help="human samples per decision")
     args = ap.parse_args()
 
-    from weaving_cosim.planning import InteractionPlanner, PlannerRoad, PlannerSettings
+    from weaving_cosim.planning import InteractionPlanner, PlannerSettings
+    from weaving_cosim.road import WeavingRoad
     from weaving_cosim.planning.actions import candidate_commands, rollout
     from weaving_cosim.planning.hindsight import hindsight_choice
     from weaving_cosim.planning.human_model import draw_samples, score_interaction
     from weaving_cosim.planning.reward import crossover_weight, robot_reward
 
-    road = PlannerRoad((0.0, 3.7), 3.7, 0.0, 1e6)
+    road = WeavingRoad((0.0, 3.7), 3.7, 0.0, 1e6)
     settings = PlannerSettings(n_samples=args.samples)
     planner = InteractionPlanner(settings)
     rng = np.random.default_rng(0)

@@ -9,7 +9,8 @@ pytest.importorskip("libsumo")
 from weaving_cosim.cosim.loop import run_scenario  # noqa: E402
 from weaving_cosim.cosim.network import build_network  # noqa: E402
 from weaving_cosim.cosim.road import load_network_map  # noqa: E402
-from weaving_cosim.planning import InteractionPlanner, LogColumns, fit_human_model  # noqa: E402
+from weaving_cosim.planning import InteractionPlanner, fit_human_model
+from weaving_cosim.runlog import human_ids  # noqa: E402
 from weaving_cosim.scenario import load_scenario, scenario_from_dict  # noqa: E402
 
 SCENARIO = "sumo_scenarios/scenarios/merge_swap.toml"
@@ -42,7 +43,7 @@ def test_swap_completes_without_collision(swap_run):
 
 def test_fit_reads_the_cosimulation_log(swap_run):
     result, road, _ = swap_run
-    assert LogColumns().human_ids(result.log) == ["human"]
+    assert human_ids(result.log) == ["human"]
     fit = fit_human_model([result.log], road, n_iter=2, robot_goal_lane=1)
     assert fit.n_tracks == 1 and fit.n_transitions > 200
     assert np.isfinite(fit.log_likelihood) and fit.responsibilities.shape == (1, 4)

@@ -5,11 +5,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from weaving_cosim.planning import HumanModelParams, LogColumns, PlannerRoad, fit_human_model
+from weaving_cosim.planning import HumanModelParams, fit_human_model
+from weaving_cosim.road import WeavingRoad
+from weaving_cosim.runlog import human_ids
 from weaving_cosim.planning.actions import ActionLibrary, rollout
 from weaving_cosim.planning.human_model import HumanSamples, sample_human
 
-ROAD = PlannerRoad((0.0, 3.7), 3.7, 0.0, 200.0)
+ROAD = WeavingRoad((0.0, 3.7), 3.7, 0.0, 200.0)
 TRUE = HumanModelParams(prior=(0.4, 0.3, 0.2, 0.1), a_yield=2.5, a_accel=1.2, merge_gap=9.0, lane_change_speed=0.8,
                         careless_speed=0.5, sigma_a=0.3, sigma_vy=0.1)
 
@@ -70,7 +72,7 @@ def test_reads_high_rate_logs_with_gaps():
     res = fit_human_model(logs, ROAD, n_iter=2)
     assert res.n_tracks == 7  # the gap splits run 0 in two
     assert np.isfinite(res.log_likelihood)
-    assert LogColumns().human_ids(logs[1]) == ["human"]
+    assert human_ids(logs[1]) == ["human"]
 
 
 def test_malformed_logs_are_clear_errors():

@@ -3,17 +3,17 @@
 road, the never-all-colliding guarantee, the output trajectory, the committed ply, and bad input."""
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from weaving_cosim.control.trajectory import NominalTrajectory
 from weaving_cosim.geometry import box_signed_distance
-from weaving_cosim.planning import InteractionPlanner, PlannerRoad, PlannerSettings, RewardWeights
+from weaving_cosim.planning import InteractionPlanner, PlannerSettings, RewardWeights
+from weaving_cosim.road import WeavingRoad
 from weaving_cosim.planning.closed_loop import run_closed_loop
 
-ROAD = PlannerRoad((0.0, 3.7), 3.7, 0.0, 135.0)
+ROAD = WeavingRoad((0.0, 3.7), 3.7, 0.0, 135.0)
 L, W, DT = 3.797, 1.87, 0.1
 
 
@@ -174,12 +174,7 @@ def test_history_keyed_by_id_survives_reordering():
     assert planner.last_info.interacting == "near" and planner.last_info.intent_source == "filter"
 
 
-@dataclass(frozen=True)
-class ThreeLanes:
-    lane_y: tuple = (0.0, 3.5, 7.0)
-    lane_width: float = 3.5
-    weave_start_x: float = 0.0
-    weave_end_x: float = 300.0
+THREE_LANES = WeavingRoad((0.0, 3.5, 7.0), 3.5, 0.0, 300.0)
 
 
 def test_bad_input_is_a_clear_error():
@@ -195,19 +190,19 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="goal_lane"):
         p.plan(0.0, [0, 0, 0, 8, 0, 0], [], ROAD, goal_lane=5)
     with pytest.raises(ValueError, match="goal_lane must be given"):
-        InteractionPlanner().plan(0.0, [0, 0, 0, 8, 0, 0], [], ThreeLanes())
-    with pytest.raises(ValueError, match="lacks field"):
+        InteractionPlanner().plan(0.0, [0, 0, 0, 8, 0, 0], [], THREE_LANES)
+    with pytest.raises(ValueError, match="must be a weaving_cosim.road.WeavingRoad"):
         InteractionPlanner().plan(0.0, [0, 0, 0, 8, 0, 0], [], object())
     with pytest.raises(ValueError, match="road must be given"):
         InteractionPlanner().plan(0.0, [0, 0, 0, 8, 0, 0], [])
     with pytest.raises(ValueError, match="n_samples"):
         PlannerSettings(n_samples=0)
     with pytest.raises(ValueError, match="weave_end_x"):
-        PlannerRoad((0.0, 3.7), 3.7, 10.0, 5.0)
+        WeavingRoad((0.0, 3.7), 3.7, 10.0, 5.0)
 
 
 def test_three_lane_road_with_goal_lane_and_constructor_road():
-    planner = InteractionPlanner(road=ThreeLanes(), goal_lane=2)
+    planner = InteractionPlanner(road=THREE_LANES, goal_lane=2)
     log_y = []
     x = 0.0
     for k in range(40):

@@ -10,9 +10,9 @@ from weaving_cosim.geometry import box_signed_distance
 from weaving_cosim.planning.actions import ActionLibrary, rollout
 from weaving_cosim.planning.reward import (RewardWeights, crossover_weight, interaction_step, obstacle_reward,
                                            robot_reward, urgency)
-from weaving_cosim.planning.road import PlannerRoad
+from weaving_cosim.road import WeavingRoad
 
-ROAD = PlannerRoad((0.0, 3.7), 3.7, 0.0, 100.0)
+ROAD = WeavingRoad((0.0, 3.7), 3.7, 0.0, 100.0)
 L, W = 3.797, 1.87
 
 

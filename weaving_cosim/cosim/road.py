@@ -1,8 +1,6 @@
-"""Road geometry read from a built SUMO network: the straight weaving section (``WeavingRoad``), the
-drivable area for road-departure checks (``DrivableArea``) and lane look-ups (``NetworkMap``).
-
-The weaving section runs along +x (east), so the planner's road frame is the global frame shifted by
-``weave_start_x``.  SUMO lane index 0 is the rightmost lane (smallest y).
+"""Road geometry read from a built SUMO network: the straight weaving section (``weaving_cosim.road.
+WeavingRoad``), the drivable area for road-departure checks (``DrivableArea``) and lane look-ups
+(``NetworkMap``).  SUMO lane index 0 is the rightmost lane (smallest y).
 """
 
 from __future__ import annotations
@@ -14,44 +12,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-
-@dataclass(frozen=True)
-class WeavingRoad:
-    """Straight weaving section along +x: lane centre y [m] per lane index (0 = rightmost), lane width
-    [m], and the section's start/end x [m] (global frame)."""
-
-    edge: str
-    lane_y: tuple[float, ...]
-    lane_width: float
-    weave_start_x: float
-    weave_end_x: float
-
-    @property
-    def n_lanes(self) -> int:
-        return len(self.lane_y)
-
-    @property
-    def y_min(self) -> float:
-        """Right road edge of the section [m]."""
-        return self.lane_y[0] - 0.5 * self.lane_width
-
-    @property
-    def y_max(self) -> float:
-        """Left road edge of the section [m]."""
-        return self.lane_y[-1] + 0.5 * self.lane_width
-
-    @property
-    def length(self) -> float:
-        return self.weave_end_x - self.weave_start_x
-
-    def lane_at(self, y: float) -> int:
-        """Index of the lane whose centre is nearest to ``y`` [m]."""
-        return int(np.argmin(np.abs(np.asarray(self.lane_y) - y)))
-
-    def centre_y(self, lane: int) -> float:
-        if not 0 <= lane < self.n_lanes:
-            raise ValueError(f"lane index {lane!r} not on edge {self.edge!r} (0..{self.n_lanes - 1})")
-        return self.lane_y[lane]
+from ..road import WeavingRoad
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,12 +8,11 @@ reward (``reward``), hindsight optimisation (``hindsight``) and calibration from
 """
 
 from .actions import ActionLibrary
-from .fit import FitResult, LogColumns, fit_human_model
+from .fit import FitResult, fit_human_model
 from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams
 from .planner import InteractionPlanner, PlanInfo, PlannerSettings
 from .reward import RewardWeights
-from .road import PlannerRoad
 
-__all__ = ["ActionLibrary", "FitResult", "HumanModelParams", "INTENTS", "InteractionPlanner", "LogColumns",
-           "PlanInfo", "PlannerRoad", "PlannerSettings", "RewardWeights", "fit_human_model", "hindsight_choice"]
+__all__ = ["ActionLibrary", "FitResult", "HumanModelParams", "INTENTS", "InteractionPlanner",
+           "PlanInfo", "PlannerSettings", "RewardWeights", "fit_human_model", "hindsight_choice"]

@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from .planner import InteractionPlanner
-from .road import PlannerRoad
+from ..road import WeavingRoad
 
 HumanPolicy = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """(t, human (x, y, psi, v), robot (x, y, psi, Ux, Uy, r)) -> human state one step later."""
@@ -27,7 +27,7 @@ class ClosedLoopLog:
     infos: tuple
 
 
-def run_closed_loop(planner: InteractionPlanner, road: PlannerRoad, robot0, humans0, policies: list[HumanPolicy],
+def run_closed_loop(planner: InteractionPlanner, road: WeavingRoad, robot0, humans0, policies: list[HumanPolicy],
                     duration: float, dt: float = 0.1) -> ClosedLoopLog:
     """Step ``duration`` [s] at ``dt``: observe every step, replan when due, move the robot to the plan's
     sample at t + dt (pose, speed, yaw rate V kappa), and each human by its policy."""

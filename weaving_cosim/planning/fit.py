@@ -12,10 +12,9 @@ intent would be bent into a copy of a seen one) and the parameter keeps its init
 are also the sampler's process noise (sigma_a, sigma_vy), which holds when logs are resampled at the
 planner's step ``dt``.
 
-Log format (the co-simulation's per-step DataFrame, ``weaving_cosim.cosim.loop``): time column ``t`` [s],
-robot columns ``x, y, psi, ux, uy`` (global, m, rad, m/s), and per human id H the columns
-``H_x, H_y, H_psi, H_v`` (global, rad, m/s); any sampling rate (resampled to ``dt``); rows where a
-human's columns are NaN are gaps.  Other columns are ignored.
+Logs are run logs (``weaving_cosim.runlog.schema``): time ``t`` [s], robot ``x, y, psi, ux, uy`` (global, m,
+rad, m/s) and per human id H ``H_x, H_y, H_psi, H_v`` (``runlog.human_ids``); any sampling rate (resampled to
+``dt``); rows where a human's columns are NaN are gaps.  Other columns are ignored.
 """
 
 from __future__ import annotations
@@ -31,29 +30,14 @@ from scipy.optimize import minimize
 from ..vehicles.params import X1
 from .human_model import ACCELERATE, CARELESS, KEEP, YIELD, HumanModelParams
 from .intent_filter import transition_log_likelihoods
-from .road import PlannerRoad
+from ..road import as_road
+from ..runlog.schema import human_column, human_ids as logged_human_ids
 
 FITTED = ("a_yield", "a_accel", "merge_gap", "lane_change_speed", "careless_speed", "obs_sigma_a", "obs_sigma_vy")
 OWNERS = {"a_yield": (YIELD,), "a_accel": (ACCELERATE,), "merge_gap": (YIELD, ACCELERATE),
           "lane_change_speed": (YIELD, ACCELERATE), "careless_speed": (CARELESS,),
           "obs_sigma_a": (YIELD, ACCELERATE, KEEP, CARELESS), "obs_sigma_vy": (YIELD, ACCELERATE, KEEP, CARELESS)}
 """The intents whose behaviour each fitted parameter shapes."""
-
-
-@dataclass(frozen=True)
-class LogColumns:
-    """Column names of a co-simulation log."""
-
-    time: str = "t"
-    robot: tuple[str, str, str, str, str] = ("x", "y", "psi", "ux", "uy")
-    human_fields: tuple[str, str, str, str] = ("x", "y", "psi", "v")
-    """Suffixes of the human columns: ``f"{id}_{suffix}"``."""
-
-    def human_ids(self, log: pd.DataFrame) -> list[str]:
-        """Ids H with all four human columns present."""
-        suffix = "_" + self.human_fields[0]
-        cands = [c[: -len(suffix)] for c in log.columns if isinstance(c, str) and c.endswith(suffix)]
-        return [h for h in cands if h and all(f"{h}_{f}" in log.columns for f in self.human_fields)]
 
 
 @dataclass(frozen=True)
@@ -77,11 +61,15 @@ class FitResult:
     n_transitions: int
 
 
-def extract_tracks(logs, road, columns: LogColumns = LogColumns(), dt: float = 0.1,
+ROBOT_COLUMNS = ("x", "y", "psi", "ux", "uy")
+HUMAN_FIELDS = ("x", "y", "psi", "v")
+
+
+def extract_tracks(logs, road, dt: float = 0.1,
                    robot_goal_lane: int | None = None, human_ids: Sequence[str] | None = None,
                    min_transitions: int = 5) -> list[Track]:
     """Resample each log at ``dt`` [s] and cut every human's rows into tracks (split at NaN gaps)."""
-    road = PlannerRoad.from_road(road)
+    road = as_road(road)
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be > 0 s, got {dt!r}")
     frames = [logs] if isinstance(logs, pd.DataFrame) else list(logs)
@@ -89,26 +77,26 @@ def extract_tracks(logs, road, columns: LogColumns = LogColumns(), dt: float = 0
     for n, log in enumerate(frames):
         if not isinstance(log, pd.DataFrame):
             raise ValueError(f"logs[{n}] must be a pandas DataFrame, got {type(log).__name__}")
-        missing = [c for c in (columns.time, *columns.robot) if c not in log.columns]
+        missing = [c for c in ("t", *ROBOT_COLUMNS) if c not in log.columns]
         if missing:
-            raise ValueError(f"logs[{n}] lacks column(s) {missing}; needs {columns.time!r}, robot "
-                             f"{list(columns.robot)} and per human H: H_x, H_y, H_psi, H_v")
-        ids = columns.human_ids(log) if human_ids is None else list(human_ids)
+            raise ValueError(f"logs[{n}] lacks column(s) {missing}; needs 't', robot "
+                             f"{list(ROBOT_COLUMNS)} and per human H: H_x, H_y, H_psi, H_v")
+        ids = logged_human_ids(log) if human_ids is None else list(human_ids)
         for h in ids:
-            cols = [f"{h}_{f}" for f in columns.human_fields]
+            cols = [human_column(h, f) for f in HUMAN_FIELDS]
             if any(c not in log.columns for c in cols):
                 raise ValueError(f"logs[{n}] lacks human columns {cols}")
-        t = log[columns.time].to_numpy(dtype=float)
+        t = log["t"].to_numpy(dtype=float)
         if t.size < 2 or not (np.diff(t) > 0).all():
-            raise ValueError(f"logs[{n}] column {columns.time!r} must be strictly increasing with >= 2 rows")
+            raise ValueError(f"logs[{n}] column 't' must be strictly increasing with >= 2 rows")
         grid = np.arange(t[0], t[-1] + 1e-9, dt)
-        rx, ry, rpsi, rux, ruy = (np.interp(grid, t, log[c].to_numpy(dtype=float)) for c in columns.robot)
+        rx, ry, rpsi, rux, ruy = (np.interp(grid, t, log[c].to_numpy(dtype=float)) for c in ROBOT_COLUMNS)
         robot = np.stack([rx, ry, rux * np.cos(rpsi) - ruy * np.sin(rpsi)], axis=1)
         r_goal = robot_goal_lane
         if r_goal is None and len(road.lane_y) == 2:
-            r_goal = 1 - road.nearest_lane(ry[0])
+            r_goal = 1 - road.lane_at(ry[0])
         for h in ids:
-            raw = log[[f"{h}_{f}" for f in columns.human_fields]].to_numpy(dtype=float)
+            raw = log[[human_column(h, f) for f in HUMAN_FIELDS]].to_numpy(dtype=float)
             ok_raw = np.isfinite(raw).all(axis=1)
             if ok_raw.sum() < 2:
                 continue
@@ -119,7 +107,7 @@ def extract_tracks(logs, road, columns: LogColumns = LogColumns(), dt: float = 0
                 if not ok[seg[0]] or seg.size < min_transitions + 1:
                     continue
                 hs, rs = hum[seg], robot[seg]
-                goal = road.merge_target(road.nearest_lane(hs[0, 1]), road.nearest_lane(rs[0, 1]), r_goal)
+                goal = road.merge_target(road.lane_at(hs[0, 1]), road.lane_at(rs[0, 1]), r_goal)
                 own = np.asarray(road.lane_y)[np.argmin(np.abs(np.subtract.outer(hs[:-1, 1], road.lane_y)), 1)]
                 tracks.append(Track(human=hs, robot=rs[:-1], dts=np.full(seg.size - 1, dt), y_own=own,
                                     y_goal=np.full(seg.size - 1, road.lane_y[goal])))
@@ -140,20 +128,20 @@ def _responsibilities(prior, ll):
     return rho / rho.sum(axis=1, keepdims=True), float(total.sum())
 
 
-def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), columns: LogColumns = LogColumns(),
-                    dt: float = 0.1, n_iter: int = 8, robot_goal_lane: int | None = None,
+def fit_human_model(logs, road, initial: HumanModelParams = HumanModelParams(), dt: float = 0.1,
+                    n_iter: int = 8, robot_goal_lane: int | None = None,
                     human_ids: Sequence[str] | None = None, length: float = X1.length,
                     fit_prior: bool = True, prior_log_std: float = 1.0, min_tracks: float = 1.0) -> FitResult:
     """Fit the intent mixture to ``logs`` (a DataFrame or a sequence of them, format in the module
-    docstring) on ``road`` (a ``PlannerRoad`` or anything ``PlannerRoad.from_road`` reads)."""
-    road = PlannerRoad.from_road(road)
+    docstring) on ``road`` (a ``weaving_cosim.road.WeavingRoad``)."""
+    road = as_road(road)
     if not isinstance(n_iter, int) or n_iter < 1:
         raise ValueError(f"n_iter must be an int >= 1, got {n_iter!r}")
     if not (math.isfinite(prior_log_std) and prior_log_std > 0):
         raise ValueError(f"prior_log_std must be > 0, got {prior_log_std!r}")
     if not (math.isfinite(min_tracks) and min_tracks >= 0):
         raise ValueError(f"min_tracks must be >= 0, got {min_tracks!r}")
-    tracks = extract_tracks(logs, road, columns, dt, robot_goal_lane, human_ids)
+    tracks = extract_tracks(logs, road, dt, robot_goal_lane, human_ids)
     if not tracks:
         raise ValueError("no human track with enough observations in the logs")
     params = initial

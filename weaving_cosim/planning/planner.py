@@ -2,7 +2,7 @@
 optimisation, replanned every ply (0.3 s) from the current state with the committed action prepended.
 
 Coordinates: the weaving section runs along +x, so road coordinates are s = x, lateral y (see
-``road.PlannerRoad``).  Robot state is global (x, y, psi, Ux, Uy, r); humans are global (x, y, psi, v).
+``weaving_cosim.road.WeavingRoad``).  Robot state is global (x, y, psi, Ux, Uy, r); humans are global (x, y, psi, v).
 A human's history is keyed by ``human_ids[i]`` when given, else by its position i in the sequence.
 """
 
@@ -23,7 +23,7 @@ from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
 from .intent_filter import filter_posterior, transition_log_likelihoods
 from .reward import RewardWeights, crossover_weight, obstacle_reward, robot_reward
-from .road import PlannerRoad
+from ..road import WeavingRoad, as_road
 
 log = logging.getLogger(__name__)
 
@@ -146,7 +146,7 @@ class InteractionPlanner:
         self.settings = PlannerSettings() if settings is None else settings
         if not isinstance(self.settings, PlannerSettings):
             raise ValueError(f"settings must be a PlannerSettings, got {type(self.settings).__name__}")
-        self._road = None if road is None else PlannerRoad.from_road(road)
+        self._road = None if road is None else as_road(road)
         self._goal_override = goal_lane
         if goal_lane is not None and self._road is not None:
             self._road.check_lane(goal_lane, "goal_lane")
@@ -164,12 +164,12 @@ class InteractionPlanner:
         """Seconds between replans (one ply)."""
         return self.settings.actions.ply_dt
 
-    def _road_of(self, road) -> PlannerRoad:
+    def _road_of(self, road) -> WeavingRoad:
         if road is None:
             if self._road is None:
                 raise ValueError("road must be given (to plan/observe or to InteractionPlanner(road=...))")
             return self._road
-        return PlannerRoad.from_road(road)
+        return as_road(road)
 
     # ------------------------------------------------------------------ inputs
     @staticmethod
@@ -188,9 +188,9 @@ class InteractionPlanner:
             raise ValueError(f"human_ids has {len(keys)} entries for {len(humans)} human states")
         return t, robot, humans, keys
 
-    def _ensure_goal(self, road: PlannerRoad, robot_y: float, goal_lane) -> int:
+    def _ensure_goal(self, road: WeavingRoad, robot_y: float, goal_lane) -> int:
         if self._start_lane is None:
-            self._start_lane = road.nearest_lane(robot_y)
+            self._start_lane = road.lane_at(robot_y)
         goal = next((g for g in (goal_lane, self._goal_override, self.settings.goal_lane) if g is not None), None)
         if goal is None:
             if len(road.lane_y) != 2:
@@ -204,7 +204,7 @@ class InteractionPlanner:
         t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
         road = self._road_of(road)
         rs = robot_road_state(robot)[:3]
-        r_lane = road.nearest_lane(rs[1])
+        r_lane = road.lane_at(rs[1])
         p = self.settings.human
         for key, h in zip(keys, humans):
             hs = human_road_state(h)
@@ -212,14 +212,14 @@ class InteractionPlanner:
             if tr is not None and tr.times and t - tr.times[-1] > self.settings.max_gap:
                 tr = None
             if tr is None:
-                goal = road.merge_target(road.nearest_lane(hs[1]), r_lane, self._goal_lane)
+                goal = road.merge_target(road.lane_at(hs[1]), r_lane, self._goal_lane)
                 tr = self._tracks[key] = HumanTrack(goal_y=road.lane_y[goal], posterior=p.prior_array())
             if tr.times and t <= tr.times[-1]:
                 continue
             if tr.times:
                 dt = t - tr.times[-1]
                 prev = tr.states[-1]
-                own = road.lane_y[road.nearest_lane(prev[1])]
+                own = road.lane_y[road.lane_at(prev[1])]
                 ll = transition_log_likelihoods(p, np.array([prev, hs]), np.array([tr.robot[-1]]), np.array([dt]),
                                                 np.array([own]), np.array([tr.goal_y]), road.lane_width,
                                                 self.settings.length)
@@ -250,7 +250,7 @@ class InteractionPlanner:
         notes: list[str] = []
         r0 = robot_road_state(robot)
         goal_y = road.lane_y[self._goal_lane]
-        own = road.nearest_lane(r0[1])
+        own = road.lane_at(r0[1])
         other = road.neighbour_toward(own, self._goal_lane if own != self._goal_lane else self._start_lane)
         if other == own:
             other = road.neighbour_toward(own, int(np.argsort(np.abs(np.asarray(road.lane_y) - r0[1]))[1]))
@@ -275,7 +275,7 @@ class InteractionPlanner:
                 log.info(notes[-1])
             posterior = dict(zip(INTENTS, (float(x) for x in post)))
             samples = draw_samples(self._rng, post, st.n_samples, lib.n_steps, st.human)
-            lanes = (road.lane_y[road.nearest_lane(hs[1])], tr.goal_y)
+            lanes = (road.lane_y[road.lane_at(hs[1])], tr.goal_y)
             cross = crossover_weight(st.reward, traj, road)
             inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
                                            st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply),

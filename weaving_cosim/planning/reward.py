@@ -27,7 +27,7 @@ from numba import njit
 
 from ..validation import check_number_fields
 from .actions import RobotRollout
-from .road import PlannerRoad
+from ..road import WeavingRoad
 
 
 @dataclass(frozen=True)
@@ -77,13 +77,13 @@ def discounts(w: RewardWeights, n_steps: int) -> np.ndarray:
     return w.discount ** np.arange(n_steps)
 
 
-def urgency(w: RewardWeights, road: PlannerRoad, s: np.ndarray) -> np.ndarray:
+def urgency(w: RewardWeights, road: WeavingRoad, s: np.ndarray) -> np.ndarray:
     """u(s) = 1 + urgency_gain clip((s - weave_start) / (weave_end - weave_start), 0, 1)^2."""
     frac = np.clip((s - road.weave_start_x) / (road.weave_end_x - road.weave_start_x), 0.0, 1.0)
     return 1.0 + w.urgency_gain * frac ** 2
 
 
-def robot_reward(w: RewardWeights, traj: RobotRollout, road: PlannerRoad, goal_y: float, lane_y: float, dt: float,
+def robot_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, goal_y: float, lane_y: float, dt: float,
                  a_prev: float) -> np.ndarray:
     """Discounted sum of the robot-only terms per candidate, (C,); ``lane_y`` is the centre of the robot's
     lane at planning time, ``a_prev`` [m/s^2] the acceleration applied just before the plan (first jerk)."""
@@ -97,7 +97,7 @@ def robot_reward(w: RewardWeights, traj: RobotRollout, road: PlannerRoad, goal_y
     return r @ discounts(w, r.shape[1])
 
 
-def crossover_weight(w: RewardWeights, traj: RobotRollout, road: PlannerRoad) -> np.ndarray:
+def crossover_weight(w: RewardWeights, traj: RobotRollout, road: WeavingRoad) -> np.ndarray:
     """w_crossover u(s) per candidate and state (C, T + 1)."""
     return np.ascontiguousarray(w.w_crossover * urgency(w, road, traj.s))
 
