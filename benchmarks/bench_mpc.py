@@ -30,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from weaving_cosim.control import NominalTrajectory, SafeMPC, simulate_closed_loop
-    from weaving_cosim.control.testing import AnalyticValueFunction
+    from weaving_cosim.reachability.analytic import AnalyticValueFunction
 
     if args.vf == "coarse":
         from weaving_cosim.reachability import load_value_function

@@ -1,6 +1,6 @@
 """Tracking MPC, MPC + HJI and the switching baseline in closed loop on the X1 bicycle model.
 
-The safety tests use ``control.testing.AnalyticValueFunction`` (exact gradient, the ValueFunction
+The safety tests use ``reachability.analytic.AnalyticValueFunction`` (exact gradient, the ValueFunction
 interface); ``test_control_hji_coarse.py`` repeats the headline with the reachability cache.
 """
 
@@ -15,7 +15,7 @@ from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, Swit
 from weaving_cosim.control.linearize import path_dynamics_jacobian
 from weaving_cosim.control.qp import TrackingQP
 from weaving_cosim.control.safety import capped_rows_kernel
-from weaving_cosim.control.testing import AnalyticValueFunction
+from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
 from weaving_cosim.vehicles import X1
 

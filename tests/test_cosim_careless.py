@@ -3,7 +3,7 @@ at 1 m/s inside the weaving section.  Tracking-only MPC collides (or lets V drop
 (SafeMPC) does not collide.
 
 Value function: the scenario's (``value_function.path``); the shipped scenarios use the analytic
-look-ahead stand-in (``control.testing.AnalyticValueFunction``) until the HJI cache is built.
+look-ahead stand-in (``reachability.analytic.AnalyticValueFunction``) until the HJI cache is built.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from weaving_cosim.cosim.collision import box_corners, off_road, signed_distances
-from weaving_cosim.cosim.dynamics import bicycle_rk4_step, unicycle_rk4_step
+from weaving_cosim.vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
 from weaving_cosim.cosim.humans import Careless, clip_human
 from weaving_cosim.cosim.network import build_network, network_sources, sources_hash
 from weaving_cosim.cosim.perception import PositionKalmanFilter
@@ -180,7 +180,7 @@ def test_aggressive_human_alternates_cut_in_and_return():
 
 def test_adversarial_human_plays_the_worst_case_input():
     """u_H* minimises grad V . f over the human's input set: no feasible sampled input does lower."""
-    from weaving_cosim.control.testing import AnalyticValueFunction
+    from weaving_cosim.reachability.analytic import AnalyticValueFunction
     from weaving_cosim.cosim.components import worst_case_policy
     from weaving_cosim.reachability import relative_dynamics, relative_state
 

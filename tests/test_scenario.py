@@ -73,7 +73,7 @@ _DELETE = object()
     ("robot.colour", "red", "unknown key 'robot.colour'"),
     ("humans.0.route", "in_left", "key 'humans.0.route' must be a list of strings"),
     ("robot.edge", _DELETE, "missing key 'robot.edge' (a string)"),
-    ("humans.0.id", "robot", "must be unique and not 'robot'"),
+    ("humans.0.id", "robot", "is reserved by the run log"),
     ("robot.control_dt", 0.03, "key 'sumo.step_length' (0.1 s) must be an integer multiple of key 'robot.control_dt'"),
 ])
 def test_errors_name_file_key_and_expectation(key, value, expected):

@@ -34,141 +34,66 @@ Example::
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-CONTROLLERS = ("tracking", "safe", "switching")
+from .cosim.components import CONTROLLERS
+from .cosim.humans import BEHAVIOURS
+from .runlog.schema import human_id_problem
+from .spec import (REQUIRED, Bool, Num, Str, StrList, dataclass_specs, parse_table, settings_from_table,
+                   spec_error)
+
 PLANNERS = ("fixed", "interaction")
 DEMANDS = ("none", "low", "medium", "high")
-BEHAVIOURS = ("sumo", "careless", "aggressive", "adversarial")
-
-
-class _Num:
-    """Spec of a number in [lo, hi] (``open_lo``: lo excluded); ``integer`` for ints; ``unit`` for messages."""
-
-    def __init__(self, default, lo=-math.inf, hi=math.inf, unit="", integer=False, open_lo=False):
-        self.default, self.lo, self.hi, self.unit, self.integer, self.open_lo = default, lo, hi, unit, integer, open_lo
-
-    def expected(self) -> str:
-        kind = "an integer" if self.integer else "a number"
-        lo = "(" if self.open_lo else "["
-        rng = f" in {lo}{self.lo:g}, {self.hi:g}]" if math.isfinite(self.lo) or math.isfinite(self.hi) else ""
-        return f"{kind}{rng}{' ' + self.unit if self.unit else ''}"
-
-    def parse(self, value):
-        ok_type = isinstance(value, int) if self.integer else isinstance(value, (int, float))
-        if isinstance(value, bool) or not ok_type:
-            return None
-        value = int(value) if self.integer else float(value)
-        if not math.isfinite(value) or value > self.hi or value < self.lo or (self.open_lo and value == self.lo):
-            return None
-        return value
-
-
-class _Str:
-    def __init__(self, default, choices=None):
-        self.default, self.choices = default, choices
-
-    def expected(self) -> str:
-        return f"one of {', '.join(repr(c) for c in self.choices)}" if self.choices else "a string"
-
-    def parse(self, value):
-        if not isinstance(value, str) or (self.choices and value not in self.choices):
-            return None
-        return value
-
-
-class _Bool:
-    def __init__(self, default):
-        self.default = default
-
-    def expected(self) -> str:
-        return "true or false"
-
-    def parse(self, value):
-        return value if isinstance(value, bool) else None
-
-
-class _StrList:
-    def __init__(self, default=()):
-        self.default = tuple(default)
-
-    def expected(self) -> str:
-        return "a list of strings"
-
-    def parse(self, value):
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-            return None
-        return tuple(value)
-
-
-REQUIRED = object()
 
 SCHEMA: dict[str, Any] = {
-    "name": _Str(""),
-    "duration": _Num(REQUIRED, 0.0, 3600.0, "s", open_lo=True),
-    "seed": _Num(0, 0, 2**31 - 1, integer=True),
+    "name": Str(""),
+    "duration": Num(REQUIRED, 0.0, 3600.0, "s", open_lo=True),
+    "seed": Num(0, 0, 2**31 - 1, integer=True),
     "sumo": {
-        "network": _Str(REQUIRED),
-        "demand": _Str("none", DEMANDS),
-        "warmup": _Num(0.0, 0.0, 3600.0, "s"),
-        "step_length": _Num(0.1, 0.01, 1.0, "s"),
-        "lateral_resolution": _Num(0.8, 0.1, 3.7, "m"),
-        "context_range": _Num(100.0, 5.0, 1000.0, "m"),
-        "gui": _Bool(False),
+        "network": Str(REQUIRED),
+        "demand": Str("none", DEMANDS),
+        "warmup": Num(0.0, 0.0, 3600.0, "s"),
+        "step_length": Num(0.1, 0.01, 1.0, "s"),
+        "lateral_resolution": Num(0.8, 0.1, 3.7, "m"),
+        "context_range": Num(100.0, 5.0, 1000.0, "m"),
+        "gui": Bool(False),
     },
     "robot": {
-        "edge": _Str(REQUIRED),
-        "lane": _Num(REQUIRED, 0, 16, integer=True),
-        "position": _Num(REQUIRED, 0.0, 1e5, "m"),
-        "speed": _Num(REQUIRED, 1.0, 15.0, "m/s"),
-        "goal_lane": _Num(REQUIRED, 0, 16, integer=True),
-        "controller": _Str("safe", CONTROLLERS),
-        "control_dt": _Num(0.01, 0.001, 0.1, "s"),
-        "planner": _Str("fixed", PLANNERS),
-        "reference_speed": _Num(0.0, 0.0, 15.0, "m/s (0: the start speed)"),
-        "lane_change_start": _Num(20.0, 0.0, 1e4, "m after the weave start"),
-        "lane_change_length": _Num(60.0, 5.0, 1e4, "m"),
+        "edge": Str(REQUIRED),
+        "lane": Num(REQUIRED, 0, 16, integer=True),
+        "position": Num(REQUIRED, 0.0, 1e5, "m"),
+        "speed": Num(REQUIRED, 1.0, 15.0, "m/s"),
+        "goal_lane": Num(REQUIRED, 0, 16, integer=True),
+        "controller": Str("safe", tuple(CONTROLLERS)),
+        "control_dt": Num(0.01, 0.001, 0.1, "s"),
+        "reference_speed": Num(0.0, 0.0, 15.0, "m/s (0: the start speed)"),
+        "lane_change_start": Num(20.0, 0.0, 1e4, "m after the weave start"),
+        "lane_change_length": Num(60.0, 5.0, 1e4, "m"),
     },
     "value_function": {
-        "path": _Str(""),
-        "eps": _Num(0.05, 0.0, 10.0, "m"),
+        "path": Str(""),
+        "eps": Num(0.05, 0.0, 10.0, "m"),
     },
     "perception": {
-        "noise_std": _Num(0.0, 0.0, 10.0, "m"),
-        "process_noise": _Num(2.0, 0.0, 100.0, "m/s^2", open_lo=True),
+        "noise_std": Num(0.0, 0.0, 10.0, "m"),
+        "process_noise": Num(2.0, 0.0, 100.0, "m/s^2", open_lo=True),
     },
 }
 
 HUMAN_SCHEMA: dict[str, Any] = {
-    "id": _Str(REQUIRED),
-    "edge": _Str(REQUIRED),
-    "lane": _Num(REQUIRED, 0, 16, integer=True),
-    "position": _Num(REQUIRED, 0.0, 1e5, "m"),
-    "speed": _Num(REQUIRED, 0.0, 15.0, "m/s"),
-    "behaviour": _Str("sumo", BEHAVIOURS),
-    "route": _StrList(),
+    "id": Str(REQUIRED),
+    "edge": Str(REQUIRED),
+    "lane": Num(REQUIRED, 0, 16, integer=True),
+    "position": Num(REQUIRED, 0.0, 1e5, "m"),
+    "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
+    "behaviour": Str("sumo", tuple(BEHAVIOURS)),
+    "route": StrList(),
 }
 
-BEHAVIOUR_PARAMS: dict[str, dict[str, Any]] = {
-    "sumo": {},
-    "careless": {
-        "drift_time": _Num(3.0, 0.0, 3600.0, "s"),
-        "lateral_speed": _Num(1.0, 0.05, 5.0, "m/s", open_lo=True),
-        "target_lane": _Num(-1, -1, 16, integer=True),
-    },
-    "aggressive": {
-        "period": _Num(4.0, 0.5, 60.0, "s"),
-        "lateral_speed": _Num(1.5, 0.05, 5.0, "m/s"),
-        "gain_speed": _Num(0.5, 0.0, 10.0, "1/s"),
-    },
-    "adversarial": {
-        "engage_distance": _Num(15.0, 0.0, 200.0, "m"),
-    },
-}
+BEHAVIOUR_PARAMS: dict[str, dict[str, Any]] = {name: cls.params for name, cls in BEHAVIOURS.items()}
 """Per-behaviour ``humans.N.params`` keys (see ``weaving_cosim.cosim.humans`` for their meaning)."""
 
 
@@ -192,10 +117,14 @@ class RobotConfig:
     goal_lane: int
     controller: str
     control_dt: float
-    planner: str
     reference_speed: float
     lane_change_start: float
     lane_change_length: float
+    planner: str = "fixed"
+    planner_settings: tuple[tuple[str, Any], ...] = ()
+    """``[robot.planner]`` keys given (``PlannerSettings`` fields), as sorted (name, value) pairs."""
+    mpc: tuple[tuple[str, Any], ...] = ()
+    """``[robot.mpc]`` keys given (``MPCSettings`` fields), as sorted (name, value) pairs."""
 
 
 @dataclass(frozen=True)
@@ -253,63 +182,94 @@ class Scenario:
         d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("source", "humans")}
         for key in ("sumo", "robot", "value_function", "perception"):
             d[key] = asdict(d[key])
+        robot = d["robot"]
+        settings, mpc = dict(robot.pop("planner_settings")), dict(robot.pop("mpc"))
+        if settings:
+            robot["planner"] = {"kind": robot["planner"], **settings}
+        if mpc:
+            robot["mpc"] = mpc
         d["humans"] = [{**{k: v for k, v in asdict(h).items() if k != "params"},
                         "route": list(h.route), "params": dict(h.params)} for h in self.humans]
         return d
-
-
-def _error(source: str, key: str, spec, value) -> ValueError:
-    return ValueError(f"{source}: key '{key}' must be {spec.expected()}, got {value!r}")
-
-
-def _parse_table(d: Any, schema: dict, source: str, prefix: str) -> dict:
-    if not isinstance(d, dict):
-        raise ValueError(f"{source}: key '{prefix.rstrip('.') or '<root>'}' must be a table, got {d!r}")
-    unknown = sorted(set(d) - set(schema) - ({"humans"} if not prefix else set()))
-    if unknown:
-        raise ValueError(f"{source}: unknown key '{prefix}{unknown[0]}' (allowed: {', '.join(sorted(schema))})")
-    out = {}
-    for name, spec in schema.items():
-        key = prefix + name
-        if isinstance(spec, dict):
-            out[name] = _parse_table(d.get(name, {}), spec, source, key + ".")
-            continue
-        if name not in d:
-            if spec.default is REQUIRED:
-                raise ValueError(f"{source}: missing key '{key}' ({spec.expected()})")
-            out[name] = spec.default
-            continue
-        value = spec.parse(d[name])
-        if value is None:
-            raise _error(source, key, spec, d[name])
-        out[name] = value
-    return out
 
 
 def _parse_human(d: Any, source: str, index: int) -> HumanConfig:
     prefix = f"humans.{index}."
     if not isinstance(d, dict):
         raise ValueError(f"{source}: key 'humans.{index}' must be a table, got {d!r}")
-    base = _parse_table({k: v for k, v in d.items() if k != "params"}, HUMAN_SCHEMA, source, prefix)
-    params = _parse_table(d.get("params", {}), BEHAVIOUR_PARAMS[base["behaviour"]], source, prefix + "params.")
+    base = parse_table({k: v for k, v in d.items() if k != "params"}, HUMAN_SCHEMA, source, prefix)
+    params = parse_table(d.get("params", {}), BEHAVIOUR_PARAMS[base["behaviour"]], source, prefix + "params.")
     return HumanConfig(**base, params=tuple(sorted(params.items())))
+
+
+MPC_FROM_SCENARIO = ("period", "eps")
+"""``MPCSettings`` fields set by ``robot.control_dt`` and ``value_function.eps``, not by ``[robot.mpc]``."""
+PLANNER_FROM_SCENARIO = ("seed", "goal_lane", "length", "width")
+"""``PlannerSettings`` fields set by the scenario seed, ``robot.goal_lane`` and the robot's box."""
+
+
+def _parse_mpc(table: Any, source: str) -> tuple:
+    """``[robot.mpc]``: keys and types from ``MPCSettings``, values checked by it."""
+    from .control.settings import MPCSettings
+
+    values = parse_table(table, dataclass_specs(MPCSettings, MPC_FROM_SCENARIO), source, "robot.mpc.")
+    settings_from_table(MPCSettings, values, source, "robot.mpc")
+    return tuple(sorted((k, values[k]) for k in table))
+
+
+def _parse_planner(value: Any, source: str) -> tuple[str, tuple]:
+    """``robot.planner``: 'fixed' | 'interaction', or a ``[robot.planner]`` table of ``kind`` (default
+    'interaction') and ``PlannerSettings`` fields."""
+    table = dict(value) if isinstance(value, dict) else {}
+    kind = table.pop("kind", "interaction") if isinstance(value, dict) else value
+    spec = Str("fixed", PLANNERS)
+    if spec.parse(kind) is None:
+        raise spec_error(source, "robot.planner" + (".kind" if isinstance(value, dict) else ""), spec, kind)
+    if not table:
+        return kind, ()
+    if kind != "interaction":
+        raise ValueError(f"{source}: key 'robot.planner': settings {sorted(table)} need kind = 'interaction'")
+    from .planning.planner import PlannerSettings
+
+    values = parse_table(table, dataclass_specs(PlannerSettings, PLANNER_FROM_SCENARIO), source, "robot.planner.")
+    settings_from_table(PlannerSettings, values, source, "robot.planner")
+    return kind, tuple(sorted(values.items()))
+
+
+def _check_human_ids(humans, source: str) -> None:
+    ids = [h.id for h in humans]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"{source}: key 'humans.N.id' must be unique, got {ids}")
+    for i, hid in enumerate(ids):
+        problem = human_id_problem(hid)
+        if problem:
+            raise ValueError(f"{source}: key 'humans.{i}.id' = {hid!r} {problem}")
 
 
 def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     """Validate the nested dict ``d`` (as read from a TOML file named ``source``) into a ``Scenario``."""
-    top = _parse_table(d, SCHEMA, source, "")
+    top = parse_table(d, {k: v for k, v in SCHEMA.items() if k != "robot"}, source, "", extra=("robot", "humans"))
+    robot_raw = d.get("robot", {})
+    if not isinstance(robot_raw, dict):
+        raise ValueError(f"{source}: key 'robot' must be a table, got {robot_raw!r}")
+    top["robot"] = parse_table({k: v for k, v in robot_raw.items() if k not in ("planner", "mpc")},
+                               SCHEMA["robot"], source, "robot.")
+    planner, planner_settings = _parse_planner(robot_raw.get("planner", "fixed"), source)
+    mpc = _parse_mpc(robot_raw.get("mpc", {}), source)
     humans_raw = d.get("humans", [])
     if not isinstance(humans_raw, list):
         raise ValueError(f"{source}: key 'humans' must be an array of tables ([[humans]]), got {humans_raw!r}")
     humans = tuple(_parse_human(h, source, i) for i, h in enumerate(humans_raw))
-    ids = [h.id for h in humans]
-    if len(set(ids)) != len(ids) or "robot" in ids:
-        raise ValueError(f"{source}: key 'humans.N.id' must be unique and not 'robot', got {ids}")
-    sumo, robot = SumoConfig(**top["sumo"]), RobotConfig(**top["robot"])
+    _check_human_ids(humans, source)
+    sumo = SumoConfig(**top["sumo"])
+    robot = RobotConfig(**top["robot"], planner=planner, planner_settings=planner_settings, mpc=mpc)
     ratio = sumo.step_length / robot.control_dt
     if abs(ratio - round(ratio)) > 1e-6:
         raise ValueError(f"{source}: key 'sumo.step_length' ({sumo.step_length:g} s) must be an integer multiple "
                          f"of key 'robot.control_dt' ({robot.control_dt:g} s)")
+    if top["duration"] < sumo.step_length:
+        raise ValueError(f"{source}: key 'duration' ({top['duration']:g} s) must be at least one SUMO step "
+                         f"(key 'sumo.step_length' = {sumo.step_length:g} s)")
     return Scenario(name=top["name"] or Path(source).stem, duration=top["duration"], seed=top["seed"], sumo=sumo,
                     robot=robot, value_function=ValueFunctionConfig(**top["value_function"]),
                     perception=PerceptionConfig(**top["perception"]), humans=humans, source=source)

@@ -65,8 +65,7 @@ def simulate_closed_loop(controller, robot0, humans0: Sequence = (), duration: f
         u, info = controller.step(robot, humans, t)
         u = plant.clip_control(u, robot[3])
         if steer_slew and delta_applied is not None:
-            step = params.delta_rate_max * dt
-            u[0] = np.clip(u[0], delta_applied - step, delta_applied + step)
+            u[0] = params.slew_steering(u[0], delta_applied, dt)
         delta_applied = u[0]
         ts.append(t)
         rs.append(robot.copy())

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
+from ..vehicles.bicycle import front_slip_terms
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 
@@ -63,10 +64,7 @@ def body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac):
     dfzf = -p[P_H] / wheelbase
     dfzr = p[P_H] / wheelbase
     # front slip: tan(alpha_f) = (z - T) / (1 + z T)
-    z = (uy + a * r) / ux
-    tdel = math.tan(delta)
-    den = 1.0 + z * tdel
-    num = z - tdel
+    z, tdel, num, den = front_slip_terms(ux, uy, r, delta, a)
     if den > 0.0:
         tan_af = num / den
         dt_dz = (1.0 + tdel * tdel) / (den * den)

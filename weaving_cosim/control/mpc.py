@@ -240,11 +240,8 @@ class TrackingMPC:
         p = self.params
         delta, fx = float(control[0]), float(control[1])
         if slew and self._u_applied is not None:
-            step = p.delta_rate_max * self.settings.period
-            delta = min(max(delta, self._u_applied[0] - step), self._u_applied[0] + step)
-        delta = min(max(delta, -p.delta_max), p.delta_max)
-        fx = min(max(fx, p.fx_min), min(p.fx_max, p.p_max / ux))
-        return np.array([delta, fx])
+            delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
+        return np.array(p.clip_input(delta, fx, ux))
 
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         """Fill the HJI rows; returns the per-human "constrained" mask.  Tracking-only: none."""
@@ -403,7 +400,7 @@ class SafeMPC(TrackingMPC):
         worst_case_rows_kernel(xr, grad, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), m, b)
         shortfall = np.empty(idx.size)
         capped_rows_kernel(m, b, u_prev, self._reach, p.delta_max, p.fx_min,
-                           min(p.fx_max, p.p_max / float(x_rel[idx[0], 3])), self.settings.hji_reach_fraction,
+                           p.fx_upper(float(x_rel[idx[0], 3])), self.settings.hji_reach_fraction,
                            self._hji_m, self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         constrained[idx] = True

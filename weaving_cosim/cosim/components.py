@@ -1,22 +1,70 @@
-"""The objects a scenario names: value function, controller, planner, and the adversarial human's policy.
+"""The objects a scenario names: value function, controller (registry ``CONTROLLERS``), planner, and the
+adversarial human's policy.
 
 Each is built (or its absence reported) before SUMO starts, with an error naming the scenario file and key.
+A controller is one class in ``CONTROLLERS`` (``@controller``) declaring its ``name``, whether it
+``needs_value_function`` and ``build(value_function, settings)``; its parameters are the ``MPCSettings``
+fields, set by the scenario's ``[robot.mpc]`` table (``scenario``).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import ClassVar
 
-from ..reachability.relative_dynamics import relative_state
-from ..scenario import Scenario
-from ..vehicles.params import X1_HUMAN
-
-NEEDS_VALUE_FUNCTION = ("safe", "switching")
-HJI_CACHE = Path(__file__).resolve().parents[2] / "hji_cache"
-"""The repository's value-function cache folder (``weaving-cosim hji build`` writes there)."""
+CONTROLLERS: dict[str, type] = {}
+"""Controller name -> class (``name``, ``needs_value_function``, ``build``)."""
 
 
-def resolve_path(scenario: Scenario, path: str) -> Path:
+def controller(cls):
+    """Class decorator: register ``cls`` under ``cls.name``."""
+    CONTROLLERS[cls.name] = cls
+    return cls
+
+
+@controller
+class Tracking:
+    """Tracking-only MPC (``control.TrackingMPC``); it still monitors V when a value function is given."""
+
+    name: ClassVar[str] = "tracking"
+    needs_value_function: ClassVar[bool] = False
+
+    @staticmethod
+    def build(value_function, settings):
+        from ..control import TrackingMPC
+
+        return TrackingMPC(settings=settings, value_function=value_function)
+
+
+@controller
+class Safe:
+    """MPC with the linearised HJI constraint (``control.SafeMPC``)."""
+
+    name: ClassVar[str] = "safe"
+    needs_value_function: ClassVar[bool] = True
+
+    @staticmethod
+    def build(value_function, settings):
+        from ..control import SafeMPC
+
+        return SafeMPC(value_function, settings=settings)
+
+
+@controller
+class Switching:
+    """Tracking MPC switching to the optimal avoidance input (``control.SwitchingController``)."""
+
+    name: ClassVar[str] = "switching"
+    needs_value_function: ClassVar[bool] = True
+
+    @staticmethod
+    def build(value_function, settings):
+        from ..control import SwitchingController
+
+        return SwitchingController(value_function, settings=settings)
+
+
+def resolve_path(scenario, path: str) -> Path:
     """``path`` as given, else relative to the scenario file's folder."""
     p = Path(path).expanduser()
     if p.is_absolute() or p.exists():
@@ -24,68 +72,84 @@ def resolve_path(scenario: Scenario, path: str) -> Path:
     return Path(scenario.source).parent / p
 
 
-def make_value_function(scenario: Scenario):
-    """The scenario's ``ValueFunction`` (None when ``value_function.path`` is '' and nothing needs one).
+def _needs_value_function(scenario) -> list[str]:
+    from .humans import BEHAVIOURS
+
+    rc = scenario.robot
+    needs = [f"robot.controller = {rc.controller!r}"] if CONTROLLERS[rc.controller].needs_value_function else []
+    return needs + [f"humans.{i}.behaviour = {h.behaviour!r}" for i, h in enumerate(scenario.humans)
+                    if getattr(BEHAVIOURS[h.behaviour], "needs_value_function", False)]
+
+
+def make_value_function(scenario, cache_dir=None):
+    """The scenario's value function (None when ``value_function.path`` is '' and nothing needs one).
 
     ``path``: a cache file (absolute, or relative to the working directory or the scenario file), 'auto'
     (the HJI value function on the paper's grid, ``reachability.load_value_function``: built on first use
-    into ``hji_cache/``, which can take long), 'auto:<preset>' (another grid preset, e.g. 'auto:coarse'),
-    or 'analytic' (``control.testing.AnalyticValueFunction``: a look-ahead clearance stand-in, not a
-    reachability result).
+    into the cache folder of ``weaving_cosim.cache_dir``, which can take long), 'auto:<preset>' (another
+    grid preset, e.g. 'auto:coarse'), or 'analytic' (``reachability.analytic.AnalyticValueFunction``: a
+    look-ahead clearance stand-in, not a reachability result).
     """
-    from ..reachability.value_function import ValueFunction
-
     src, path = scenario.source, scenario.value_function.path
-    needs = [f"robot.controller = {scenario.robot.controller!r}"] if scenario.robot.controller in NEEDS_VALUE_FUNCTION else []
-    needs += [f"humans.{i}.behaviour = 'adversarial'" for i, h in enumerate(scenario.humans)
-              if h.behaviour == "adversarial"]
+    needs = _needs_value_function(scenario)
     if not path:
         if needs:
             raise ValueError(f"{src}: key 'value_function.path' is empty but {', '.join(needs)} needs a value "
                              "function (a cache file path, or 'auto')")
         return None
     if path == "analytic":
-        from ..control.testing import AnalyticValueFunction
+        from ..reachability.analytic import AnalyticValueFunction
 
         return AnalyticValueFunction()
     if path == "auto" or path.startswith("auto:"):
+        from ..cache_dir import cache_dir as resolve_cache_dir
         from ..reachability import PRESETS, load_value_function
 
         preset = path.partition(":")[2] or "paper"
         if preset not in PRESETS:
             raise ValueError(f"{src}: key 'value_function.path' = {path!r}: unknown HJI grid preset {preset!r} "
                              f"(choose 'auto' or one of {', '.join('auto:' + p for p in sorted(PRESETS))})")
-        return load_value_function(preset, cache_dir=HJI_CACHE)
+        return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir))
+    from ..reachability.value_function import ValueFunction
+
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
     return ValueFunction.load(file)
 
 
-def make_controller(scenario: Scenario, value_function):
-    """The controller named by ``robot.controller`` (``weaving_cosim.control``), at the scenario's control
-    period and safety buffer eps; the tracking-only MPC still monitors V when a value function is given."""
-    from ..control import MPCSettings, SafeMPC, SwitchingController, TrackingMPC
+def mpc_settings(scenario):
+    """``MPCSettings`` at the scenario's control period and eps, with its ``[robot.mpc]`` keys."""
+    from ..control import MPCSettings
 
-    settings = MPCSettings(period=scenario.robot.control_dt, eps=scenario.value_function.eps)
-    name = scenario.robot.controller
-    if name == "tracking":
-        return TrackingMPC(settings=settings, value_function=value_function)
-    cls = SafeMPC if name == "safe" else SwitchingController
-    return cls(value_function, settings=settings)
+    return MPCSettings(period=scenario.robot.control_dt, eps=scenario.value_function.eps, **dict(scenario.robot.mpc))
 
 
-def make_planner(scenario: Scenario, road):
+def make_controller(scenario, value_function):
+    """The controller named by ``robot.controller`` (registry ``CONTROLLERS``) with ``mpc_settings``."""
+    return CONTROLLERS[scenario.robot.controller].build(value_function, mpc_settings(scenario))
+
+
+def planner_settings(scenario):
+    """``PlannerSettings`` with the scenario seed (its RNG draws the human samples) and ``[robot.planner]``."""
+    from ..planning import PlannerSettings
+
+    return PlannerSettings(seed=scenario.seed, **dict(scenario.robot.planner_settings))
+
+
+def make_planner(scenario, road):
     """The interaction-aware planner (``weaving_cosim.planning``) for ``robot.planner = 'interaction'``."""
     from ..planning import InteractionPlanner
 
-    return InteractionPlanner(road=road, goal_lane=scenario.robot.goal_lane)
+    return InteractionPlanner(planner_settings(scenario), road=road, goal_lane=scenario.robot.goal_lane)
 
 
 def worst_case_policy(value_function):
     """(robot (6,), human (4,)) -> u_H* = argmin_uH grad V . f (``reachability.game.worst_case_human_input``),
     or None outside the value function's grid."""
     from ..reachability.game import worst_case_human_input
+    from ..reachability.relative_dynamics import relative_state
+    from ..vehicles.params import X1_HUMAN
 
     limits = value_function.human_limits or X1_HUMAN
 

@@ -14,19 +14,22 @@ writes the pose back into SUMO, so the surrounding traffic reacts to it:
 
 Lateral tracking: heading target psi_d = clip(k_y (y_t - y), +-asin(v_lat / v)), omega = k_psi (psi_d - psi),
 a = k_v (v_d - v); every input is projected into ``HumanLimits`` (``Unicycle.clip_control``).
+
+Registry: each behaviour is one class in ``BEHAVIOURS`` (``@behaviour``) declaring its ``name``, its
+``humans.N.params`` specs (``params``, validated by ``scenario``) and ``build``; adding one is one class.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar
 
 import numpy as np
 
-from ..scenario import HumanConfig
-from ..vehicles.unicycle import Unicycle
-from .road import WeavingRoad
+from ..road import WeavingRoad
+from ..spec import Num
 
 K_Y = 0.8
 """Lateral gain [rad/m] of the heading target."""
@@ -45,6 +48,27 @@ def track_lane(state, y_target: float, v_target: float, lateral_speed: float) ->
     return K_PSI * (psi_d - psi), K_V * (v_target - v)
 
 
+BEHAVIOURS: dict[str, type] = {}
+"""Behaviour name -> class (``name``, ``params``, ``build``)."""
+
+
+def behaviour(cls):
+    """Class decorator: register ``cls`` under ``cls.name``."""
+    BEHAVIOURS[cls.name] = cls
+    return cls
+
+
+@behaviour
+class Sumo:
+    name: ClassVar[str] = "sumo"
+    params: ClassVar[dict] = {}
+
+    @classmethod
+    def build(cls, cfg, road: WeavingRoad, own_lane: int, worst_case, where: str):
+        return None  # SUMO drives it
+
+
+@behaviour
 @dataclass(frozen=True)
 class Careless:
     drift_time: float
@@ -52,13 +76,27 @@ class Careless:
     target_lane: int
     own_lane: int
     speed: float
+    name: ClassVar[str] = "careless"
+    params: ClassVar[dict] = {
+        "drift_time": Num(3.0, 0.0, 3600.0, "s"),
+        "lateral_speed": Num(1.0, 0.05, 5.0, "m/s", open_lo=True),
+        "target_lane": Num(-1, -1, 16, integer=True),
+    }
+
+    @classmethod
+    def build(cls, cfg, road: WeavingRoad, own_lane: int, worst_case, where: str):
+        lane = int(cfg.param("target_lane"))
+        if lane >= road.n_lanes:
+            raise ValueError(f"{where}.params.target_lane must be -1 (the robot's lane) or a lane index on edge "
+                             f"{road.edge!r} (0..{road.n_lanes - 1}), got {lane}")
+        return cls(cfg.param("drift_time"), cfg.param("lateral_speed"), lane, own_lane, cfg.speed)
 
     def control(self, t, human, robot, road: WeavingRoad, memory: dict) -> tuple[float, float]:
         if t < self.drift_time:
             return track_lane(human, road.centre_y(self.own_lane), self.speed, self.lateral_speed)
         if "target" not in memory:
             lane = road.lane_at(robot[1]) if self.target_lane < 0 else self.target_lane
-            memory["target"] = road.centre_y(min(lane, road.n_lanes - 1))
+            memory["target"] = road.centre_y(lane)
         # constant lateral speed until the target line is reached (no proportional slow-down)
         _, y, psi, v = human
         gap = memory["target"] - y
@@ -68,12 +106,23 @@ class Careless:
         return track_lane(human, memory["target"], self.speed, self.lateral_speed)
 
 
+@behaviour
 @dataclass(frozen=True)
 class Aggressive:
     period: float
     lateral_speed: float
     gain_speed: float
     own_lane: int
+    name: ClassVar[str] = "aggressive"
+    params: ClassVar[dict] = {
+        "period": Num(4.0, 0.5, 60.0, "s"),
+        "lateral_speed": Num(1.5, 0.05, 5.0, "m/s"),
+        "gain_speed": Num(0.5, 0.0, 10.0, "1/s"),
+    }
+
+    @classmethod
+    def build(cls, cfg, road: WeavingRoad, own_lane: int, worst_case, where: str):
+        return cls(cfg.param("period"), cfg.param("lateral_speed"), cfg.param("gain_speed"), own_lane)
 
     def control(self, t, human, robot, road: WeavingRoad, memory: dict) -> tuple[float, float]:
         cut_in = int(t // self.period) % 2 == 0
@@ -83,6 +132,7 @@ class Aggressive:
                           self.lateral_speed)
 
 
+@behaviour
 @dataclass(frozen=True)
 class Adversarial:
     engage_distance: float
@@ -90,6 +140,15 @@ class Adversarial:
     speed: float
     worst_case: Callable
     """worst_case(robot (6,), human (4,)) -> (omega, a) or None where the value function has no gradient."""
+    name: ClassVar[str] = "adversarial"
+    params: ClassVar[dict] = {"engage_distance": Num(15.0, 0.0, 200.0, "m")}
+    needs_value_function: ClassVar[bool] = True
+
+    @classmethod
+    def build(cls, cfg, road: WeavingRoad, own_lane: int, worst_case, where: str):
+        if worst_case is None:
+            raise ValueError(f"{where}: behaviour 'adversarial' needs a value function (set value_function.path)")
+        return cls(cfg.param("engage_distance"), own_lane, cfg.speed, worst_case)
 
     def control(self, t, human, robot, road: WeavingRoad, memory: dict) -> tuple[float, float]:
         if math.hypot(robot[0] - human[0], robot[1] - human[1]) > self.engage_distance:
@@ -101,26 +160,21 @@ class Adversarial:
         return track_lane(human, robot[1], v_robot + 0.5 * (robot[0] - human[0]), 2.0)
 
 
-def make_behaviour(cfg: HumanConfig, own_lane: int, worst_case: Callable | None):
-    """Policy object with ``control(t, human, robot, road, memory) -> (omega, a)``; None for ``sumo``."""
-    if cfg.behaviour == "sumo":
-        return None
-    if cfg.behaviour == "careless":
-        return Careless(cfg.param("drift_time"), cfg.param("lateral_speed"), int(cfg.param("target_lane")),
-                        own_lane, cfg.speed)
-    if cfg.behaviour == "aggressive":
-        return Aggressive(cfg.param("period"), cfg.param("lateral_speed"), cfg.param("gain_speed"), own_lane)
-    if cfg.behaviour == "adversarial":
-        if worst_case is None:
-            raise ValueError(f"human {cfg.id!r}: behaviour 'adversarial' needs a value function "
-                             "(set value_function.path)")
-        return Adversarial(cfg.param("engage_distance"), own_lane, cfg.speed, worst_case)
-    raise ValueError(f"human {cfg.id!r}: unknown behaviour {cfg.behaviour!r}")
-
-
-UNICYCLE = Unicycle()
+def make_behaviour(cfg, road: WeavingRoad, own_lane: int, worst_case: Callable | None, where: str):
+    """Policy object with ``control(t, human, robot, road, memory) -> (omega, a)``; None for ``sumo``.
+    ``where`` (file and ``humans.N``) prefixes errors."""
+    if cfg.behaviour not in BEHAVIOURS:
+        raise ValueError(f"{where}: unknown behaviour {cfg.behaviour!r} (one of {', '.join(BEHAVIOURS)})")
+    return BEHAVIOURS[cfg.behaviour].build(cfg, road, own_lane, worst_case, where)
 
 
 def clip_human(u, v: float) -> np.ndarray:
     """Project (omega, a) into the human's input set at speed v (``Unicycle.clip_control``)."""
-    return UNICYCLE.clip_control(np.asarray(u, dtype=float), max(v, 1e-3))
+    return _unicycle().clip_control(np.asarray(u, dtype=float), max(v, 1e-3))
+
+
+@functools.lru_cache(maxsize=1)
+def _unicycle():
+    from ..vehicles.unicycle import Unicycle
+
+    return Unicycle()

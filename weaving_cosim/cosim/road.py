@@ -70,6 +70,14 @@ class NetworkMap:
             route.append(ln.getEdge().getID())
         return route
 
+    def route_end(self, route: list[str]) -> tuple[tuple[float, float], tuple[float, float]]:
+        """End point (x, y) [m] of the last edge of ``route`` (its lane 0) and the unit direction there: a
+        car whose centre is past the line through that point (along the direction) has left the route."""
+        shape = self.lanes[route[-1]][0][0]
+        d = shape[-1] - shape[-2]
+        n = float(np.hypot(d[0], d[1]))
+        return (float(shape[-1, 0]), float(shape[-1, 1])), (float(d[0]) / n, float(d[1]) / n)
+
     def check_route(self, route: list[str], where: str) -> None:
         """ValueError naming ``where`` unless every edge exists and consecutive edges are connected."""
         for e in route:

@@ -1,4 +1,5 @@
-"""Starting and closing SUMO, and the one place where plugin poses and SUMO poses are converted.
+"""Starting and closing SUMO, placing vehicles in it and reading the world back (``World``): the one place
+where plugin poses and SUMO poses are converted.
 
 SUMO positions are the centre of the front bumper and angles are degrees clockwise from north; the plugin
 uses the centre of the vehicle's bounding box and psi in radians counter-clockwise from east:
@@ -117,3 +118,95 @@ def close_sumo(conn) -> None:
         return
     with contextlib.suppress(Exception):
         conn.close()
+
+
+# ------------------------------------------------------------------------------ placing and reading
+ROBOT_ID = "robot"
+PLUGIN_SPEED_MODE = 32
+"""setSpeedMode for plugin-driven vehicles (SUMO does not limit the speeds we set)."""
+START_CLEARANCE = 12.0
+"""Traffic within this distance [m] of a start pose is removed before the robot and humans enter."""
+
+
+def place(conn, vid: str, pose, length: float, speed: float, plugin: bool, keep_modes: bool = False,
+          hint: tuple[str, int] = ("", -1)) -> None:
+    """Write a box-centre pose into SUMO (the only place poses go to SUMO).  Plugin-driven vehicles use
+    moveToXY(keepRoute=2) + setSpeed with speed mode 32 and lane-change mode 0; a SUMO-driven vehicle is
+    only placed (keepRoute=1, on its route)."""
+    xf, yf, angle = to_sumo_pose(float(pose[0]), float(pose[1]), float(pose[2]), length)
+    conn.vehicle.moveToXY(vid, hint[0], hint[1], xf, yf, angle, 2 if plugin else 1)
+    if plugin:
+        if not keep_modes:
+            conn.vehicle.setSpeedMode(vid, PLUGIN_SPEED_MODE)
+            conn.vehicle.setLaneChangeMode(vid, 0)
+        conn.vehicle.setSpeed(vid, float(speed))
+
+
+def clear_starts(conn, starts) -> None:
+    """Remove the traffic within ``START_CLEARANCE`` of any start position (x, y)."""
+    for vid in conn.vehicle.getIDList():
+        x, y = conn.vehicle.getPosition(vid)
+        if min(math.hypot(x - sx, y - sy) for sx, sy in starts) < START_CLEARANCE:
+            conn.vehicle.remove(vid)
+
+
+def add_vehicle(conn, vid: str, route: list[str], type_id: str, speed: float) -> None:
+    conn.route.add(f"{vid}_route", route)
+    conn.vehicle.add(vid, f"{vid}_route", typeID=type_id, depart="now", departSpeed=f"{speed:g}")
+
+
+class World:
+    """What the plugin reads back from SUMO after a step, through subscriptions: the robot's pose (to
+    check the coupling), SUMO's collisions, the traffic in the context range and the SUMO-driven humans;
+    noisy position measurements of every human go to its Kalman filter."""
+
+    def __init__(self, conn, agents: list, robot_length: float, context_range: float, noise_std: float, rng):
+        import traci.constants as tc
+
+        self.conn, self.agents, self.noise_std, self.rng = conn, agents, noise_std, rng
+        self.robot_length = robot_length
+        self.k_pos, self.k_angle, self.k_speed = tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED
+        variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
+        conn.vehicle.subscribe(ROBOT_ID, variables)
+        conn.vehicle.subscribeContext(ROBOT_ID, tc.CMD_GET_VEHICLE_VARIABLE, context_range, variables)
+        for ag in agents:
+            if ag.policy is None:
+                conn.vehicle.subscribe(ag.cfg.id, variables)
+        self.involved = {ROBOT_ID} | {a.cfg.id for a in agents}
+        self.sizes: dict[str, tuple[float, float]] = {}
+
+    def _centre(self, res, length: float):
+        return from_sumo_pose(*res[self.k_pos], res[self.k_angle], length)
+
+    def read(self, robot, predict_dt: float):
+        """({pose_error, sumo_collision}, traffic (n, 6) = box centre x, y, psi, length, width, speed, ids),
+        or None when the robot is no longer in SUMO.  ``predict_dt``: Kalman prediction before the update
+        (0 at the start)."""
+        import numpy as np
+
+        conn = self.conn
+        res = conn.vehicle.getSubscriptionResults(ROBOT_ID)
+        if not res:
+            return None
+        cx, cy, _ = self._centre(res, self.robot_length)
+        collided = any({c.collider, c.victim} & self.involved for c in conn.simulation.getCollisions())
+        status = {"pose_error": math.hypot(cx - robot[0], cy - robot[1]), "sumo_collision": collided}
+        rows, ids = [], []
+        for vid, res in (conn.vehicle.getContextSubscriptionResults(ROBOT_ID) or {}).items():
+            if vid in self.involved:
+                continue
+            if vid not in self.sizes:
+                self.sizes[vid] = (conn.vehicle.getLength(vid), conn.vehicle.getWidth(vid))
+            length, width = self.sizes[vid]
+            rows.append((*self._centre(res, length), length, width, res[self.k_speed]))
+            ids.append(vid)
+        for ag in self.agents:
+            if ag.policy is None:
+                res = conn.vehicle.getSubscriptionResults(ag.cfg.id)
+                if res:  # else it has arrived: keep its last state
+                    ag.state = np.array([*self._centre(res, ag.length), res[self.k_speed]])
+            if ag.kf is not None:
+                if predict_dt > 0:
+                    ag.kf.predict(predict_dt)
+                ag.kf.update(ag.state[:2] + self.rng.normal(0.0, self.noise_std, 2))
+        return status, np.array(rows).reshape(-1, 6), ids

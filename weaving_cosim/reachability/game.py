@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch
-from ..vehicles.bicycle import body_accel
+from ..vehicles.bicycle import body_accel, front_slip_tan
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN,
                                P_G, P_H, P_IZZ, P_M, P_MU, P_P_MAX, X1, X1_HUMAN, HumanLimits, VehicleParams)
 from ..vehicles.tires import fiala_force_tan
@@ -81,16 +81,6 @@ def human_input_kernel(p2, p5, v, lim):
 
 
 # ---------------------------------------------------------------------------------------------- robot
-@njit(cache=True)
-def front_slip_tan(ux, uy, r, delta, p):
-    """tan(alpha_f), alpha_f = atan((Uy + a r) / Ux) - delta (+-inf past pi/2, as in ``body_accel``)."""
-    z = (uy + p[P_A] * r) / ux
-    td = math.tan(delta)
-    den = 1.0 + z * td
-    num = z - td
-    return num / den if den > 0.0 else math.copysign(math.inf, num)
-
-
 @njit(cache=True)
 def headroom_range(f1, f2, front, p):
     """Exact range (Ymin, Ymax) of the axle's Fy_max = sqrt((mu Fz)^2 - Fx_axle^2)_+ over Fx in [f1, f2]

@@ -23,8 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
-from .params import (P_A, P_B, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN, P_IZZ, P_M, P_MU,
-                     P_P_MAX, X1, VehicleParams)
+from .params import P_A, P_B, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_IZZ, P_M, P_MU, X1, VehicleParams
 from .tires import fiala_force_tan, force_split, normal_loads
 
 GLOBAL_STATE = ("x", "y", "psi", "ux", "uy", "r")
@@ -33,20 +32,31 @@ CONTROL = ("delta", "fx")
 
 
 @njit(cache=True)
+def front_slip_terms(ux, uy, r, delta, a):
+    """(z, tan delta, num, den) of tan(alpha_f) = num / den = (z - tan delta) / (1 + z tan delta),
+    z = (Uy + a r) / Ux: the front slip alpha_f = atan(z) - delta without an atan/tan pair."""
+    z = (uy + a * r) / ux
+    tan_delta = math.tan(delta)
+    return z, tan_delta, z - tan_delta, 1.0 + z * tan_delta
+
+
+@njit(cache=True)
+def front_slip_tan(ux, uy, r, delta, p):
+    """tan(alpha_f); +-inf for |alpha_f| >= pi/2 (denominator <= 0), which saturates the tire."""
+    _, _, num, den = front_slip_terms(ux, uy, r, delta, p[P_A])
+    return num / den if den > 0.0 else math.copysign(math.inf, num)
+
+
+@njit(cache=True)
 def body_accel(ux, uy, r, delta, fx, p, steer_terms):
     """(dUx, dUy, dr) of the single-track model; ``p`` is ``VehicleParams.packed()``.
 
     Slip angles alpha_f = atan((Uy + a r) / Ux) - delta, alpha_r = atan((Uy - b r) / Ux) enter the tire
-    only through tan(alpha), so tan(alpha_f) = (z - tan delta) / (1 + z tan delta) with
-    z = (Uy + a r) / Ux (no atan/tan pair); |alpha_f| >= pi/2 (denominator <= 0) saturates the tire.
+    only through tan(alpha) (``front_slip_tan``).
     """
     fxf, fxr = force_split(fx, p)
     fzf, fzr = normal_loads(fx, p)
-    z_f = (uy + p[P_A] * r) / ux
-    tan_delta = math.tan(delta)
-    den = 1.0 + z_f * tan_delta
-    num = z_f - tan_delta
-    tan_af = num / den if den > 0.0 else math.copysign(math.inf, num)
+    tan_af = front_slip_tan(ux, uy, r, delta, p)
     fyf = fiala_force_tan(tan_af, fzf, fxf, p[P_CAF], p[P_MU])
     fyr = fiala_force_tan((uy - p[P_B] * r) / ux, fzr, fxr, p[P_CAR], p[P_MU])
     drag = -(p[P_DRAG0] + p[P_DRAG1] * ux)
@@ -100,14 +110,6 @@ def _path_kernel(q, u, ref, p, steer_terms):
     return out
 
 
-@njit(cache=True)
-def clip_input_kernel(delta, fx, ux, p, delta_max):
-    """Actuator limits: |delta| <= delta_max, fx_min <= Fx <= min(fx_max, p_max / Ux)."""
-    delta = min(max(delta, -delta_max), delta_max)
-    fx_hi = min(p[P_FX_MAX], p[P_P_MAX] / ux)
-    return delta, min(max(fx, p[P_FX_MIN]), fx_hi)
-
-
 @dataclass(frozen=True)
 class Bicycle:
     """Global-frame bicycle model; ``derivative(state (..., 6), control (..., 2)) -> (..., 6)``."""
@@ -129,10 +131,9 @@ class Bicycle:
         u = as_batch(control, "bicycle control (delta, Fx)", 2)
         ux = np.broadcast_to(np.asarray(ux, dtype=float), u.shape[:-1])
         check_positive(ux, "Ux")
-        p = self.params.packed()
         out = np.empty_like(u)
         for idx in np.ndindex(u.shape[:-1]):
-            out[idx] = clip_input_kernel(u[idx][0], u[idx][1], ux[idx], p, self.params.delta_max)
+            out[idx] = self.params.clip_input(u[idx][0], u[idx][1], ux[idx])
         return out
 
 

@@ -88,6 +88,23 @@ class VehicleParams:
         """Largest path curvature at the steering limit, tan(delta_max) / L [1/m]."""
         return math.tan(self.delta_max) / self.wheelbase
 
+    def fx_upper(self, ux: float) -> float:
+        """Largest longitudinal force at forward speed ``ux`` [m/s]: min(fx_max, p_max / Ux) [N]."""
+        return min(self.fx_max, self.p_max / ux)
+
+    def clip_steering(self, delta: float) -> float:
+        """|delta| <= delta_max [rad]."""
+        return min(max(delta, -self.delta_max), self.delta_max)
+
+    def slew_steering(self, delta: float, previous: float, dt: float) -> float:
+        """``delta`` within delta_rate_max * ``dt`` [s] of the ``previous`` steering [rad]."""
+        step = self.delta_rate_max * dt
+        return min(max(delta, previous - step), previous + step)
+
+    def clip_input(self, delta: float, fx: float, ux: float) -> tuple[float, float]:
+        """Actuator limits: |delta| <= delta_max, fx_min <= Fx <= ``fx_upper(ux)``."""
+        return self.clip_steering(delta), min(max(fx, self.fx_min), self.fx_upper(ux))
+
     def understeer_gradient(self) -> float:
         """K = (m / L) (b / C_af - a / C_ar) [rad/(m/s^2)]; r_ss = Ux delta / (L + K Ux^2)."""
         return self.mass / self.wheelbase * (self.b / self.c_alpha_f - self.a / self.c_alpha_r)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..vehicles.bicycle import body_accel
+from .bicycle import body_accel
 
 
 @njit(cache=True)

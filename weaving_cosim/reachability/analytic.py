@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..reachability.value_function import ValueQuery
+from .value_function import ValueQuery
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 
 PAPER_BOUNDS = ((-15.0, 15.0), (-5.0, 5.0), (-math.pi / 2, math.pi / 2), (1.0, 12.0), (-2.0, 2.0), (1.0, 12.0),
