@@ -1,12 +1,13 @@
 """The one rule for the value-function cache folder, shared by every command (run, batch, demo, hji build).
 
 ``--cache-dir`` (given explicitly), else the environment variable ``WEAVING_COSIM_CACHE_DIR``, else the
-repository's ``hji_cache/`` (whatever the current directory).  The commands that take ``--cache-dir`` set
-the variable, so batch workers (child processes) use the same folder.
+repository's ``hji_cache/`` (whatever the current directory).  ``run``, ``batch`` and ``demo`` set the variable while
+they run (``use_cache_dir``), so batch workers (child processes) use the same folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -23,8 +24,22 @@ def cache_dir(explicit: str | os.PathLike | None = None) -> Path:
     return Path(env).expanduser() if env else DEFAULT
 
 
-def use_cache_dir(explicit: str | os.PathLike | None) -> Path:
-    """Resolve the folder and export it in ``$WEAVING_COSIM_CACHE_DIR`` for this process and its children."""
-    folder = cache_dir(explicit)
+@contextlib.contextmanager
+def use_cache_dir(explicit: str | os.PathLike | None):
+    """Within the block, ``$WEAVING_COSIM_CACHE_DIR`` holds ``cache_dir(explicit)`` (for this process and the
+    batch workers it starts); restored afterwards.  Yields the folder."""
+    folder, before = cache_dir(explicit), os.environ.get(ENV_VAR)
     os.environ[ENV_VAR] = str(folder)
-    return folder
+    try:
+        yield folder
+    finally:
+        if before is None:
+            os.environ.pop(ENV_VAR, None)
+        else:
+            os.environ[ENV_VAR] = before
+
+
+def add_cache_dir_argument(parser) -> None:
+    """The ``--cache-dir`` option, the same for every command."""
+    parser.add_argument("--cache-dir", default=None,
+                        help=f"value-function cache folder (default: ${ENV_VAR}, else the repository's hji_cache/)")

@@ -12,14 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-from ..atomic import atomic_write_json, atomic_write_parquet
+from ..runlog.io import write_log, write_summary
 
 
 def run_case_dir(case_dir: Path) -> dict:
-    """Run the case and write its files; the summary row is the run's summary, the safety statistics of
-    ``analysis.safety.run_statistics`` (for keys the run summary lacks) and the case's overrides."""
-    from analysis.safety import run_statistics
-
+    """Run the case and write its files; the summary row is the case's id, seed and overrides and the run's
+    summary (``runlog.summary.summarize``: outcome and safety statistics)."""
     from ..cosim import run_scenario
     from ..scenario import scenario_from_dict
 
@@ -28,11 +26,10 @@ def run_case_dir(case_dir: Path) -> dict:
     t0 = time.perf_counter()
     result = run_scenario(scenario)
     wall = time.perf_counter() - t0
-    atomic_write_parquet(case_dir / "log.parquet", result.log)
+    write_log(case_dir / "log.parquet", result.log)
     summary = {"case_id": spec["case_id"], "seed": spec["seed"], "scenario": scenario.name,
-               **{k: v for k, v in spec["overrides"]}, **run_statistics(result.log, result.road),
-               **result.summary, "wall_time": wall}
-    atomic_write_json(case_dir / "summary.json", summary)
+               **{k: v for k, v in spec["overrides"]}, **result.summary, "wall_time": wall}
+    write_summary(case_dir / "summary.json", summary)
     return summary
 
 

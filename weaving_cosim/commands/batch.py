@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..cache_dir import add_cache_dir_argument, use_cache_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="run every case of a sweep file (resumes an interrupted batch)",
@@ -19,10 +21,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="overwrite a folder holding another sweep's results")
     p.add_argument("--report", action="store_true", help="write the HTML report when the batch ends")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cache_dir_argument(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    with use_cache_dir(args.cache_dir):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from ..batch import load_sweep, run_batch
 
     sweep = load_sweep(args.sweep)

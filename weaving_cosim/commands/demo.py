@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+
+from ..cache_dir import add_cache_dir_argument, use_cache_dir
 from pathlib import Path
 
 DEMO_SWEEP = Path(__file__).resolve().parents[2] / "sumo_scenarios" / "sweeps" / "demo.toml"
@@ -17,10 +19,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--seeds", type=int, default=None, help="number of seeds per case (default: the sweep's, 3)")
     p.add_argument("--force", action="store_true", help="overwrite a folder holding another sweep's results")
+    add_cache_dir_argument(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    with use_cache_dir(args.cache_dir):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from analysis.report import headline_table, write_report
 
     from ..batch import run_batch, sweep_from_dict

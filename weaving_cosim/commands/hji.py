@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..cache_dir import add_cache_dir_argument
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("hji", help="HJI reachability: build, inspect and plot cached value functions",
@@ -21,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--horizon", type=float, default=None, help="maximum backward time [s] (preset default 5)")
     b.add_argument("--tol", type=float, default=None, help="convergence tolerance on max |dV| per second")
     b.add_argument("--steer-terms", action="store_true", help="keep the cos/sin(delta) terms (sampled steering)")
-    b.add_argument("--cache-dir", default="hji_cache", help="cache folder (default hji_cache)")
+    add_cache_dir_argument(b)
     b.add_argument("--force", action="store_true", help="rebuild even if a cached file exists")
     b.set_defaults(func=run_build)
 
@@ -57,6 +59,7 @@ def _settings(args, base):
 
 
 def run_build(args: argparse.Namespace) -> int:
+    from ..cache_dir import cache_dir as resolve_cache_dir
     from ..reachability.build import PRESETS, build_value_function, cache_path, resolve
     from ..reachability.solver import SolverSettings
     from ..reachability.vehicle_game import VehicleGame
@@ -72,13 +75,14 @@ def run_build(args: argparse.Namespace) -> int:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {args.preset!r}")
         target, base = args.preset, PRESETS[args.preset].settings
     settings = _settings(args, base)
+    cache_dir = resolve_cache_dir(args.cache_dir)
     game = VehicleGame(steer_terms=args.steer_terms)
     name, grid, _ = resolve(target, settings)
-    path = cache_path(target, game, settings, args.cache_dir)
+    path = cache_path(target, game, settings, cache_dir)
     cached = path.exists() and not args.force
     print(f"HJI {name} grid {grid.shape} ({grid.size:,} nodes), order {settings.space_order}/{settings.time_order}, "
           f"horizon {settings.horizon:g} s: {'cached' if cached else 'building'} {path}")
-    build_value_function(target, game, settings, args.cache_dir, progress=True, force=args.force)
+    build_value_function(target, game, settings, cache_dir, progress=True, force=args.force)
     print(path)
     return 0
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..cache_dir import add_cache_dir_argument, use_cache_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a SUMO co-simulation scenario (TOML)",
@@ -17,10 +19,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="write log.parquet and summary.json into this folder")
     p.add_argument("--duration", type=float, default=None, help="override duration [s]")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cache_dir_argument(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    with use_cache_dir(args.cache_dir):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     from ..cosim import run_scenario
     from ..scenario import load_scenario, scenario_from_dict
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cache_dir import cache_dir as resolve_cache_dir
 from .cache_file import VERSION, read_value_file, write_value_file
 from .grid import Grid
 from .solver import SolverSettings, solve
@@ -106,13 +107,14 @@ def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
 
 
 def cache_path(preset_or_grid="paper", game: VehicleGame = VehicleGame(), settings: SolverSettings | None = None,
-               cache_dir="hji_cache") -> Path:
+               cache_dir=None) -> Path:
+    """The cache file of these inputs in ``cache_dir`` (None: the folder of ``weaving_cosim.cache_dir``)."""
     name, grid, settings = resolve(preset_or_grid, settings)
-    return Path(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
+    return resolve_cache_dir(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
 
 
 def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
-                         settings: SolverSettings | None = None, cache_dir="hji_cache", progress: bool = True,
+                         settings: SolverSettings | None = None, cache_dir=None, progress: bool = True,
                          force: bool = False) -> Path:
     """Path of the cached value function for these inputs, solving and writing it first if needed.
 
@@ -145,7 +147,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
 
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
-                        settings: SolverSettings | None = None, cache_dir="hji_cache", out_of_grid: str = "inf",
+                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "inf",
                         progress: bool = True) -> ValueFunction:
     """``ValueFunction.load(build_value_function(...))``, checked against ``game``'s model."""
     path = build_value_function(preset_or_grid, game, settings, cache_dir, progress)
