@@ -1,0 +1,100 @@
+"""Scenario setups that make no sense are refused before SUMO starts (file, key and vehicles named), the
+[robot.mpc] / [robot.planner] tables, the seed reaching the planner, and the end of the road."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from weaving_cosim.cosim.components import make_controller, make_planner, mpc_settings, planner_settings
+from weaving_cosim.cosim.setup import prepare
+from weaving_cosim.road import WeavingRoad
+from weaving_cosim.scenario import scenario_from_dict
+
+BASE = {"name": "setup", "duration": 2.0, "seed": 1,
+        "sumo": {"network": "merge"},
+        "robot": {"edge": "in_right", "lane": 0, "position": 250.0, "speed": 8.0, "goal_lane": 1,
+                  "controller": "tracking"},
+        "value_function": {"path": "analytic"},
+        "humans": [{"id": "human", "edge": "in_left", "lane": 0, "position": 250.0, "speed": 8.0,
+                    "behaviour": "careless", "params": {"drift_time": 1.0, "target_lane": 0}}]}
+
+
+def scenario(**changes):
+    d = copy.deepcopy(BASE)
+    for key, value in changes.items():
+        node = d
+        *path, last = key.split("__")
+        for part in path:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        node[last] = value
+    return scenario_from_dict(d, "setup.toml")
+
+
+def test_overlapping_start_poses_are_named():
+    d = copy.deepcopy(BASE)
+    d["humans"].append({"id": "twin", "edge": "in_left", "lane": 0, "position": 252.0, "speed": 8.0})
+    with pytest.raises(ValueError, match=r"setup\.toml: the start poses of humans\.0 \(human\) and humans\.1 "
+                                         r"\(twin\) overlap"):
+        prepare(scenario_from_dict(d, "setup.toml"))
+
+
+def test_careless_target_lane_beyond_the_road_is_refused():
+    with pytest.raises(ValueError, match=r"setup\.toml: humans\.0\.params\.target_lane must be -1 .* \(0\.\.1\), got 2"):
+        prepare(scenario(humans__0__params__target_lane=2))
+
+
+def test_duration_shorter_than_one_sumo_step_is_refused():
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'duration' \(0\.05 s\) must be at least one SUMO step"):
+        scenario(duration=0.05)
+
+
+def test_mpc_table_maps_onto_mpc_settings_with_file_and_key_errors():
+    s = scenario(robot__mpc={"w_hji": 100.0, "n_long": 8, "osqp_check_dualgap": False})
+    settings = mpc_settings(s)
+    assert (settings.w_hji, settings.n_long, settings.osqp_check_dualgap) == (100.0, 8, False)
+    assert settings.period == s.robot.control_dt and settings.eps == s.value_function.eps
+    assert make_controller(s, None).settings == settings
+    assert scenario_from_dict(s.to_dict(), s.source) == s
+    with pytest.raises(ValueError, match=r"setup\.toml: unknown key 'robot\.mpc\.eps'"):
+        scenario(robot__mpc={"eps": 0.1})  # set by value_function.eps
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.mpc\.n_long' must be an integer"):
+        scenario(robot__mpc={"n_long": 2.5})
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.mpc': MPCSettings\.w_hji must be >= 0"):
+        scenario(robot__mpc={"w_hji": -1.0})
+
+
+def test_planner_table_maps_onto_planner_settings():
+    s = scenario(robot__planner={"kind": "interaction", "n_samples": 8, "horizon": 3.0})
+    ps = planner_settings(s)
+    assert (s.robot.planner, ps.n_samples, ps.horizon, ps.seed) == ("interaction", 8, 3.0, 1)
+    assert scenario_from_dict(s.to_dict(), s.source) == s
+    assert scenario(robot__planner="interaction").robot.planner_settings == ()
+    with pytest.raises(ValueError, match=r"setup\.toml: unknown key 'robot\.planner\.seed'"):
+        scenario(robot__planner={"seed": 3})  # the scenario seed
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.planner': PlannerSettings\.n_samples"):
+        scenario(robot__planner={"n_samples": 0})
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.planner': settings .* need kind = 'interaction'"):
+        scenario(robot__planner={"kind": "fixed", "n_samples": 4})
+
+
+def test_two_seeds_give_different_planner_samples():
+    road = WeavingRoad((0.0, 3.7), 3.7, 0.0, 135.0)
+    draws = {}
+    for seed in (1, 2):
+        planner = make_planner(scenario(seed=seed, robot__planner="interaction"), road)
+        assert planner.settings.seed == seed
+        draws[seed] = planner._rng.standard_normal(8)  # the generator the human samples are drawn from
+    again = make_planner(scenario(seed=1, robot__planner="interaction"), road)._rng.standard_normal(8)
+    assert not np.array_equal(draws[1], draws[2]) and np.array_equal(draws[1], again)
+
+
+def test_the_run_ends_at_the_end_of_the_road():
+    from weaving_cosim.cosim import run_scenario
+
+    # 250 m into in_right, then weave (135 m) and out_right (~300 m): the road ends after ~490 m at 12 m/s
+    s = scenario(duration=60.0, robot__speed=12.0, humans=[])
+    res = run_scenario(s)
+    assert res.summary["ended"] == "end_of_road" and res.summary["sim_time"] < 50.0
+    end = res.log.iloc[-1]
+    assert end["x"] > 300.0
