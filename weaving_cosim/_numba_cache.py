@@ -4,15 +4,17 @@ Numba's own cache is invalidated only when the file of the cached function chang
 function it calls (in another module) changes, which silently runs stale code.  Pointing the cache at a
 folder named after a hash of every source file of the package that uses numba rules that out (files
 without compiled code cannot change a compiled function, so editing them keeps the cache).
+
+``import weaving_cosim`` does not import numba: the folder goes into ``$NUMBA_CACHE_DIR``, which numba reads
+when the first compiled module imports it (or straight into ``numba.config`` if numba is already loaded).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
-
-import numba
 
 
 def source_hash() -> str:
@@ -28,10 +30,17 @@ def source_hash() -> str:
 
 
 def configure_numba_cache() -> Path:
-    """Set numba's cache folder to ``$NUMBA_CACHE_DIR`` (or ``~/.cache/weaving_cosim/numba``) / hash."""
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
-        "weaving_cosim", "numba")
-    folder = Path(base) / source_hash()
-    numba.config.CACHE_DIR = str(folder)
+    """Numba's cache folder: ``$NUMBA_CACHE_DIR`` (or ``~/.cache/weaving_cosim/numba``) / hash, exported in
+    ``$NUMBA_CACHE_DIR`` (a child process that inherits it keeps it: its last part is already the hash)."""
+    digest = source_hash()
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env and Path(env).name == digest:
+        folder = Path(env)
+    else:
+        base = env or os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+                                   "weaving_cosim", "numba")
+        folder = Path(base) / digest
+    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.CACHE_DIR = str(folder)
     return folder
