@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from weaving_cosim.reachability import Grid, SolverSettings, solve
-from weaving_cosim.reachability.air3d import Air3D, air3d_grid
-from weaving_cosim.reachability.isotropic import IsotropicGame
+from weaving_cosim.reachability.systems.air3d import Air3D, air3d_grid
+from weaving_cosim.reachability.systems.isotropic import IsotropicGame
 from weaving_cosim.reachability.schemes import (EXTRAPOLATE, NEUMANN, PERIODIC, Reflection, block_derivatives,
                                                 stencil_tables)
 

@@ -25,6 +25,7 @@ from numba import njit
 
 from ..reachability.game import optimal_robot_input
 from ..reachability.relative_dynamics import relative_state
+from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from .qp import TrackingQP
 from .safety import capped_rows_kernel, worst_case_rows_kernel
@@ -356,15 +357,15 @@ class SafeMPC(TrackingMPC):
     iterations.  sigma_HJI (weight W_HJI) still covers what the cap does not (the power limit at the
     predicted speed).
 
-    ``value_function`` needs ``evaluate(x_rel) -> query(value, gradient, in_grid)``, ``params``,
-    ``human_limits`` and ``steer_terms`` (``reachability.value_function.ValueFunction``).
+    ``value_function``: a ``reachability.value_function.ValueFunctionLike`` (``evaluate(x_rel) -> ValueQuery``,
+    ``params``, ``human_limits``, ``steer_terms``).
     """
 
     def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
                  settings: MPCSettings = MPCSettings()):
-        for attr in ("evaluate", "params", "human_limits", "steer_terms"):
-            if not hasattr(value_function, attr):
-                raise ValueError(f"value_function needs .{attr} (see reachability.value_function.ValueFunction)")
+        if not isinstance(value_function, ValueFunctionLike):
+            missing = [a for a in ("evaluate", "params", "human_limits", "steer_terms") if not hasattr(value_function, a)]
+            raise ValueError(f"value_function needs .{missing[0]} (reachability.value_function.ValueFunctionLike)")
         if not isinstance(value_function.params, VehicleParams):
             raise ValueError("value_function.params must be the VehicleParams the value function was solved with")
         if not isinstance(value_function.human_limits, HumanLimits):

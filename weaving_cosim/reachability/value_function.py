@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Protocol, runtime_checkable
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,18 @@ class ValueQuery:
     """grad V (..., ndim)."""
     in_grid: np.ndarray
     """(...) bool."""
+
+
+@runtime_checkable
+class ValueFunctionLike(Protocol):
+    """What the controllers need of a value function (``ValueFunction``, ``analytic.AnalyticValueFunction``):
+    ``evaluate(x_rel (..., 7)) -> ValueQuery`` and the model it was solved with."""
+
+    params: VehicleParams
+    human_limits: HumanLimits | None
+    steer_terms: bool
+
+    def evaluate(self, x_rel) -> ValueQuery: ...
 
 
 def nodal_gradient(values: np.ndarray, grid: Grid) -> np.ndarray:

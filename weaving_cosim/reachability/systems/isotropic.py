@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .grid import Grid
-from .solver import Dynamics, sweep_kernel
+from ..grid import Grid
+from ..solver import Dynamics, sweep_kernel
 
 
 @njit(cache=True)

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..validation import check_number_fields
-from .grid import Grid
-from .solver import Dynamics, sweep_kernel
+from ...validation import check_number_fields
+from ..grid import Grid
+from ..solver import Dynamics, sweep_kernel
 
 
 @njit(cache=True)
