@@ -26,7 +26,7 @@ def test_scenario_choices_come_from_the_registries():
 
 
 def test_adding_a_behaviour_is_one_class(monkeypatch):
-    monkeypatch.setattr(humans, "BEHAVIOURS", dict(humans.BEHAVIOURS))
+    monkeypatch.setitem(humans.BEHAVIOURS, "brake", None)  # removed again after the test
 
     @humans.behaviour
     @dataclasses.dataclass(frozen=True)

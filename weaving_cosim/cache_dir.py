@@ -8,6 +8,7 @@ they run (``use_cache_dir``), so batch workers (child processes) use the same fo
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 from pathlib import Path
 
@@ -43,3 +44,12 @@ def add_cache_dir_argument(parser) -> None:
     """The ``--cache-dir`` option, the same for every command."""
     parser.add_argument("--cache-dir", default=None,
                         help=f"value-function cache folder (default: ${ENV_VAR}, else the repository's hji_cache/)")
+
+
+def with_cache_dir(run):
+    """Wrap a command's ``run(args)`` in ``use_cache_dir(args.cache_dir)``."""
+    @functools.wraps(run)
+    def wrapped(args):
+        with use_cache_dir(args.cache_dir):
+            return run(args)
+    return wrapped

@@ -127,3 +127,11 @@ def settings_from_table(cls, values: dict, source: str, key: str, **fixed):
         return cls(**fixed, **values)
     except ValueError as exc:
         raise ValueError(f"{source}: key '{key}': {exc}") from None
+
+
+def registrar(table: dict):
+    """Class decorator that registers a class in ``table`` under its ``name`` (behaviours, controllers)."""
+    def register(cls):
+        table[cls.name] = cls
+        return cls
+    return register

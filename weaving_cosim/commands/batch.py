@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..cache_dir import add_cache_dir_argument, use_cache_dir
+from ..cache_dir import add_cache_dir_argument, with_cache_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,12 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+@with_cache_dir
 def run(args: argparse.Namespace) -> int:
-    with use_cache_dir(args.cache_dir):
-        return _run(args)
-
-
-def _run(args: argparse.Namespace) -> int:
     from ..batch import load_sweep, run_batch
 
     sweep = load_sweep(args.sweep)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..cache_dir import add_cache_dir_argument, use_cache_dir
+from ..cache_dir import add_cache_dir_argument, with_cache_dir
 from pathlib import Path
 
 DEMO_SWEEP = Path(__file__).resolve().parents[2] / "sumo_scenarios" / "sweeps" / "demo.toml"
@@ -23,12 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+@with_cache_dir
 def run(args: argparse.Namespace) -> int:
-    with use_cache_dir(args.cache_dir):
-        return _run(args)
-
-
-def _run(args: argparse.Namespace) -> int:
     from analysis.report import headline_table, write_report
 
     from ..batch import run_batch, sweep_from_dict

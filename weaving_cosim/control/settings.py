@@ -1,4 +1,4 @@
-"""Settings of the tracking MPC (stack-facts.md section 4; Leung et al. eq. (QP); Brown et al. 2017)."""
+"""Settings of the tracking MPC (Leung et al., section III-B, the MPC+HJI QP; Brown et al. 2017)."""
 
 from __future__ import annotations
 

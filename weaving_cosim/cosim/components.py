@@ -12,14 +12,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import ClassVar
 
+from ..spec import registrar
+
 CONTROLLERS: dict[str, type] = {}
 """Controller name -> class (``name``, ``needs_value_function``, ``build``)."""
 
 
-def controller(cls):
-    """Class decorator: register ``cls`` under ``cls.name``."""
-    CONTROLLERS[cls.name] = cls
-    return cls
+controller = registrar(CONTROLLERS)
+"""Class decorator: register a controller class under its ``name``."""
 
 
 @controller

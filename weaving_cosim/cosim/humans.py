@@ -29,7 +29,7 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from ..road import WeavingRoad
-from ..spec import Num
+from ..spec import Num, registrar
 
 K_Y = 0.8
 """Lateral gain [rad/m] of the heading target."""
@@ -52,10 +52,8 @@ BEHAVIOURS: dict[str, type] = {}
 """Behaviour name -> class (``name``, ``params``, ``build``)."""
 
 
-def behaviour(cls):
-    """Class decorator: register ``cls`` under ``cls.name``."""
-    BEHAVIOURS[cls.name] = cls
-    return cls
+behaviour = registrar(BEHAVIOURS)
+"""Class decorator: register a behaviour class under its ``name``."""
 
 
 @behaviour

@@ -1,4 +1,4 @@
-"""Probabilistic traffic-weaving interaction planner (stack-facts section 5).
+"""Probabilistic traffic-weaving interaction planner (the planner of Leung et al., section II "Technical Approach": intent model, action library, hindsight optimisation).
 
 ``InteractionPlanner(settings).plan(t, robot_state, human_states, road) -> NominalTrajectory``:
 an intent-mixture human model with Bayesian intent filtering and plan-dependent reactions

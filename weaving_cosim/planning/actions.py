@@ -1,4 +1,4 @@
-"""Robot action library (stack-facts section 5) and its open-loop rollouts in road coordinates.
+"""Robot action library (Leung et al., section II) and its open-loop rollouts in road coordinates.
 
 An action is (longitudinal acceleration a, lateral target lane), held for one ply of ``ply_dt``.
 Longitudinal: double integrator with v >= 0.  Lateral: triple integrator y''' = j driven by the state

@@ -1,4 +1,4 @@
-"""Planner reward (stack-facts section 5), discounted gamma^k per step k of ``dt``.
+"""Planner reward (Leung et al., section II), discounted gamma^k per step k of ``dt``.
 
 Per step, with the robot state (s, y, v, y'') after the step, applied acceleration a, and the human's
 centre offset (ds, dy) from the robot:

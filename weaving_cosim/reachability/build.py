@@ -54,7 +54,7 @@ PRESETS = {
     "coarse": Preset(vehicle_grid((9, 9, 7, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
                      "354,375 nodes, ENO2/RK2 to 2 s: the test suite's grid (under a minute)"),
     "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=3.0, tol=1e-3),
-                     "1,863,225 nodes, ENO2/RK2 to 3 s (a reference grid of stack-facts.md)"),
+                     "1,863,225 nodes, ENO2/RK2 to 3 s (a coarse reference grid; the paper's is 13x13x9x9x9x9x9)"),
     "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
                     "9,979,281 nodes (the paper's grid), ENO2/RK2 to convergence or 5 s (the paper: 3 to 5 s)"),
 }

@@ -299,7 +299,7 @@ class VehicleGame:
         """Linear extrapolation on every axis except the speed axes Ux and v_H, whose faces are Neumann
         (zero normal slope: the speed saturates at the box).  Outward flow through a speed face then reads
         the face's own value instead of an extrapolated slope, so the faces cannot run V down into
-        invented unsafe states (stack-facts.md reports V ~ -11 with plain extrapolation there, far below
+        invented unsafe states (plain extrapolation there gave V ~ -11 on the paper's grid, far below
         min V0 ~ -3); with it the first-order scheme is monotone and V >= min V0 holds everywhere.  ENO2 is
         not monotone (V dipped 0.13 below min V0 at the medium grid's faces); the solver's tube clip
         V >= min V0 (a property of the exact tube) removes that."""

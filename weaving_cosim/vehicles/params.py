@@ -1,6 +1,6 @@
 """Vehicle parameters (SI units) and their packed form for compiled kernels.
 
-Figures for the X1 research car are those of section 1 of ``stack-facts.md`` (Leung et al.;
+Figures for the X1 research car are those of Leung et al. (section IV-A, "Experimental Vehicle Platform";
 Brown, Funke et al. 2017).
 """
 

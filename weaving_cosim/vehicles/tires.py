@@ -1,4 +1,4 @@
-"""Coupled Fiala brush tire with longitudinal load transfer (stack-facts.md section 1).
+"""Coupled Fiala brush tire with longitudinal load transfer (Brown, Funke et al. 2017; Leung et al. section III-A).
 
 F_max = mu Fz; Fy_max = sqrt(F_max^2 - Fx^2) (0 when |Fx| >= F_max);
 tan(alpha_sl) = 3 Fy_max / C_alpha; rho = |tan alpha| / tan alpha_sl;
