@@ -145,7 +145,7 @@ def test_bad_input_rejected_before_sumo_starts(monkeypatch, change, message):
 def test_sumo_start_failure_is_a_clear_error(tmp_path, monkeypatch):
     bad = tmp_path / "bad.rou.xml"
     bad.write_text('<routes><route id="r" edges="nope"/><vehicle id="v" route="r" depart="0"/></routes>\n')
-    monkeypatch.setattr("weaving_cosim.cosim.loop.demand_file", lambda *a: bad)
+    monkeypatch.setattr("weaving_cosim.cosim.setup.demand_file", lambda *a: bad)
     controller = PathFollower()
     with pytest.raises(SumoStartError, match="SUMO failed to start.*'nope'"):
         run_scenario(scenario_from_dict(weave_dict(), "x.toml"), controller=controller)
