@@ -1,8 +1,11 @@
 """Trajectory tracking control: nominal trajectory, MPC (OSQP) with the HJI safety constraint, baselines."""
 
 from .closed_loop import ClosedLoopResult, simulate_closed_loop
-from .mpc import SafeMPC, StepInfo, SwitchingController, TrackingMPC, avoidance_input, evaluate_humans
+from .inputs import avoidance_input, evaluate_humans
+from .mpc import SafeMPC, TrackingMPC
 from .settings import MPCSettings, node_times
+from .step_info import StepInfo
+from .switching import SwitchingController
 from .trajectory import NominalTrajectory, Projection, TrajectorySample
 
 __all__ = ["NominalTrajectory", "TrajectorySample", "Projection", "MPCSettings", "node_times", "TrackingMPC",

@@ -1,4 +1,5 @@
-"""100 Hz trajectory-tracking controllers: ``TrackingMPC``, ``SafeMPC`` (MPC + HJI) and ``SwitchingController``.
+"""100 Hz trajectory-tracking controllers: ``TrackingMPC`` and ``SafeMPC`` (MPC + HJI); ``switching`` holds
+``SwitchingController``.
 
 All share ``step(robot_state, humans, t) -> (np.array([delta, Fx]), StepInfo)`` with robot_state the
 global (x, y, psi, Ux, Uy, r), humans a sequence of global (x, y, psi, v) and t the absolute time [s].
@@ -18,63 +19,18 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
 
-from ..reachability.game import optimal_robot_input
-from ..reachability.relative_dynamics import relative_state
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
+from .inputs import as_humans, as_robot, avoidance_input, critical, evaluate_humans
 from .qp import TrackingQP
 from .safety import capped_rows_kernel, worst_case_rows_kernel
 from .settings import MPCSettings, node_times
+from .step_info import StepInfo
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
-
-@dataclass(frozen=True)
-class StepInfo:
-    """What one controller step did (times in s)."""
-
-    mode: str
-    """"mpc" (QP solution), "hold" (fault: previous control kept), "fallback-brake", "fallback-avoid",
-    "avoid" (switching controller's optimal avoidance input)."""
-    status: str
-    """OSQP status ("not solved" if the QP was skipped)."""
-    iterations: int
-    values: np.ndarray
-    """V(x_rel) per human (NaN without a value function; +inf outside the grid with the "inf" policy)."""
-    in_grid: np.ndarray
-    """Per human: inside the value function's grid (False without a value function)."""
-    constrained: np.ndarray
-    """Per human: HJI rows were added this step."""
-    n_constraint_rows: int
-    hji_slack: np.ndarray
-    """Per human: largest sigma_HJI of its rows (0 if unconstrained)."""
-    hji_shortfall: np.ndarray
-    """Per human: how far -b exceeded the best M u_j the actuators can reach (the row was capped there)."""
-    env_slack: float
-    """Largest envelope slack over the horizon."""
-    failures: int
-    """Consecutive faults up to and including this step."""
-    failure_count: int
-    fallback_count: int
-    """Steps so far that applied a fallback."""
-    reference_extended: bool
-    """The horizon ran past the end (or start) of the nominal trajectory (held last sample)."""
-    tracking_errors: tuple
-    """(ds [m], e [m], dpsi [rad]) at this step."""
-    linearise_time: float
-    safety_time: float
-    update_time: float
-    solve_time: float
-    total_time: float
-
-    @property
-    def out_of_grid(self) -> np.ndarray:
-        """Per human: outside the value function's grid (so never constrained)."""
-        return ~self.in_grid
-
 
 @njit(cache=True)
 def shift_kernel(tau_prev, q_prev, u_prev, tau, qbar, ubar):
@@ -96,68 +52,6 @@ def shift_kernel(tau_prev, q_prev, u_prev, tau, qbar, ubar):
             qbar[k, c] = q_prev[i0, c] + w * (q_prev[i1, c] - q_prev[i0, c])
         for c in range(2):
             ubar[k, c] = u_prev[i0, c] + w * (u_prev[i1, c] - u_prev[i0, c])
-
-
-def _as_robot(robot_state) -> np.ndarray:
-    try:
-        x = np.asarray(robot_state, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"robot_state must be numeric (x, y, psi, Ux, Uy, r), got {robot_state!r}") from exc
-    if x.size != 6:
-        raise ValueError(f"robot_state must have 6 entries (x, y, psi, Ux, Uy, r), got {x.size}")
-    if not np.isfinite(x).all():
-        raise ValueError(f"robot_state must be finite, got {x.tolist()}")
-    if x[3] <= 0:
-        raise ValueError(f"robot_state Ux must be > 0 m/s (the bicycle model divides by it), got {x[3]!r}")
-    return x
-
-
-def _as_humans(humans) -> np.ndarray:
-    try:
-        h = np.asarray(humans if humans is not None else [], dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"humans must be a sequence of (x, y, psi, v), got {humans!r}") from exc
-    if h.size == 0:
-        return np.zeros((0, 4))
-    if h.ndim == 1:
-        h = h[None, :]
-    if h.ndim != 2 or h.shape[1] != 4:
-        raise ValueError(f"humans must have shape (k, 4) of (x, y, psi, v), got {h.shape}")
-    if not np.isfinite(h).all():
-        bad = int(np.flatnonzero(~np.isfinite(h).all(axis=1))[0])
-        raise ValueError(f"human {bad} state must be finite, got {h[bad].tolist()}")
-    return h
-
-
-def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
-    """(x_rel (k, 7), query) of every human against the robot; (None, None) without a value function or humans."""
-    if value_function is None or humans.shape[0] == 0:
-        return None, None
-    x_rel = relative_state(robot, humans)
-    return x_rel, value_function.evaluate(x_rel)
-
-
-def _critical(query, eps: float) -> bool:
-    """Some human inside the grid has V <= eps."""
-    if query is None:
-        return False
-    values = np.asarray(query.value, dtype=float)
-    ok = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values)
-    return bool(ok.any() and values[ok].min() <= eps)
-
-
-def avoidance_input(value_function, x_rel, query) -> np.ndarray | None:
-    """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the in-grid human of least V
-    (``reachability.game.optimal_robot_input`` with the value function's model), or None if there is none."""
-    if query is None:
-        return None
-    finite = np.asarray(query.in_grid, dtype=bool) & np.isfinite(query.value)
-    if not finite.any():
-        return None
-    i = int(np.flatnonzero(finite)[np.argmin(np.asarray(query.value)[finite])])
-    vf = value_function
-    return optimal_robot_input(query.gradient[i], x_rel[i], vf.params, vf.human_limits,
-                               vf.steer_terms).reshape(2)
 
 
 class TrackingMPC:
@@ -252,22 +146,41 @@ class TrackingMPC:
     def step(self, robot_state, humans=(), t: float = 0.0):
         """One control period: returns (np.array([delta [rad], Fx [N]]), StepInfo)."""
         t_start = time.perf_counter()
-        robot = _as_robot(robot_state)
-        hum = _as_humans(humans)
+        robot = as_robot(robot_state)
+        hum = as_humans(humans)
         if not math.isfinite(t):
             raise ValueError(f"t must be a finite time in s, got {t!r}")
+        tau, extended, errors, q_now, u_prev = self._linearisation_point(robot, float(t))
+        t_lin = time.perf_counter()
+        x_rel, query = evaluate_humans(self.value_function, robot, hum)
+        constrained = self._safety_rows(x_rel, query, u_prev)
+        t_safe = time.perf_counter()
+        sol, status, iters, t_asm, t_upd = self._solve(tau, q_now, u_prev, constrained)
+        t_solve = time.perf_counter()
+        ok = sol is not None and sol.ok
+        u_cmd, mode = self._command(sol if ok else None, tau, u_prev, status, x_rel, query, t)
+        u_out = self.actuate(u_cmd, robot[3])
+        self._u_applied = u_out
+        times = dict(linearise_time=(t_lin - t_start) + (t_asm - t_safe), safety_time=t_safe - t_lin,
+                     update_time=t_upd - t_asm, solve_time=t_solve - t_upd)
+        info = self._info(mode, status, iters, sol if ok else None, hum.shape[0], query, constrained, extended,
+                          errors, times, t_start)
+        return u_out.copy(), info
+
+    def _linearisation_point(self, robot: np.ndarray, t: float):
+        """Node times, the reference on them, the tracking errors and the linearisation (qbar, ubar): the
+        previous solution shifted to the new nodes, or the nominal steady state."""
         traj = self._traj
         if traj is None:
             raise ValueError("no reference trajectory: call set_reference(traj) first")
         s = self.settings
-        tau = node_times(float(t), s)
+        tau = node_times(t, s)
         extended = traj.sample_into(tau, self._ref)
-        ds, e, dpsi = traj.tracking_errors(robot[0], robot[1], robot[2], float(t))
+        ds, e, dpsi = traj.tracking_errors(robot[0], robot[1], robot[2], t)
         q_now = np.array([ds, robot[3], robot[4], robot[5], dpsi, e])
         ref = self._ref
         if self._u_applied is None:
             self._u_applied = self._steady_state(ref[0, I_V], ref[0, I_CURVATURE], ref[0, I_A])
-        u_prev = self._u_applied
         if self._prev is None:
             v = ref[:, I_V]
             self._qbar[:] = 0.0
@@ -278,70 +191,64 @@ class TrackingMPC:
             shift_kernel(*self._prev, tau, self._qbar, self._ubar)
         self._qbar[0] = q_now
         np.maximum(self._qbar[:, 1], s.ux_min, out=self._qbar[:, 1])
-        t_lin = time.perf_counter()
+        return tau, extended, (ds, e, dpsi), q_now, self._u_applied
 
-        x_rel, query = evaluate_humans(self.value_function, robot, hum)
-        constrained = self._safety_rows(x_rel, query, u_prev)
-        t_safe = time.perf_counter()
-
-        ok = self._qp.assemble(tau, ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower,
+    def _solve(self, tau, q_now, u_prev, constrained):
+        """Assemble, update and solve the QP: (solution or None, status, iterations, t_assembled, t_updated)."""
+        s = self.settings
+        ok = self._qp.assemble(tau, self._ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower,
                                s.w_prox_hji if constrained.any() else s.w_prox)
         t_asm = time.perf_counter()
-        status, iters, sol = "not solved", 0, None
-        if ok:
-            self._qp.push()
-            t_upd = time.perf_counter()
-            sol = self._qp.solve(self._qbar, self._ubar, reset_dual=self._reset_dual)
-            status, iters = sol.status, sol.iterations
-            ok = sol.ok
-        else:
-            t_upd = t_asm
-        t_solve = time.perf_counter()
+        if not ok:
+            return None, "not solved", 0, t_asm, t_asm
+        self._qp.push()
+        t_upd = time.perf_counter()
+        sol = self._qp.solve(self._qbar, self._ubar, reset_dual=self._reset_dual)
+        return sol, sol.status, sol.iterations, t_asm, t_upd
 
-        if ok:
+    def _command(self, sol, tau, u_prev, status, x_rel, query, t):
+        """(control, mode): the QP's first input, else the fault rule of the module docstring."""
+        s = self.settings
+        if sol is not None:
             self._failures = 0
             self._reset_dual = False
             self._prev = (tau, sol.q, sol.u)
-            u_cmd, mode = sol.u[0], "mpc"
+            return sol.u[0], "mpc"
+        self._failures += 1
+        self._failure_count += 1
+        self._reset_dual = True
+        self._prev = None  # relinearise about the nominal steady state next time
+        if self._failures < 2:
+            return u_prev, "hold"
+        avoid = avoidance_input(self.value_function, x_rel, query) if critical(query, s.eps) else None
+        if avoid is not None:
+            u_cmd, mode = avoid, "fallback-avoid"
         else:
-            self._failures += 1
-            self._failure_count += 1
-            self._reset_dual = True
-            self._prev = None  # relinearise about the nominal steady state next time
-            if self._failures >= 2:
-                avoid = avoidance_input(self.value_function, x_rel, query) if _critical(query, s.eps) else None
-                if avoid is not None:
-                    u_cmd, mode = avoid, "fallback-avoid"
-                else:
-                    u_cmd, mode = np.array([u_prev[0], s.brake_fx]), "fallback-brake"
-                self._fallback_count += 1
-                warnings.warn(f"{type(self).__name__}: {self._failures} consecutive QP failures (last status "
-                              f"{status!r}) at t={t:.3f} s; applying {mode}", RuntimeWarning, stacklevel=2)
-            else:
-                u_cmd, mode = u_prev, "hold"
-        u_out = self.actuate(u_cmd, robot[3])
-        self._u_applied = u_out
-        k = hum.shape[0]
+            u_cmd, mode = np.array([u_prev[0], s.brake_fx]), "fallback-brake"
+        self._fallback_count += 1
+        warnings.warn(f"{type(self).__name__}: {self._failures} consecutive QP failures (last status "
+                      f"{status!r}) at t={t:.3f} s; applying {mode}", RuntimeWarning, stacklevel=3)
+        return u_cmd, mode
+
+    def _info(self, mode, status, iters, sol, k, query, constrained, extended, errors, times, t_start) -> StepInfo:
+        s = self.settings
         if query is None:
             values, in_grid = np.full(k, np.nan), np.zeros(k, dtype=bool)
         else:
             values, in_grid = np.asarray(query.value, dtype=float), np.asarray(query.in_grid, dtype=bool)
         hji_slack = np.zeros(k)
-        if sol is not None and ok and constrained.any():
+        if sol is not None and constrained.any():
             per_slot = sol.hji_slack.max(axis=1)
             hji_slack[self._slot_humans] = per_slot[: self._slot_humans.size]
-        info = StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
+        return StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
                         constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
                         hji_slack=hji_slack,
                         hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k),
-                        env_slack=float(sol.env_slack.max()) if ok else float("nan"),
+                        env_slack=float(sol.env_slack.max()) if sol is not None else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
                         fallback_count=self._fallback_count, reference_extended=bool(extended),
-                        tracking_errors=(float(ds), float(e), float(dpsi)),
-                        linearise_time=(t_lin - t_start) + (t_asm - t_safe), safety_time=t_safe - t_lin,
-                        update_time=t_upd - t_asm, solve_time=t_solve - t_upd,
+                        tracking_errors=tuple(float(v) for v in errors), **times,
                         total_time=time.perf_counter() - t_start)
-        return u_out.copy(), info
 
 
 class SafeMPC(TrackingMPC):
@@ -408,37 +315,3 @@ class SafeMPC(TrackingMPC):
         return constrained
 
 
-class SwitchingController:
-    """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
-    argmax_uR min_uH grad V . f when min V <= eps (in grid).  The avoidance input is clipped to the
-    steering and force limits and, with ``slew_limit``, to the steering slew rate (False: applied as is,
-    as in the paper)."""
-
-    def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
-                 settings: MPCSettings = MPCSettings(), slew_limit: bool = True):
-        self.mpc = TrackingMPC(reference, params=params, settings=settings, value_function=value_function)
-        self.value_function = value_function
-        self.settings = settings
-        self.slew_limit = bool(slew_limit)
-
-    def set_reference(self, traj: NominalTrajectory) -> None:
-        self.mpc.set_reference(traj)
-
-    def reset(self, control=None) -> None:
-        self.mpc.reset(control)
-
-    def step(self, robot_state, humans=(), t: float = 0.0):
-        """As ``TrackingMPC.step``; ``info.mode == "avoid"`` when the avoidance input was applied."""
-        u_before = self.mpc.applied_control
-        u, info = self.mpc.step(robot_state, humans, t)
-        finite = info.in_grid & np.isfinite(info.values)
-        if not (finite.any() and info.values[finite].min() <= self.settings.eps):
-            return u, info
-        robot = _as_robot(robot_state)
-        x_rel, query = evaluate_humans(self.value_function, robot, _as_humans(humans))
-        avoid = avoidance_input(self.value_function, x_rel, query)
-        if u_before is not None and self.slew_limit:
-            self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
-        u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit)
-        self.mpc.set_applied_control(u)
-        return u, replace(info, mode="avoid")

@@ -1,0 +1,71 @@
+"""The controllers' inputs checked (robot state, human states), the humans evaluated against the value
+function, and the optimal avoidance input (``reachability.game.optimal_robot_input``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..reachability.game import optimal_robot_input
+from ..reachability.relative_dynamics import relative_state
+
+
+def as_robot(robot_state) -> np.ndarray:
+    try:
+        x = np.asarray(robot_state, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"robot_state must be numeric (x, y, psi, Ux, Uy, r), got {robot_state!r}") from exc
+    if x.size != 6:
+        raise ValueError(f"robot_state must have 6 entries (x, y, psi, Ux, Uy, r), got {x.size}")
+    if not np.isfinite(x).all():
+        raise ValueError(f"robot_state must be finite, got {x.tolist()}")
+    if x[3] <= 0:
+        raise ValueError(f"robot_state Ux must be > 0 m/s (the bicycle model divides by it), got {x[3]!r}")
+    return x
+
+
+def as_humans(humans) -> np.ndarray:
+    try:
+        h = np.asarray(humans if humans is not None else [], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"humans must be a sequence of (x, y, psi, v), got {humans!r}") from exc
+    if h.size == 0:
+        return np.zeros((0, 4))
+    if h.ndim == 1:
+        h = h[None, :]
+    if h.ndim != 2 or h.shape[1] != 4:
+        raise ValueError(f"humans must have shape (k, 4) of (x, y, psi, v), got {h.shape}")
+    if not np.isfinite(h).all():
+        bad = int(np.flatnonzero(~np.isfinite(h).all(axis=1))[0])
+        raise ValueError(f"human {bad} state must be finite, got {h[bad].tolist()}")
+    return h
+
+
+def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
+    """(x_rel (k, 7), query) of every human against the robot; (None, None) without a value function or humans."""
+    if value_function is None or humans.shape[0] == 0:
+        return None, None
+    x_rel = relative_state(robot, humans)
+    return x_rel, value_function.evaluate(x_rel)
+
+
+def critical(query, eps: float) -> bool:
+    """Some human inside the grid has V <= eps."""
+    if query is None:
+        return False
+    values = np.asarray(query.value, dtype=float)
+    ok = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values)
+    return bool(ok.any() and values[ok].min() <= eps)
+
+
+def avoidance_input(value_function, x_rel, query) -> np.ndarray | None:
+    """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the in-grid human of least V
+    (``reachability.game.optimal_robot_input`` with the value function's model), or None if there is none."""
+    if query is None:
+        return None
+    finite = np.asarray(query.in_grid, dtype=bool) & np.isfinite(query.value)
+    if not finite.any():
+        return None
+    i = int(np.flatnonzero(finite)[np.argmin(np.asarray(query.value)[finite])])
+    vf = value_function
+    return optimal_robot_input(query.gradient[i], x_rel[i], vf.params, vf.human_limits,
+                               vf.steer_terms).reshape(2)

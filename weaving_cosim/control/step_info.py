@@ -1,0 +1,51 @@
+"""``StepInfo``: what one controller step did (the controllers' ``step`` returns it beside the control)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one controller step did (times in s)."""
+
+    mode: str
+    """"mpc" (QP solution), "hold" (fault: previous control kept), "fallback-brake", "fallback-avoid",
+    "avoid" (switching controller's optimal avoidance input)."""
+    status: str
+    """OSQP status ("not solved" if the QP was skipped)."""
+    iterations: int
+    values: np.ndarray
+    """V(x_rel) per human (NaN without a value function; +inf outside the grid with the "inf" policy)."""
+    in_grid: np.ndarray
+    """Per human: inside the value function's grid (False without a value function)."""
+    constrained: np.ndarray
+    """Per human: HJI rows were added this step."""
+    n_constraint_rows: int
+    hji_slack: np.ndarray
+    """Per human: largest sigma_HJI of its rows (0 if unconstrained)."""
+    hji_shortfall: np.ndarray
+    """Per human: how far -b exceeded the best M u_j the actuators can reach (the row was capped there)."""
+    env_slack: float
+    """Largest envelope slack over the horizon."""
+    failures: int
+    """Consecutive faults up to and including this step."""
+    failure_count: int
+    fallback_count: int
+    """Steps so far that applied a fallback."""
+    reference_extended: bool
+    """The horizon ran past the end (or start) of the nominal trajectory (held last sample)."""
+    tracking_errors: tuple
+    """(ds [m], e [m], dpsi [rad]) at this step."""
+    linearise_time: float
+    safety_time: float
+    update_time: float
+    solve_time: float
+    total_time: float
+
+    @property
+    def out_of_grid(self) -> np.ndarray:
+        """Per human: outside the value function's grid (so never constrained)."""
+        return ~self.in_grid
