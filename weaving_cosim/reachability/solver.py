@@ -229,13 +229,8 @@ def boundary_codes(grid: Grid, boundary) -> np.ndarray:
     return np.asarray(codes, dtype=np.int64)
 
 
-def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverSettings(),
-          boundary="extrapolate", reflection: Reflection | None = None, progress: bool = False,
-          callback: Callable[[float, np.ndarray], Any] | None = None) -> SolveResult:
-    """Solve dV/dtau = H(x, grad V) from V0 to convergence or ``settings.horizon`` (see the module doc).
-
-    ``reflection``: the grid is the half of a mirror-symmetric problem and the lower face of
-    ``reflection.axis`` is the mirror plane (``schemes.Reflection``; the dynamics must be symmetric)."""
+def _checked_inputs(grid, v0, settings, boundary, reflection):
+    """(v0 as an array, boundary codes) after checking the inputs of ``solve``."""
     if not isinstance(grid, Grid):
         raise ValueError(f"grid must be a Grid, got {type(grid).__name__}")
     if not isinstance(settings, SolverSettings):
@@ -252,6 +247,28 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
         if not isinstance(reflection, Reflection):
             raise ValueError(f"reflection must be a Reflection, got {type(reflection).__name__}")
         reflection.check(grid)
+    return v0, bc
+
+
+def _margins(grid, settings, reflection):
+    """Nodes left out of the convergence check at the low and high face of each axis."""
+    margin_hi = np.array([0 if p else settings.ignore_boundary for p in grid.periodic], dtype=np.int64)
+    margin_lo = margin_hi.copy()
+    if reflection is not None:
+        margin_lo[reflection.axis] = 0  # the mirror plane is inside the problem
+    if np.any(np.asarray(grid.shape, dtype=np.int64) <= margin_lo + margin_hi):
+        raise ValueError(f"ignore_boundary={settings.ignore_boundary} leaves no interior nodes on grid {grid.shape}")
+    return margin_lo, margin_hi
+
+
+def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverSettings(),
+          boundary="extrapolate", reflection: Reflection | None = None, progress: bool = False,
+          callback: Callable[[float, np.ndarray], Any] | None = None) -> SolveResult:
+    """Solve dV/dtau = H(x, grad V) from V0 to convergence or ``settings.horizon`` (see the module doc).
+
+    ``reflection``: the grid is the half of a mirror-symmetric problem and the lower face of
+    ``reflection.axis`` is the mirror plane (``schemes.Reflection``; the dynamics must be symmetric)."""
+    v0, bc = _checked_inputs(grid, v0, settings, boundary, reflection)
     shape = np.asarray(grid.shape, dtype=np.int64)
     spacing, lo, strides = grid.spacing, np.asarray(grid.lo), grid.strides
     alpha_global, rate = _alpha_max(grid, dynamics)
@@ -260,12 +277,7 @@ def solve(grid: Grid, dynamics: Dynamics, v0, settings: SolverSettings = SolverS
     dt = settings.cfl / rate
     n_steps = int(math.ceil(settings.horizon / dt - 1e-9))
     dt = settings.horizon / n_steps
-    margin_hi = np.array([0 if p else settings.ignore_boundary for p in grid.periodic], dtype=np.int64)
-    margin_lo = margin_hi.copy()
-    if reflection is not None:
-        margin_lo[reflection.axis] = 0  # the mirror plane is inside the problem
-    if np.any(shape <= margin_lo + margin_hi):
-        raise ValueError(f"ignore_boundary={settings.ignore_boundary} leaves no interior nodes on grid {grid.shape}")
+    margin_lo, margin_hi = _margins(grid, settings, reflection)
 
     v_terminal = np.ascontiguousarray(v0, dtype=np.float32).reshape(-1)
     v = v_terminal.copy()
