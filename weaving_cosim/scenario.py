@@ -5,7 +5,9 @@ and an array of tables ``humans``); ``Scenario.to_dict()`` returns it with every
 ``scenario_from_dict(s.to_dict(), s.source) == s``.  Batch sweeps override dotted keys (``robot.speed``,
 ``humans.0.params.drift_time``) of that dict before validation.  Every validation error names the source
 file, the dotted key and what was expected.  Checks that need the built network (edges, lanes, a start on
-the road) are done by ``weaving_cosim.cosim`` before SUMO starts.
+the road, start poses that overlap, a careless ``target_lane`` on the road) are done by
+``weaving_cosim.cosim.setup`` before SUMO starts.  The scenario seed seeds SUMO, the perception noise and
+the planner (``PlannerSettings.seed``); the duration is at least one SUMO step.
 
 Example::
 
@@ -21,14 +23,19 @@ Example::
     position = 250.0               # m along the lane, of the car's centre
     speed = 8.0                    # m/s
     goal_lane = 1                  # lane index on the weaving edge (0 = rightmost)
-    controller = "safe"            # tracking | safe | switching
+    controller = "safe"            # tracking | safe | switching (registry: cosim.components.CONTROLLERS)
+    [robot.planner]                # or planner = "fixed" | "interaction" (the default: "fixed")
+    kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
+    n_samples = 16
+    [robot.mpc]                    # any MPCSettings field but period (= control_dt) and eps
+    w_hji = 500.0
     [[humans]]
-    id = "human"
+    id = "human"                   # no '_', not a word the run log reserves (runlog.schema)
     edge = "in_left"
     lane = 0
     position = 250.0
     speed = 8.0
-    behaviour = "careless"         # sumo | careless | aggressive | adversarial
+    behaviour = "careless"         # sumo | careless | aggressive | adversarial (registry: cosim.humans)
     params = { drift_time = 3.0, lateral_speed = 1.0 }
 """
 
