@@ -2,8 +2,8 @@
 adversarial human's policy.
 
 Each is built (or its absence reported) before SUMO starts, with an error naming the scenario file and key.
-A controller is one class in ``CONTROLLERS`` (``@controller``) declaring its ``name``, whether it
-``needs_value_function`` and ``build(value_function, settings)``; its parameters are the ``MPCSettings``
+A controller is one class in ``CONTROLLERS`` (``@controller``, a ``Controller``) declaring its ``name``,
+whether it ``needs_value_function`` and the control class it builds; its parameters are the ``MPCSettings``
 fields, set by the scenario's ``[robot.mpc]`` table (``scenario``).
 """
 
@@ -22,46 +22,41 @@ controller = registrar(CONTROLLERS)
 """Class decorator: register a controller class under its ``name``."""
 
 
-@controller
-class Tracking:
-    """Tracking-only MPC (``control.TrackingMPC``); it still monitors V when a value function is given."""
+class Controller:
+    """A registry entry: ``name``, ``needs_value_function`` and ``target``, the class of ``weaving_cosim.control``
+    built as ``target(value_function, settings=...)`` (or ``target(settings=..., value_function=...)`` when
+    the value function is optional)."""
 
-    name: ClassVar[str] = "tracking"
-    needs_value_function: ClassVar[bool] = False
+    name: ClassVar[str]
+    needs_value_function: ClassVar[bool]
+    target: ClassVar[str]
 
-    @staticmethod
-    def build(value_function, settings):
-        from ..control import TrackingMPC
+    @classmethod
+    def build(cls, value_function, settings):
+        from .. import control
 
-        return TrackingMPC(settings=settings, value_function=value_function)
-
-
-@controller
-class Safe:
-    """MPC with the linearised HJI constraint (``control.SafeMPC``)."""
-
-    name: ClassVar[str] = "safe"
-    needs_value_function: ClassVar[bool] = True
-
-    @staticmethod
-    def build(value_function, settings):
-        from ..control import SafeMPC
-
-        return SafeMPC(value_function, settings=settings)
+        target = getattr(control, cls.target)
+        if cls.needs_value_function:
+            return target(value_function, settings=settings)
+        return target(settings=settings, value_function=value_function)
 
 
 @controller
-class Switching:
-    """Tracking MPC switching to the optimal avoidance input (``control.SwitchingController``)."""
+class Tracking(Controller):
+    """Tracking-only MPC; it still monitors V when a value function is given."""
+    name, needs_value_function, target = "tracking", False, "TrackingMPC"
 
-    name: ClassVar[str] = "switching"
-    needs_value_function: ClassVar[bool] = True
 
-    @staticmethod
-    def build(value_function, settings):
-        from ..control import SwitchingController
+@controller
+class Safe(Controller):
+    """MPC with the linearised HJI constraint."""
+    name, needs_value_function, target = "safe", True, "SafeMPC"
 
-        return SwitchingController(value_function, settings=settings)
+
+@controller
+class Switching(Controller):
+    """Tracking MPC switching to the optimal avoidance input."""
+    name, needs_value_function, target = "switching", True, "SwitchingController"
 
 
 def resolve_path(scenario, path: str) -> Path:
