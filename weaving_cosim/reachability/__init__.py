@@ -1,4 +1,10 @@
-"""Hamilton-Jacobi-Isaacs reachability for the robot/human relative dynamics."""
+"""Hamilton-Jacobi-Isaacs reachability for the robot/human relative dynamics.
+
+Relative dynamics and terminal value, the grid, level-set solver and schemes, the vehicle game (``game``,
+``vehicle_game``), the cached build (``build``, ``cache_file``) and the value function (``value_function``:
+``ValueFunction``, ``ValueQuery`` and the ``ValueFunctionLike`` protocol the controllers type against);
+``analytic`` holds the ``AnalyticValueFunction`` stand-in and ``systems`` the solver's test systems.
+"""
 
 from .build import PRESETS, build_value_function, cache_path, load_value_function, vehicle_grid
 from .game import GameSolution, hamiltonian, optimal_robot_input, solve_game, worst_case_human_input
@@ -7,11 +13,11 @@ from .relative_dynamics import (human_state, relative_dynamics, relative_dynamic
                                 terminal_value)
 from .solver import Dynamics, SolveResult, SolverSettings, solve
 from .symmetry import asymmetry
-from .value_function import ValueFunction, ValueQuery
+from .value_function import ValueFunction, ValueFunctionLike, ValueQuery
 from .vehicle_game import VehicleGame
 
 __all__ = ["relative_dynamics", "relative_dynamics_scalar", "relative_state", "human_state", "terminal_value",
-           "Grid", "ValueFunction", "ValueQuery", "GameSolution", "solve_game", "worst_case_human_input",
+           "Grid", "ValueFunction", "ValueFunctionLike", "ValueQuery", "GameSolution", "solve_game", "worst_case_human_input",
            "optimal_robot_input", "hamiltonian", "SolverSettings", "SolveResult", "Dynamics", "solve",
            "VehicleGame", "PRESETS", "vehicle_grid", "build_value_function", "load_value_function", "cache_path",
            "asymmetry"]

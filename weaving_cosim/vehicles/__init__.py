@@ -1,4 +1,6 @@
-"""Vehicle models: parameters, Fiala tires, bicycle (global and path frames), human unicycle, RK4."""
+"""Vehicle models: parameters and actuator limits (``params``), Fiala tires, bicycle (global and path frames;
+the front slip once, ``bicycle.front_slip_tan``), human unicycle, RK4 (``integrate``) and the compiled
+one-step RK4 of the bicycle and unicycle used by the co-simulation (``compiled``)."""
 
 from .bicycle import Bicycle, PathBicycle
 from .integrate import rk4, simulate
