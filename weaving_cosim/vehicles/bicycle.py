@@ -31,16 +31,18 @@ PATH_STATE = ("ds", "ux", "uy", "r", "dpsi", "e")
 CONTROL = ("delta", "fx")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def front_slip_terms(ux, uy, r, delta, a):
     """(z, tan delta, num, den) of tan(alpha_f) = num / den = (z - tan delta) / (1 + z tan delta),
-    z = (Uy + a r) / Ux: the front slip alpha_f = atan(z) - delta without an atan/tan pair."""
+    z = (Uy + a r) / Ux: the front slip alpha_f = atan(z) - delta without an atan/tan pair.  Inlined into
+    its callers (numba IR), so each compiles it as its own code: results bit-identical to the expression
+    written out in place."""
     z = (uy + a * r) / ux
     tan_delta = math.tan(delta)
     return z, tan_delta, z - tan_delta, 1.0 + z * tan_delta
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def front_slip_tan(ux, uy, r, delta, p):
     """tan(alpha_f); +-inf for |alpha_f| >= pi/2 (denominator <= 0), which saturates the tire."""
     _, _, num, den = front_slip_terms(ux, uy, r, delta, p[P_A])
