@@ -42,11 +42,6 @@ def test_adding_a_behaviour_is_one_class(monkeypatch):
         def control(self, t, human, robot, road, memory):
             return 0.0, -self.decel
 
-    import weaving_cosim.scenario as scenario_module
-
-    monkeypatch.setitem(scenario_module.HUMAN_SCHEMA, "behaviour",
-                        type(scenario_module.HUMAN_SCHEMA["behaviour"])("sumo", tuple(humans.BEHAVIOURS)))
-    monkeypatch.setattr(scenario_module, "BEHAVIOUR_PARAMS", {n: c.params for n, c in humans.BEHAVIOURS.items()})
     d = copy.deepcopy(BASE)
     d["humans"][0].update(behaviour="brake", params={"decel": 3.0})
     s = scenario_from_dict(d, "reg.toml")

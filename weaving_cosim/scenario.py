@@ -74,7 +74,7 @@ SCHEMA: dict[str, Any] = {
         "position": Num(REQUIRED, 0.0, 1e5, "m"),
         "speed": Num(REQUIRED, 1.0, 15.0, "m/s"),
         "goal_lane": Num(REQUIRED, 0, 16, integer=True),
-        "controller": Str("safe", tuple(CONTROLLERS)),
+        "controller": Str("safe", CONTROLLERS),
         "control_dt": Num(0.01, 0.001, 0.1, "s"),
         "reference_speed": Num(0.0, 0.0, 15.0, "m/s (0: the start speed)"),
         "lane_change_start": Num(20.0, 0.0, 1e4, "m after the weave start"),
@@ -96,12 +96,13 @@ HUMAN_SCHEMA: dict[str, Any] = {
     "lane": Num(REQUIRED, 0, 16, integer=True),
     "position": Num(REQUIRED, 0.0, 1e5, "m"),
     "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
-    "behaviour": Str("sumo", tuple(BEHAVIOURS)),
+    "behaviour": Str("sumo", BEHAVIOURS),
     "route": StrList(),
 }
 
 BEHAVIOUR_PARAMS: dict[str, dict[str, Any]] = {name: cls.params for name, cls in BEHAVIOURS.items()}
-"""Per-behaviour ``humans.N.params`` keys (see ``weaving_cosim.cosim.humans`` for their meaning)."""
+"""Per-behaviour ``humans.N.params`` specs (a snapshot for ``batch.sweep``; validation reads the registry,
+whose choices the ``controller`` and ``behaviour`` specs hold live)."""
 
 
 @dataclass(frozen=True)
@@ -205,7 +206,7 @@ def _parse_human(d: Any, source: str, index: int) -> HumanConfig:
     if not isinstance(d, dict):
         raise ValueError(f"{source}: key 'humans.{index}' must be a table, got {d!r}")
     base = parse_table({k: v for k, v in d.items() if k != "params"}, HUMAN_SCHEMA, source, prefix)
-    params = parse_table(d.get("params", {}), BEHAVIOUR_PARAMS[base["behaviour"]], source, prefix + "params.")
+    params = parse_table(d.get("params", {}), BEHAVIOURS[base["behaviour"]].params, source, prefix + "params.")
     return HumanConfig(**base, params=tuple(sorted(params.items())))
 
 

@@ -37,6 +37,8 @@ class Num:
 
 
 class Str:
+    """A string, one of ``choices`` if given (any container: a registry dict is read live)."""
+
     def __init__(self, default, choices=None):
         self.default, self.choices = default, choices
 
