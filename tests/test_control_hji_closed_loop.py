@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, SwitchingController, simulate_closed_loop
-from weaving_cosim.control.mpc import avoidance_input
+from weaving_cosim.control import avoidance_input
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability import relative_state, terminal_value, worst_case_human_input
 

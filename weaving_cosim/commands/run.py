@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..cache_dir import add_cache_dir_argument, with_cache_dir
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a SUMO co-simulation scenario (TOML)",
@@ -18,9 +20,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="write log.parquet and summary.json into this folder")
     p.add_argument("--duration", type=float, default=None, help="override duration [s]")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_cache_dir_argument(p)
     p.set_defaults(func=run)
 
 
+@with_cache_dir
 def run(args: argparse.Namespace) -> int:
     from ..cosim import run_scenario
     from ..cosim.loop import write_outputs

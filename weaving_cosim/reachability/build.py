@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cache_dir import cache_dir as resolve_cache_dir
 from .cache_file import VERSION, write_value_file
 from .grid import Grid
 from .solver import SolverSettings, solve
@@ -53,7 +54,7 @@ PRESETS = {
     "coarse": Preset(vehicle_grid((9, 9, 7, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
                      "354,375 nodes, ENO2/RK2 to 2 s: the test suite's grid (under a minute)"),
     "medium": Preset(vehicle_grid((13, 13, 9, 7, 5, 7, 5)), SolverSettings(horizon=3.0, tol=1e-3),
-                     "1,863,225 nodes, ENO2/RK2 to 3 s (a reference grid of stack-facts.md)"),
+                     "1,863,225 nodes, ENO2/RK2 to 3 s (a coarse reference grid; the paper's is 13x13x9x9x9x9x9)"),
     "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
                     "9,979,281 nodes (the paper's grid), ENO2/RK2 to convergence or 5 s (the paper: 3 to 5 s)"),
 }
@@ -106,9 +107,10 @@ def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
 
 
 def cache_path(preset_or_grid="paper", game: VehicleGame = VehicleGame(), settings: SolverSettings | None = None,
-               cache_dir="hji_cache") -> Path:
+               cache_dir=None) -> Path:
+    """The cache file of these inputs in ``cache_dir`` (None: the folder of ``weaving_cosim.cache_dir``)."""
     name, grid, settings = resolve(preset_or_grid, settings)
-    return Path(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
+    return resolve_cache_dir(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
 
 
 def check_cached(path: Path, grid: Grid) -> Path:
@@ -123,7 +125,7 @@ def check_cached(path: Path, grid: Grid) -> Path:
 
 
 def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
-                         settings: SolverSettings | None = None, cache_dir="hji_cache", progress: bool = True,
+                         settings: SolverSettings | None = None, cache_dir=None, progress: bool = True,
                          force: bool = False) -> Path:
     """Path of the cached value function for these inputs, solving and writing it first if needed.
 
@@ -155,7 +157,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
 
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
-                        settings: SolverSettings | None = None, cache_dir="hji_cache", out_of_grid: str = "inf",
+                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "inf",
                         progress: bool = True) -> ValueFunction:
     """``ValueFunction.load(build_value_function(...))``, checked against ``game``'s model."""
     path = build_value_function(preset_or_grid, game, settings, cache_dir, progress)

@@ -1,6 +1,6 @@
 """Vehicle parameters (SI units) and their packed form for compiled kernels.
 
-Figures for the X1 research car are those of section 1 of ``stack-facts.md`` (Leung et al.;
+Figures for the X1 research car are those of Leung et al. (section IV-A, "Experimental Vehicle Platform";
 Brown, Funke et al. 2017).
 """
 
@@ -87,6 +87,23 @@ class VehicleParams:
     def kappa_max(self) -> float:
         """Largest path curvature at the steering limit, tan(delta_max) / L [1/m]."""
         return math.tan(self.delta_max) / self.wheelbase
+
+    def fx_upper(self, ux: float) -> float:
+        """Largest longitudinal force at forward speed ``ux`` [m/s]: min(fx_max, p_max / Ux) [N]."""
+        return min(self.fx_max, self.p_max / ux)
+
+    def clip_steering(self, delta: float) -> float:
+        """|delta| <= delta_max [rad]."""
+        return min(max(delta, -self.delta_max), self.delta_max)
+
+    def slew_steering(self, delta: float, previous: float, dt: float) -> float:
+        """``delta`` within delta_rate_max * ``dt`` [s] of the ``previous`` steering [rad]."""
+        step = self.delta_rate_max * dt
+        return min(max(delta, previous - step), previous + step)
+
+    def clip_input(self, delta: float, fx: float, ux: float) -> tuple[float, float]:
+        """Actuator limits: |delta| <= delta_max, fx_min <= Fx <= ``fx_upper(ux)``."""
+        return self.clip_steering(delta), min(max(fx, self.fx_min), self.fx_upper(ux))
 
     def understeer_gradient(self) -> float:
         """K = (m / L) (b / C_af - a / C_ar) [rad/(m/s^2)]; r_ss = Ux delta / (L + K Ux^2)."""
