@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 import pandas as pd
+from highway_env.utils import class_from_path
+from highway_env.vehicle.kinematics import Vehicle
 
 from ..control import MPCSettings, SafeMPC
 from ..runlog.summary import intervention
@@ -56,8 +58,9 @@ class ShieldSettings:
 
 def size_margin(vehicles, frame_dt: float, speeds: tuple[float, float]) -> float:
     """Extra clearance [m] so that V >= eps means no highway-env crash: the largest growth
-    hypot((L - L_X1) / 2, (W - W_X1) / 2) of another vehicle's box over the X1 box, plus the closing
-    distance (hi - lo) frame_dt of highway-env's one-frame look-ahead collision test."""
+    hypot((L - L_X1) / 2, (W - W_X1) / 2) of another vehicle's box over the X1 box (``vehicles``: the
+    vehicles or vehicle classes that may share the road), plus the closing distance (hi - lo) frame_dt of
+    highway-env's one-frame look-ahead collision test."""
     growth = [math.hypot(max(v.LENGTH - X1.length, 0.0) / 2, max(v.WIDTH - X1.width, 0.0) / 2) for v in vehicles]
     return max(growth, default=0.0) + (speeds[1] - speeds[0]) * frame_dt
 
@@ -79,6 +82,7 @@ class SafetyShield(gym.Wrapper):
         frame_dt = 1.0 / base.config["simulation_frequency"]
         n_sub = max(1, int(round(frame_dt / self.settings.period)))
         others = [v for v in base.road.vehicles if v is not base.vehicle]
+        others += [Vehicle, class_from_path(base.config["other_vehicles_type"])]  # vehicles added later
         eps = self.settings.eps + size_margin(others, frame_dt, self.speeds)
         mpc = SafeMPC(self.value_function, settings=MPCSettings(period=frame_dt / n_sub, eps=eps,
                                                                 ux_min=self.speeds[0], ux_max=self.speeds[1]))

@@ -1,0 +1,107 @@
+"""A random-action agent on highway-env with and without ``SafetyShield``: collisions per episode.
+
+    SDL_VIDEODRIVER=dummy .venv/bin/python benchmarks/bench_shield.py [--episodes 20]
+        [--value-function analytic|coarse|PATH] [--action discrete|continuous] [--vehicles 25]
+        [--density 1.5] [--json FILE]
+
+Environment ``weaving-cosim/slow-highway-v0`` (highway-v0 with 3 lanes, here 25 IDM/MOBIL vehicles at
+``vehicles_density`` 1.5 (at 2 the traffic runs into an idle ego in most episodes), traffic speed limit 12 m/s, ego at 8 m/s, 20 s episodes, 2 Hz decisions).  Episode i resets with seed i and the
+agent draws its actions from ``action_space`` seeded with i, so both arms see the same scenes and the same
+action sequence until their trajectories part.  An episode ends at the env's first crash (highway-env's
+``crashed``) or after 20 s.  With the shield, an episode "stayed on the grid" when no pair was unjudged
+(``info['shield_unjudged']``: relative position inside the value function's box, another coordinate
+outside it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import time
+import warnings
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+
+def value_function(name: str):
+    if name == "analytic":
+        from weaving_cosim.reachability.analytic import AnalyticValueFunction
+
+        return AnalyticValueFunction()
+    if name in ("coarse", "medium", "paper"):
+        from weaving_cosim.reachability import load_value_function
+
+        return load_value_function(name, cache_dir="hji_cache", progress=False)
+    from weaving_cosim.reachability.value_function import ValueFunction
+
+    return ValueFunction.load(name)
+
+
+def episode(env, seed: int, shielded: bool) -> dict:
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    steps, v_min, intervened, unjudged = 0, math.inf, 0, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        steps += 1
+        if shielded:
+            v = info["shield_V"]
+            v_min = min(v_min, v) if not math.isnan(v) else v_min
+            intervened += int(info["shield_intervened"])
+            unjudged += info["shield_unjudged"]
+        if terminated or truncated:
+            return {"seed": seed, "crashed": bool(info["crashed"]), "steps": steps, "min_V": v_min,
+                    "intervened_steps": intervened, "unjudged": unjudged, "time": env.unwrapped.time}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--value-function", default="analytic")
+    ap.add_argument("--action", choices=("discrete", "continuous"), default="discrete")
+    ap.add_argument("--vehicles", type=int, default=25)
+    ap.add_argument("--density", type=float, default=1.5)
+    ap.add_argument("--json", default=None, help="write the per-episode results here")
+    args = ap.parse_args()
+
+    import gymnasium as gym
+
+    import weaving_cosim.shield as shield
+
+    config = {"vehicles_count": args.vehicles, "vehicles_density": args.density}
+    if args.action == "continuous":
+        config["action"] = {"type": "ContinuousAction", "speed_range": [1.0, 12.0]}
+    vf = value_function(args.value_function)
+    results = {}
+    for arm in ("no shield", "shield"):
+        env = gym.make(shield.ENV_ID, config=config)
+        if arm == "shield":
+            env = shield.SafetyShield(env, vf)
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            results[arm] = [episode(env, i, arm == "shield") for i in range(args.episodes)]
+        wall = time.perf_counter() - t0
+        eps = results[arm]
+        crashes = sum(e["crashed"] for e in eps)
+        line = (f"{arm:>9}: {crashes} collisions in {len(eps)} episodes ({crashes / len(eps):.2f} per episode), "
+                f"{statistics.median(e['time'] for e in eps):.1f} s median episode, wall {wall:.0f} s")
+        if arm == "shield":
+            on_grid = [e for e in eps if e["unjudged"] == 0]
+            line += (f"; {len(on_grid)} episodes stayed on the grid, "
+                     f"{sum(e['crashed'] for e in on_grid)} collisions in them; "
+                     f"min V {min(e['min_V'] for e in eps):.3f} m; intervened on "
+                     f"{sum(e['intervened_steps'] for e in eps)} of {sum(e['steps'] for e in eps)} decision steps")
+        print(line, flush=True)
+    if args.json:
+        from weaving_cosim.atomic import atomic_write_json
+
+        atomic_write_json(args.json, {"value_function": args.value_function, "action": args.action,
+                                      "episodes": results})
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,118 @@
+"""``SafetyShield`` on highway-env: support checks (version, environment id, action type, speeds against the
+value function's range), the info it adds, and the careless-human cut-in: a car beside the ego steers into
+its lane; the env's own ego (IDLE) is hit, the shielded ego is not.
+
+Value functions: the analytic look-ahead stand-in (``reachability.analytic.AnalyticValueFunction``, paper's
+box) where the behaviour in speed matters (the cut-in, the speed checks); the solver-built coarse preset
+(``coarse`` fixture) for the checks against a real HJI grid's speed axes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import highway_env  # noqa: E402
+from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
+
+import weaving_cosim.shield as shield  # noqa: E402
+from weaving_cosim.reachability.analytic import PAPER_BOUNDS, AnalyticValueFunction  # noqa: E402
+from weaving_cosim.shield.ego import ShieldedVehicle  # noqa: E402
+
+VF = AnalyticValueFunction()
+
+
+def make(config=None, env_id=shield.ENV_ID):
+    return gym.make(env_id, config=config or {})
+
+
+def test_unsupported_version_names_the_supported_ones(monkeypatch):
+    monkeypatch.setattr(highway_env, "__version__", "1.8.2")
+    with pytest.raises(ValueError, match=r"supports highway-env 1\.12\.x; found highway-env 1\.8\.2"):
+        shield.SafetyShield(make(), VF)
+
+
+@pytest.mark.parametrize("env_id", ["merge-v0", "intersection-v0"])
+def test_unsupported_environment_names_the_supported_ones(env_id):
+    with pytest.raises(ValueError, match=r"supports the environment ids weaving-cosim/slow-highway-v0, "
+                                         r"highway-v0, highway-fast-v0; got '" + env_id):
+        shield.SafetyShield(make(env_id=env_id), VF)
+
+
+def test_stock_highway_speeds_are_outside_the_value_function():
+    with pytest.raises(ValueError, match=r"outside the value function's range \[1, 12\] m/s: ego speed .* = 25"
+                                         r".*traffic speed limit .* = 30.*target_speeds\[0\] = 20"):
+        shield.SafetyShield(make(env_id="highway-v0"), VF)
+
+
+def test_speed_checks_of_the_action_types():
+    with pytest.raises(ValueError, match=r"target_speeds\[2\] = 14"):
+        shield.SafetyShield(make({"action": {"type": "DiscreteMetaAction", "target_speeds": [6, 10, 14]}}), VF)
+    with pytest.raises(ValueError, match="needs config\\['action'\\]\\['speed_range'\\]"):
+        shield.SafetyShield(make({"action": {"type": "ContinuousAction"}}), VF)
+    with pytest.raises(ValueError, match="action types DiscreteMetaAction, ContinuousAction"):
+        shield.SafetyShield(make({"action": {"type": "DiscreteAction"}}), VF)
+    narrow = AnalyticValueFunction(bounds=PAPER_BOUNDS[:5] + ((1.0, 9.0),) + PAPER_BOUNDS[6:])
+    assert shield.speed_range(narrow) == (1.0, 9.0)  # min over the Ux and v_H axes
+    with pytest.raises(ValueError, match=r"\[1, 9\] m/s: traffic speed limit"):
+        shield.SafetyShield(make(), narrow)
+
+
+def test_coarse_hji_grid_speed_range(coarse):
+    _, vf = coarse
+    assert shield.speed_range(vf) == (1.0, 12.0)
+    env = shield.SafetyShield(make({"vehicles_count": 5, "duration": 2}), vf)
+    obs, info = env.reset(seed=3)
+    assert isinstance(env.unwrapped.vehicle, ShieldedVehicle)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(4):
+            obs, _, terminated, truncated, info = env.step(1)
+    assert env.observation_space.contains(obs)
+    assert set(info) >= {"shield_V", "shield_intervened", "shield_applied_action", "shield_agent_action",
+                         "shield_unjudged"}
+    assert info["shield_agent_action"] == 1 and np.isfinite(info["shield_applied_action"]).all()
+
+
+def cut_in(env, steer: float = 0.05):
+    """A kinematic car beside the ego, same speed, steering into the ego's lane (a careless human)."""
+    base = env.unwrapped
+    ego = base.vehicle
+    side = 4.0 if ego.position[1] < 4.0 else -4.0
+    human = Vehicle(base.road, ego.position + [0.5, side], 0.0, ego.speed)
+    human.act({"steering": -math.copysign(steer, side), "acceleration": 0.0})
+    base.road.vehicles.append(human)
+    return human
+
+
+def drive(env, seed: int) -> tuple[bool, list[dict]]:
+    env.reset(seed=seed)
+    cut_in(env)
+    infos = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        while True:
+            _, _, terminated, truncated, info = env.step(1)  # IDLE: keep lane and speed
+            infos.append(info)
+            if terminated or truncated:
+                return bool(info["crashed"]), infos
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_careless_cut_in_hits_the_plain_ego_not_the_shielded_one(seed):
+    config = {"vehicles_count": 0, "duration": 8}
+    crashed, _ = drive(make(config), seed)
+    assert crashed
+    env = shield.SafetyShield(make(config), VF)
+    crashed, infos = drive(env, seed)
+    assert not crashed and len(infos) == 16
+    assert any(i["shield_intervened"] for i in infos)
+    assert sum(i["shield_unjudged"] for i in infos) == 0
+    assert min(i["shield_V"] for i in infos if not math.isnan(i["shield_V"])) > 0.0
