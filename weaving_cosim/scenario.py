@@ -14,6 +14,7 @@ Example::
     name = "careless"
     duration = 20.0                # s
     seed = 1
+    backend = "sumo"               # sumo | highway-env (the same network's lanes, cosim.highway_backend)
     [sumo]
     network = "merge"              # sumo_scenarios/networks/<network>/
     demand = "none"                # none | low | medium | high  (sumo_scenarios/demand/<network>_<demand>.rou.xml)
@@ -53,12 +54,15 @@ from .spec import (REQUIRED, Bool, Num, Str, StrList, dataclass_specs, parse_tab
                    spec_error)
 
 PLANNERS = ("fixed", "interaction")
+BACKENDS = ("sumo", "highway-env")
+"""World simulators: SUMO (``cosim.loop``), or highway-env on the same network (``cosim.highway_backend``)."""
 DEMANDS = ("none", "low", "medium", "high")
 
 SCHEMA: dict[str, Any] = {
     "name": Str(""),
     "duration": Num(REQUIRED, 0.0, 3600.0, "s", open_lo=True),
     "seed": Num(0, 0, 2**31 - 1, integer=True),
+    "backend": Str("sumo", BACKENDS),
     "sumo": {
         "network": Str(REQUIRED),
         "demand": Str("none", DEMANDS),
@@ -178,6 +182,7 @@ class Scenario:
     value_function: ValueFunctionConfig
     perception: PerceptionConfig
     humans: tuple[HumanConfig, ...]
+    backend: str = "sumo"
     source: str = field(default="<dict>", compare=False)
 
     @property
@@ -280,7 +285,8 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
                          f"(key 'sumo.step_length' = {sumo.step_length:g} s)")
     return Scenario(name=top["name"] or Path(source).stem, duration=top["duration"], seed=top["seed"], sumo=sumo,
                     robot=robot, value_function=ValueFunctionConfig(**top["value_function"]),
-                    perception=PerceptionConfig(**top["perception"]), humans=humans, source=source)
+                    perception=PerceptionConfig(**top["perception"]), humans=humans, backend=top["backend"],
+                    source=source)
 
 
 def read_toml(path: str | Path, what: str) -> dict:

@@ -239,7 +239,8 @@ class _Run:
 def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, controller=None,
                  planner=None, value_function=None, gui: bool | None = None) -> RunResult:
     """Run one co-simulation: ``setup.prepare`` checks everything it can before SUMO starts; SUMO is closed
-    in ``finally``.
+    in ``finally``.  ``scenario.backend = "highway-env"`` runs the same loop on highway-env
+    (``highway_backend``).
 
     ``controller``/``planner``/``value_function`` override the objects the scenario names (tests, sweeps);
     ``gui`` overrides ``sumo.gui``.  A planner (``planning.InteractionPlanner`` API: ``observe``, ``due``,
@@ -249,12 +250,18 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     setup = prepare(scenario, controller, planner, value_function, gui)
     conn = None
     wall0 = time.perf_counter()
-    try:
-        conn = start_sumo(setup.options)
-        run = _Run(setup, conn, insert(conn, setup))
+    if scenario.backend == "highway-env":
+        from .highway_backend import highway_run
+
+        run = highway_run(setup)
         loop_wall = run.run(progress)
-    finally:
-        close_sumo(conn)
+    else:
+        try:
+            conn = start_sumo(setup.options)
+            run = _Run(setup, conn, insert(conn, setup))
+            loop_wall = run.run(progress)
+        finally:
+            close_sumo(conn)
     rc = scenario.robot
     summary = summarize(pd.DataFrame(run.rows), setup.road, scenario=scenario.name, controller=rc.controller,
                         ended=run.ended, human_ids=run.agent_ids, goal_lane=rc.goal_lane, control_dt=rc.control_dt,
