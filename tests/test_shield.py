@@ -116,3 +116,50 @@ def test_careless_cut_in_hits_the_plain_ego_not_the_shielded_one(seed):
     assert any(i["shield_intervened"] for i in infos)
     assert sum(i["shield_unjudged"] for i in infos) == 0
     assert min(i["shield_V"] for i in infos if not math.isnan(i["shield_V"])) > 0.0
+
+
+def test_continuous_reference_is_highway_envs_kinematic_bicycle():
+    """The reference of a continuous action retraces highway-env's own ``Vehicle.step`` under that action."""
+    from highway_env.road.road import Road, RoadNetwork
+
+    from weaving_cosim.shield.reference import SAMPLE_DT, bicycle_path
+
+    road = Road(RoadNetwork.straight_road_network(3), np_random=np.random.default_rng(0))
+    car = Vehicle(road, np.array([10.0, 4.0]), 0.1, 7.0)
+    car.act({"acceleration": 1.5, "steering": 0.08})
+    ref = bicycle_path(np.array([10.0, 4.0, 0.1, 7.0, 0.0, 0.0]), 2.0, 1.5, 0.08, Vehicle.LENGTH, (1.0, 12.0))
+    for _ in range(40):  # 2 s
+        car.step(SAMPLE_DT)
+    sample = ref.sample(4.0)
+    # from_path times each segment by its mean speed, Euler by its start speed: the reference runs ahead
+    # by about a dt / 2 per second (0.075 m after 2 s)
+    assert math.hypot(sample.x - car.position[0], sample.y - car.position[1]) < 1.5 * 0.5 * 1.5 * SAMPLE_DT * 2.0
+    assert sample.v == pytest.approx(car.speed, abs=0.05)
+
+
+def test_lane_reference_reaches_the_target_lane_and_speed():
+    from weaving_cosim.shield.reference import lane_path
+
+    ref = lane_path(np.array([0.0, 0.0, 0.0, 8.0, 0.0, 0.0]), 1.0, 4.0, 10.0, length=20.0, accel=2.0)
+    assert ref.sample(1.0).y == pytest.approx(0.0) and ref.sample(1.0).v == pytest.approx(8.0)
+    assert ref.sample(2.0).v == pytest.approx(10.0, abs=0.1)  # 1 s at 2 m/s^2
+    end = ref.sample(6.0)
+    assert end.y == pytest.approx(4.0) and end.v == pytest.approx(10.0) and end.heading == pytest.approx(0.0, abs=1e-6)
+
+
+def test_shield_V_is_the_value_function_at_the_true_relative_state():
+    """One control step of the core against a fixed car: the recorded V is V(x_rel) computed independently."""
+    from weaving_cosim.reachability.relative_dynamics import relative_state
+
+    env = shield.SafetyShield(make({"vehicles_count": 0}), VF)
+    env.reset(seed=0)
+    core = env.core
+    other = np.array([[core.state[0] + 6.0, core.state[1] + 3.0, 0.05, 7.0]])
+    state0 = core.state.copy()
+    core.take_records()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        core.advance(other, core.period)  # exactly one control step
+    _, values, unjudged, controls = core.take_records()
+    assert len(values) == len(controls) == 1 and unjudged == 0
+    assert values[0] == pytest.approx(float(VF.evaluate(relative_state(state0, other[0])).value), rel=1e-12)
