@@ -55,6 +55,31 @@ def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
         .reset_index(drop=True)
 
 
+def _rate(row) -> str:
+    return f"{round(row['collided'] * row['n'])} of {row['n']} runs ({100 * row['collided_lo']:.0f}-{100 * row['collided_hi']:.0f} %)"
+
+
+def result_in_words(summary: pd.DataFrame) -> list[str]:
+    """Two or three sentences with the batch's answer: collisions per controller (count and the bootstrap
+    95 % interval of the rate), and for the safe controllers min V, weave success and plan deviation."""
+    table = aggregate(summary, ["controller"], [m for m in ("collided", "min_V", "weave_completed",
+                                                              "mean_lateral_deviation") if m in summary.columns])
+    rows = {r["controller"]: r for _, r in table.iterrows()}
+    order = [c for c in CONTROLLER_ORDER if c in rows] + sorted(set(rows) - set(CONTROLLER_ORDER))
+    label = lambda c: CONTROLLER_LABEL.get(c, c)  # noqa: E731
+    out = ["Collisions: " + "; ".join(f"{label(c)} {_rate(rows[c])}" for c in order) + "."]
+    safe = [c for c in order if c != "tracking"]
+    if safe and "min_V" in table.columns:
+        out.append("Lowest V over a run, mean over runs: " + "; ".join(
+            f"{label(c)} {rows[c]['min_V']:.2f} m" for c in order) + " (below 0: the boxes could touch).")
+    if safe and "weave_completed" in table.columns and "mean_lateral_deviation" in table.columns:
+        out.append("Weave completed: " + "; ".join(f"{label(c)} {100 * rows[c]['weave_completed']:.0f} %"
+                                                    for c in order)
+                   + "; mean lateral deviation from the plan: " + "; ".join(
+                       f"{label(c)} {rows[c]['mean_lateral_deviation']:.2f} m" for c in order) + ".")
+    return out
+
+
 def _showcase_case(summary: pd.DataFrame) -> pd.DataFrame:
     """The runs of one (scenario, seed) present for every controller, preferring one where tracking-only
     MPC gets closest to the human (the most telling case)."""
@@ -202,12 +227,16 @@ def write_report(out_dir: str | Path) -> Path:
                         "time_V_negative", "min_distance", "intervention_fraction", "mean_lateral_deviation",
                         "max_lateral_deviation", "weave_completed", "control_time_median"]
             if c in by_controller.columns]
+    headline_cols = [c for c in ["controller", *group_columns(summary), "n", "collided", "collided_lo",
+                                 "collided_hi", "min_V", "min_V_lo", "min_V_hi", "mean_lateral_deviation",
+                                 "weave_completed", "intervention_fraction"] if c in by_controller.columns]
     body = [f"<h1>Safety report: {html.escape(sweep_meta['name'])}</h1>",
             f"<p>{len(summary)} of {len(case_ids)} cases complete"
             + (f"; {len(failed)} not done: " + html.escape(", ".join(sorted(failed))) if failed else "")
             + f". Sweep file: <code>{html.escape(sweep_meta['source'])}</code>.</p>",
-            "<h2>By controller</h2><p>Means over runs with bootstrap 95 % intervals (_lo, _hi); "
-            "collided and weave_completed are rates.</p>", _table_html(by_controller[cols]),
+            "<h2>The answer</h2>", *(f"<p>{html.escape(s)}</p>" for s in result_in_words(summary)),
+            "<p>Per controller and sweep factor: means over runs with bootstrap 95 % intervals (_lo, _hi); "
+            "collided and weave_completed are rates.</p>", _table_html(by_controller[headline_cols]),
             "<h2>Paired comparison against tracking-only MPC</h2><p>Mean difference (controller minus "
             "tracking-only) over identical scenario and seed.</p>",
             _table_html(paired) if not paired.empty else "<p>No tracking-only runs to pair with.</p>",
@@ -216,6 +245,7 @@ def write_report(out_dir: str | Path) -> Path:
         atomic_write_bytes(out / "figures" / f"{title.lower().replace(' ', '_').replace('-', '_')}.png",
                            base64.b64decode(img))
     body += [f"<h3>{t}</h3><img src='data:image/png;base64,{img}'/>" for t, img in figures]
+    body += ["<h2>All statistics by controller</h2>", _table_html(by_controller[cols])]
     body += ["<h2>All runs</h2>", _table_html(summary)]
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>weaving_cosim report</title><style>"
             "body{font-family:sans-serif;margin:2em;max-width:1200px} table.t{border-collapse:collapse;"

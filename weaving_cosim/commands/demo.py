@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 @with_cache_dir
 def run(args: argparse.Namespace) -> int:
-    from analysis.report import headline_table, write_report
+    from analysis.report import headline_table, result_in_words, write_report
 
     from ..batch import run_batch, sweep_from_dict
     from ..scenario import read_toml
@@ -43,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     cols = [c for c in ("controller", "humans.0.behaviour", "n", "collided", "min_V", "min_distance",
                         "intervention_fraction", "mean_lateral_deviation", "weave_completed") if c in table.columns]
     print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    for sentence in result_in_words(result.summary):
+        print(sentence)
     print(f"failed cases: {len(result.failed)}" if result.failed else "all cases done")
     print(f"report: {report}")
     return 1 if result.failed else 0
