@@ -24,10 +24,25 @@ def bootstrap_ci(values, n_boot: int = 2000, level: float = 0.95, seed: int = 0,
     return float(statistic(x)), float(lo), float(hi)
 
 
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
+    """(rate, lower, upper): Wilson score interval of a binomial rate (Wilson 1927), which unlike the
+    percentile bootstrap does not collapse to zero width at 0 or n successes (0 of 10: [0, 0.28])."""
+    from scipy.stats import norm
+
+    if n == 0:
+        return (np.nan, np.nan, np.nan)
+    z = float(norm.ppf(0.5 + level / 2))
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(p), float(max(centre - half, 0.0)), float(min(centre + half, 1.0))
+
+
 def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[str], n_boot: int = 2000,
               level: float = 0.95, seed: int = 0) -> pd.DataFrame:
-    """One row per group of ``by``: n, and for each metric its mean with a bootstrap CI
-    (columns ``<metric>``, ``<metric>_lo``, ``<metric>_hi``; booleans give rates)."""
+    """One row per group of ``by``: n, and for each metric its mean with a 95 % interval (columns
+    ``<metric>``, ``<metric>_lo``, ``<metric>_hi``): booleans give rates with the Wilson interval, numbers
+    the percentile bootstrap."""
     missing = [c for c in [*by, *metrics] if c not in summary.columns]
     if missing:
         raise ValueError(f"summary table has no column(s) {missing}; it has {sorted(summary.columns)}")
@@ -37,7 +52,10 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[str], 
         row = dict(zip(by, key))
         row["n"] = len(group)
         for m in metrics:
-            row[m], row[f"{m}_lo"], row[f"{m}_hi"] = bootstrap_ci(group[m].astype(float), n_boot, level, seed)
+            if group[m].dtype == bool:
+                row[m], row[f"{m}_lo"], row[f"{m}_hi"] = wilson_interval(int(group[m].sum()), len(group), level)
+            else:
+                row[m], row[f"{m}_lo"], row[f"{m}_hi"] = bootstrap_ci(group[m].astype(float), n_boot, level, seed)
         rows.append(row)
     return pd.DataFrame(rows)
 
