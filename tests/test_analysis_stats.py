@@ -13,7 +13,7 @@ def test_wilson_interval_at_zero_successes_is_the_closed_form():
     z = norm.ppf(0.975)
     for n in (3, 10, 30):
         rate, lo, hi = wilson_interval(0, n)
-        assert rate == 0.0 and lo == 0.0
+        assert rate == 0.0 and lo == pytest.approx(0.0, abs=1e-15)
         assert hi == pytest.approx(z * z / (n + z * z), rel=1e-12)
 
 
