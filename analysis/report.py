@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from weaving_cosim.batch.draws import DRAWN_PREFIX
 from weaving_cosim.vehicles import X1
 
 from .safety import human_ids, min_value
@@ -41,8 +42,9 @@ def _png(fig) -> str:
 
 def group_columns(summary: pd.DataFrame) -> list[str]:
     """Sweep factors other than the controller and the seed: override columns (dotted keys) that take
-    more than one value."""
-    return [c for c in summary.columns if "." in c and c != "robot.controller" and summary[c].nunique() > 1]
+    more than one value (drawn values, ``drawn:<key>``, vary per seed and are not factors)."""
+    return [c for c in summary.columns if "." in c and c != "robot.controller" and not c.startswith(DRAWN_PREFIX)
+            and summary[c].nunique() > 1]
 
 
 def headline_table(summary: pd.DataFrame) -> pd.DataFrame:

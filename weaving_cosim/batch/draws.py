@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 
+DRAWN_PREFIX = "drawn:"
+"""Summary columns of drawn values are ``drawn:<dotted key>`` (not sweep factors: they vary per seed)."""
+
 KINDS = {
     "uniform": ({"low", "high"}, set()),
     "normal": ({"mean", "std"}, {"low", "high"}),

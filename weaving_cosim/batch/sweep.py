@@ -9,6 +9,8 @@ A sweep is a TOML file::
     [parameters]
     "robot.controller" = ["tracking", "safe", "switching"]
     "humans.0.behaviour" = ["careless", "aggressive"]
+    [random]                                     # drawn per seed (``weaving_cosim.batch.draws``)
+    "humans.0.params.drift_time" = { dist = "uniform", low = 3.0, high = 10.0 }
 
 Every parameter is a dotted key of the base scenario's dict (``Scenario.to_dict()``, defaults filled in;
 list items by index).  Each case is (overrides, seed); its id is a hash of both, so it is the same
@@ -17,7 +19,10 @@ validated scenario holds (``2`` for a number in metres becomes ``2.0``), so two 
 are one case, and a list naming a value twice is refused.  Seeds are set by ``seeds`` only (a
 ``"seed"`` parameter is refused: the runner sets each case's seed).  When an override changes
 ``humans.N.behaviour``, that human's behaviour parameters not defined for the new behaviour are dropped
-(explicit overrides of them still apply and are validated).
+(explicit overrides of them still apply and are validated).  A ``[random]`` key takes its value from its distribution for each case's
+seed (the same seed gives the same draw in every cell of the grid, so cells pair on the seed); a drawn
+behaviour parameter that the case's behaviour does not have is dropped.  A key may be in ``[parameters]``
+or in ``[random]``, not both.
 """
 
 from __future__ import annotations
@@ -31,24 +36,28 @@ from pathlib import Path
 from typing import Any
 
 from ..scenario import BEHAVIOUR_PARAMS, Scenario, load_scenario, read_toml, scenario_from_dict
+from .draws import Draw, draws_for, parse_draw
 
 MODES = ("product", "zip")
 
 
 @dataclass(frozen=True)
 class Case:
-    """One run of a sweep: the base scenario with ``overrides`` applied and ``seed`` set."""
+    """One run of a sweep: the base scenario with ``overrides`` and the seed's ``draws`` applied and ``seed``
+    set."""
 
     case_id: str
     overrides: tuple[tuple[str, Any], ...]
     seed: int
+    draws: tuple[tuple[str, Any], ...] = ()
 
     def label(self) -> str:
         parts = [f"{k.split('.')[-1]}={v}" for k, v in self.overrides]
         return ", ".join(parts + [f"seed={self.seed}"])
 
     def to_json(self) -> dict:
-        return {"case_id": self.case_id, "overrides": [list(kv) for kv in self.overrides], "seed": self.seed}
+        return {"case_id": self.case_id, "overrides": [list(kv) for kv in self.overrides], "seed": self.seed,
+                "draws": [list(kv) for kv in self.draws]}
 
 
 @dataclass(frozen=True)
@@ -70,8 +79,11 @@ class Sweep:
         return case_scenario(self.base, case, f"{self.source} [case {case.case_id}: {case.label()}]")
 
 
-def case_id(overrides: tuple[tuple[str, Any], ...], seed: int) -> str:
-    blob = json.dumps({"overrides": [list(kv) for kv in overrides], "seed": seed}, sort_keys=True)
+def case_id(overrides: tuple[tuple[str, Any], ...], seed: int, draws: tuple[tuple[str, Any], ...] = ()) -> str:
+    spec: dict[str, Any] = {"overrides": [list(kv) for kv in overrides], "seed": seed}
+    if draws:  # sweeps without [random] keep the ids they always had
+        spec["draws"] = [list(kv) for kv in draws]
+    blob = json.dumps(spec, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
@@ -94,11 +106,13 @@ def _lookup(d: Any, key: str) -> tuple[Any, str | int]:
     return node, last
 
 
-def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...]) -> dict:
-    """Copy of ``base`` with each dotted key set (see the module docstring for behaviour changes)."""
+def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...],
+                    draws: tuple[tuple[str, Any], ...] = ()) -> dict:
+    """Copy of ``base`` with each dotted key set, ``draws`` after ``overrides`` (see the module docstring for
+    behaviour changes)."""
     d = copy.deepcopy(base)
     explicit = {k for k, _ in overrides}
-    for key, value in overrides:
+    for key, value in (*overrides, *draws):
         node, last = _lookup(d, key)
         node[last] = value
     for i, human in enumerate(d.get("humans", [])):
@@ -110,7 +124,7 @@ def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...]) -> dict:
 
 def case_dict(base: dict, case: Case) -> dict:
     """The scenario dict of ``case``: ``base`` with its overrides applied and its seed set."""
-    d = apply_overrides(base, case.overrides)
+    d = apply_overrides(base, case.overrides, case.draws)
     d["seed"] = case.seed
     return d
 
@@ -135,7 +149,7 @@ def _seeds(value: Any, source: str) -> list[int]:
 
 def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
     """Validate a sweep dict (``base`` resolved against ``base_dir``) and expand its cases."""
-    allowed = {"name", "base", "mode", "seeds", "parameters"}
+    allowed = {"name", "base", "mode", "seeds", "parameters", "random"}
     unknown = sorted(set(d) - allowed)
     if unknown:
         raise ValueError(f"{source}: unknown key '{unknown[0]}' (allowed: {', '.join(sorted(allowed))})")
@@ -172,10 +186,32 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
     else:
         rows = list(itertools.product(*(range(len(v)) for v in params.values())))
     combos = _canonical_combos(base, params, rows, mode == "zip", source)
-    cases = tuple(Case(case_id(overrides, seed), overrides, seed) for overrides in combos for seed in seeds)
+    draws = _draws(base, d.get("random", {}), params, source)
+    cases = tuple(Case(case_id(overrides, seed, draws_for(draws, seed)), overrides, seed, draws_for(draws, seed))
+                  for overrides in combos for seed in seeds)
     if not cases:
         raise ValueError(f"{source}: the sweep expands to no cases")
-    return Sweep(name=str(d.get("name") or Path(source).stem), source=source, base=base, cases=cases)
+    sweep = Sweep(name=str(d.get("name") or Path(source).stem), source=source, base=base, cases=cases)
+    if draws:  # drawn values differ per seed: every case must validate before anything runs
+        for case in cases:
+            sweep.scenario(case)
+    return sweep
+
+
+def _draws(base: dict, spec: Any, params: dict, source: str) -> tuple[Draw, ...]:
+    """The validated ``[random]`` table: schema keys, not also in ``[parameters]``."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"{source}: key 'random' must be a table of dotted keys -> distributions, got {spec!r}")
+    for key in spec:
+        if key in params or key == "seed":
+            raise ValueError(f"{source}: key 'random.\"{key}\"' is also " + (
+                "the seed (set by 'seeds')" if key == "seed" else "in [parameters]; give it one or the other"))
+        try:
+            _lookup(base, key)
+        except (KeyError, IndexError, ValueError, TypeError):
+            raise ValueError(f"{source}: key 'random.\"{key}\"' is not a key of the scenario schema; use dotted "
+                             f"keys like 'humans.0.params.drift_time'") from None
+    return tuple(parse_draw(key, value, source) for key, value in spec.items())
 
 
 def _blob(value: Any) -> str:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..interrupt import exit_code, handle_sigterm
 from ..runlog.io import write_log, write_summary
+from .draws import DRAWN_PREFIX
 
 
 _BOOT = """import ctypes, os, signal, sys
@@ -50,7 +51,8 @@ def run_case_dir(case_dir: Path) -> dict:
     wall = time.perf_counter() - t0
     write_log(case_dir / "log.parquet", result.log)
     summary = {"case_id": spec["case_id"], "seed": spec["seed"], "scenario": scenario.name,
-               **{k: v for k, v in spec["overrides"]}, **result.summary, "wall_time": wall}
+               **{k: v for k, v in spec["overrides"]}, **{DRAWN_PREFIX + k: v for k, v in spec.get("draws", [])},
+               **result.summary, "wall_time": wall}
     write_summary(case_dir / "summary.json", summary)
     return summary
 
