@@ -29,8 +29,13 @@ def run(name: str, controller: str, value_function: dict | None = None) -> dict:
         return run_scenario(scenario_from_dict(d, sc.source)).summary
 
 
+ANALYTIC = {"path": "analytic", "eps": 0.05}
+"""The analytic stand-in (``reachability.analytic``) instead of the scenarios' paper-grid V, for speed: the
+paper grid takes ~8 minutes to build; the finding with a solved V is the slow test below and the demo."""
+
+
 def check_finding(name: str) -> None:
-    tracking, safe = run(name, "tracking"), run(name, "safe")
+    tracking, safe = run(name, "tracking", ANALYTIC), run(name, "safe", ANALYTIC)
     assert tracking["collided"] or tracking["min_V"] < 0
     assert tracking["collided"] and tracking["sumo_collision"]  # both checks see it
     assert not safe["collided"] and not safe["sumo_collision"] and safe["min_distance"] > 0.0
