@@ -1,7 +1,8 @@
 """Cached value function for online use: V(x) and grad V(x) by multilinear interpolation.
 
 The gradient is taken from the grid: central differences of V at the nodes (one-sided at non-periodic
-faces), interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
+faces), computed at the query cell's corners on the fly (no gradient table: loading the paper grid's V is
+a read, not a 300 MB computation) and interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
 interpolated V to the grid's resolution.  Outside the grid box the policy is either ``"inf"`` (V = +inf,
 gradient 0: no constraint) or ``"clamp"`` (the query is moved to the nearest point of the box); either
 way ``in_grid`` reports it.  Periodic axes wrap.
@@ -48,24 +49,27 @@ class ValueFunctionLike(Protocol):
     def evaluate(self, x_rel) -> ValueQuery: ...
 
 
-def nodal_gradient(values: np.ndarray, grid: Grid) -> np.ndarray:
-    """Central-difference gradient at the nodes (one-sided on non-periodic faces), shape ``shape + (ndim,)``."""
-    out = np.empty(values.shape + (grid.ndim,), dtype=np.float32)
-    h = grid.spacing
-    for i in range(grid.ndim):
-        if grid.periodic[i]:
-            out[..., i] = (np.roll(values, -1, axis=i) - np.roll(values, 1, axis=i)) / (2.0 * h[i])
-        else:
-            out[..., i] = np.gradient(values, h[i], axis=i, edge_order=1)
-    return out
+@njit(cache=True, inline="always")
+def _slope(values, off, j, size, stride, h, periodic):
+    """dV/dx along one axis at the node of flat index ``off`` (index ``j`` of ``size`` on that axis): central
+    difference, one-sided on a non-periodic face (``numpy.gradient(edge_order=1)``'s float32 result)."""
+    if periodic:
+        up = off + stride if j + 1 < size else off - j * stride
+        down = off - stride if j > 0 else off + (size - 1) * stride
+        return np.float32(np.float32(values[up] - values[down]) / (2.0 * h))
+    if j == 0:
+        return np.float32(np.float32(values[off + stride] - values[off]) / h)
+    if j == size - 1:
+        return np.float32(np.float32(values[off] - values[off - stride]) / h)
+    return np.float32(np.float32(values[off + stride] - values[off - stride]) / (2.0 * h))
 
 
 @njit(cache=True)
-def _interp_kernel(table, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
+def _interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
+    """V and grad V at each row of ``x``: the multilinear interpolant of V and of the nodal slopes
+    (``_slope``, computed at the cell's 2^n corners on the fly, so no gradient table is stored)."""
     n = shape.shape[0]
-    width = table.shape[1]
     i0 = np.empty(n, dtype=np.int64)
-    step = np.empty(n, dtype=np.int64)
     frac = np.empty(n)
     for q in range(x.shape[0]):
         ok = True
@@ -74,40 +78,37 @@ def _interp_kernel(table, shape, lo, spacing, periodic, strides, x, clamp, out, 
             if periodic[d]:
                 s = s - shape[d] * math.floor(s / shape[d])
                 k = min(int(math.floor(s)), shape[d] - 1)
-                i0[d] = k
-                step[d] = strides[d] if k + 1 < shape[d] else -k * strides[d]
-                frac[d] = s - k
             else:
                 if s < -1e-9 or s > shape[d] - 1 + 1e-9:
                     ok = False
                 s = min(max(s, 0.0), shape[d] - 1.0)
                 k = min(int(math.floor(s)), shape[d] - 2)
-                i0[d] = k
-                step[d] = strides[d]
-                frac[d] = s - k
+            i0[d] = k
+            frac[d] = s - k
         inside[q] = ok
         if not ok and not clamp:
             out[q, 0] = math.inf
-            for c in range(1, width):
+            for c in range(1, n + 1):
                 out[q, c] = 0.0
             continue
-        base = 0
-        for d in range(n):
-            base += i0[d] * strides[d]
-        for c in range(width):
+        for c in range(n + 1):
             out[q, c] = 0.0
         for corner in range(1 << n):
             w = 1.0
-            off = base
+            off = 0
             for d in range(n):
-                if (corner >> d) & 1:
-                    w *= frac[d]
-                    off += step[d]
-                else:
-                    w *= 1.0 - frac[d]
+                j = i0[d] + ((corner >> d) & 1)
+                if j == shape[d]:  # periodic wrap
+                    j = 0
+                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
+                off += j * strides[d]
             if w != 0.0:
-                for c in range(width):
-                    out[q, c] += w * table[off, c]
+                out[q, 0] += w * values[off]
+                for d in range(n):
+                    j = i0[d] + ((corner >> d) & 1)
+                    if j == shape[d]:
+                        j = 0
+                    out[q, d + 1] += w * _slope(values, off, j, shape[d], strides[d], spacing[d], periodic[d])
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,10 +140,6 @@ class ValueFunction:
             raise ValueError(f"out_of_grid must be one of {OUT_OF_GRID}, got {self.out_of_grid!r}")
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
-        table = np.empty((self.grid.size, self.grid.ndim + 1), dtype=np.float32)
-        table[:, 0] = values.reshape(-1)
-        table[:, 1:] = nodal_gradient(values, self.grid).reshape(-1, self.grid.ndim)
-        object.__setattr__(self, "_table", table)
         object.__setattr__(self, "_geometry", (np.asarray(self.grid.shape, dtype=np.int64),
                                                np.asarray(self.grid.lo, dtype=np.float64), self.grid.spacing,
                                                np.asarray(self.grid.periodic), self.grid.strides))
@@ -192,7 +189,7 @@ class ValueFunction:
         flat = np.ascontiguousarray(x.reshape(-1, n))
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
-        _interp_kernel(self._table, *self._geometry, flat, self.out_of_grid == "clamp", out, inside)
+        _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid == "clamp", out, inside)
         return ValueQuery(out[:, 0].reshape(lead), out[:, 1:].reshape(lead + (n,)), inside.reshape(lead))
 
     def value(self, x) -> np.ndarray:
