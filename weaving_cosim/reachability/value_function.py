@@ -70,6 +70,7 @@ def _interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out,
     (``_slope``, computed at the cell's 2^n corners on the fly, so no gradient table is stored)."""
     n = shape.shape[0]
     i0 = np.empty(n, dtype=np.int64)
+    jc = np.empty(n, dtype=np.int64)
     frac = np.empty(n)
     for q in range(x.shape[0]):
         ok = True
@@ -100,15 +101,13 @@ def _interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out,
                 j = i0[d] + ((corner >> d) & 1)
                 if j == shape[d]:  # periodic wrap
                     j = 0
+                jc[d] = j
                 w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
                 off += j * strides[d]
             if w != 0.0:
                 out[q, 0] += w * values[off]
                 for d in range(n):
-                    j = i0[d] + ((corner >> d) & 1)
-                    if j == shape[d]:
-                        j = 0
-                    out[q, d + 1] += w * _slope(values, off, j, shape[d], strides[d], spacing[d], periodic[d])
+                    out[q, d + 1] += w * _slope(values, off, jc[d], shape[d], strides[d], spacing[d], periodic[d])
 
 
 @dataclass(frozen=True, eq=False)
