@@ -1,4 +1,5 @@
-"""Grid presets and the cached build of the vehicle game's value function.
+"""Grid presets and the cached build of the vehicle games' value functions (7-D ``VehicleGame``, 8-D
+``SlewGame``: the preset's or grid's dimension picks the default game).
 
 A grid symmetric on the mirror axes (every preset) is solved on its y >= 0 half with the mirror plane
 as a boundary (``symmetry``): half the work, and V exactly symmetric.
@@ -22,16 +23,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ..vehicles.params import X1
 from .cache_file import VERSION, read_value_file, write_value_file
 from .grid import Grid
 from .solver import SolverSettings, solve
-from .symmetry import MIRROR, foldable, half_grid, unfold
+from .slew_game import SlewGame
+from .symmetry import foldable, half_grid, mirror_reflection, unfold
 from .value_function import ValueFunction
 from .vehicle_game import DIRECTION_RES, VehicleGame
 
 RANGES = ((-15.0, 15.0), (-5.0, 5.0), (-math.pi / 2, math.pi / 2), (1.0, 12.0), (-2.0, 2.0), (1.0, 12.0), (-1.0, 1.0))
 """The paper's box over (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r) [m, m, rad, m/s, m/s, m/s, rad/s]."""
 AXIS_NAMES = ("x_rel", "y_rel", "psi_rel", "ux", "uy", "v_h", "r")
+DELTA_RANGE = (-X1.delta_max, X1.delta_max)
+"""The slew grid's steering axis [rad]: the X1's steering limit."""
 
 
 def vehicle_grid(shape) -> Grid:
@@ -40,6 +45,15 @@ def vehicle_grid(shape) -> Grid:
     if len(shape) != 7:
         raise ValueError(f"the vehicle grid needs 7 sizes (x, y, psi, Ux, Uy, v_H, r), got {len(shape)}: {shape}")
     return Grid(tuple(r[0] for r in RANGES), tuple(r[1] for r in RANGES), shape, (False,) * 7, AXIS_NAMES)
+
+
+def slew_grid(shape) -> Grid:
+    """The paper's box plus the steering axis ``DELTA_RANGE``, with the given 8 sizes (``SlewGame``)."""
+    shape = tuple(shape)
+    if len(shape) != 8:
+        raise ValueError(f"the slew grid needs 8 sizes (x, y, psi, Ux, Uy, v_H, r, delta), got {len(shape)}: {shape}")
+    ranges = RANGES + (DELTA_RANGE,)
+    return Grid(tuple(r[0] for r in ranges), tuple(r[1] for r in ranges), shape, (False,) * 8, AXIS_NAMES + ("delta",))
 
 
 @dataclass(frozen=True)
@@ -56,11 +70,20 @@ PRESETS = {
                      "1,863,225 nodes, ENO2/RK2 to 3 s (a reference grid of stack-facts.md)"),
     "paper": Preset(vehicle_grid((13, 13, 9, 9, 9, 9, 9)), SolverSettings(horizon=5.0, tol=1e-3),
                     "9,979,281 nodes (the paper's grid), ENO2/RK2 to convergence or 5 s (the paper: 3 to 5 s)"),
+    "slew-coarse": Preset(slew_grid((9, 9, 7, 5, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
+                          "8-D slew game, the coarse 7-D axes plus 5 steering nodes (1,771,875 nodes), ENO2/RK2 to 2 s"),
+    "slew-medium": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7)), SolverSettings(horizon=3.0, tol=1e-3),
+                          "8-D slew game, the medium 7-D axes plus 7 steering nodes (13,042,575 nodes), ENO2/RK2 to 3 s"),
+    "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
+                         "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }
 
 _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",
             "reachability/game.py", "reachability/grid.py", "reachability/relative_dynamics.py", "reachability/symmetry.py",
             "vehicles/bicycle.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
+"""The sources that determine V of every game."""
+_GAME_SOURCES = {"vehicle": (), "slew": ("reachability/slew_game.py",)}
+"""The further sources of each game (``VehicleGame.name``)."""
 
 
 def _code_only(source: str) -> str:
@@ -76,56 +99,74 @@ def _code_only(source: str) -> str:
     return ast.dump(tree)
 
 
-def code_hash() -> str:
-    """SHA-256 (16 hex digits) of the code (not the docstrings or comments) of the sources that determine V."""
+def code_hash(game_name: str = "vehicle") -> str:
+    """SHA-256 (16 hex digits) of the code (not the docstrings or comments) of the sources that determine the
+    V of the game named ``game_name``."""
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()
-    for rel in _SOURCES:
+    for rel in _SOURCES + _GAME_SOURCES[game_name]:
         digest.update(rel.encode())
         digest.update(_code_only((root / rel).read_text()).encode())
     return digest.hexdigest()[:16]
 
 
 def resolve(preset_or_grid, settings: SolverSettings | None) -> tuple[str, Grid, SolverSettings]:
-    """(name, grid, settings) from a preset name, a Grid or a 7-sequence of sizes."""
+    """(name, grid, settings) from a preset name, a Grid or a 7- or 8-sequence of sizes."""
     if isinstance(preset_or_grid, str):
         if preset_or_grid not in PRESETS:
             raise ValueError(f"unknown grid preset {preset_or_grid!r}; choose one of {sorted(PRESETS)}")
         preset = PRESETS[preset_or_grid]
         return preset_or_grid, preset.grid, settings or preset.settings
-    grid = preset_or_grid if isinstance(preset_or_grid, Grid) else vehicle_grid(preset_or_grid)
+    if isinstance(preset_or_grid, Grid):
+        grid = preset_or_grid
+    else:
+        sizes = tuple(preset_or_grid)
+        grid = slew_grid(sizes) if len(sizes) == 8 else vehicle_grid(sizes)
     return "custom", grid, settings or SolverSettings()
+
+
+def game_for(grid: Grid, game: VehicleGame | None = None) -> VehicleGame:
+    """``game``, or the default game of the grid's dimension (7: ``VehicleGame``, 8: ``SlewGame``), checked
+    against the grid."""
+    if game is None:
+        game = SlewGame() if grid.ndim == 8 else VehicleGame()
+    if not isinstance(game, VehicleGame):
+        raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
+    if game.ndim != grid.ndim:
+        raise ValueError(f"the {game.name} game ({type(game).__name__}) is {game.ndim}-D but the grid "
+                         f"{grid.shape} has {grid.ndim} axes")
+    return game
 
 
 def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
     """Hash of every input of the build (see the module doc)."""
     spec = {"version": VERSION, "grid": grid.to_dict(), "dynamics": game.description(),
             "settings": settings.to_dict(), "boundary": list(game.boundary(grid)), "table_res": DIRECTION_RES,
-            "folded": foldable(grid), "code": code_hash()}
+            "folded": foldable(grid), "code": code_hash(game.name)}
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def cache_path(preset_or_grid="paper", game: VehicleGame = VehicleGame(), settings: SolverSettings | None = None,
+def cache_path(preset_or_grid="paper", game: VehicleGame | None = None, settings: SolverSettings | None = None,
                cache_dir="hji_cache") -> Path:
     name, grid, settings = resolve(preset_or_grid, settings)
-    return Path(cache_dir) / f"{name}-{cache_key(grid, game, settings)}.npz"
+    return Path(cache_dir) / f"{name}-{cache_key(grid, game_for(grid, game), settings)}.npz"
 
 
-def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
+def build_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                          settings: SolverSettings | None = None, cache_dir="hji_cache", progress: bool = True,
                          force: bool = False) -> Path:
     """Path of the cached value function for these inputs, solving and writing it first if needed.
 
-    ``preset_or_grid``: a name of ``PRESETS``, a 7-D ``Grid`` or 7 sizes over the paper's box.  A cached
-    file that fails verification raises (delete it or pass ``force=True`` to rebuild)."""
-    if not isinstance(game, VehicleGame):
-        raise ValueError(f"game must be a VehicleGame, got {type(game).__name__}")
+    ``preset_or_grid``: a name of ``PRESETS``, a 7-D or 8-D ``Grid`` or 7 / 8 sizes over the paper's box
+    (plus ``DELTA_RANGE``); ``game`` None: the grid's default game (``game_for``).  A cached file that
+    fails verification raises (delete it or pass ``force=True`` to rebuild)."""
     name, grid, settings = resolve(preset_or_grid, settings)
+    game = game_for(grid, game)
     path = cache_path(name if name != "custom" else grid, game, settings, cache_dir)
     if path.exists() and not force:
         read_value_file(path)  # verify (checksum, format) before handing it out
         return path
-    code = code_hash()  # of the sources this build runs with
+    code = code_hash(game.name)  # of the sources this build runs with
     start = time.perf_counter()
     table = game.table(grid)
     table_time = time.perf_counter() - start
@@ -133,9 +174,9 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
     solve_grid = half_grid(grid) if folded else grid
     v0 = game.terminal_value(solve_grid)
     result = solve(solve_grid, game.dynamics(solve_grid, table), v0, settings, boundary=game.boundary(solve_grid),
-                   reflection=MIRROR if folded else None, progress=progress)
+                   reflection=mirror_reflection(grid.ndim) if folded else None, progress=progress)
     values = unfold(result.values, grid) if folded else result.values
-    meta = {"grid": grid.to_dict(), "dynamics": game.description(), "solver": settings.to_dict(),
+    meta = {"grid": grid.to_dict(), "game": game.name, "dynamics": game.description(), "solver": settings.to_dict(),
             "boundary": list(game.boundary(grid)), "folded": folded, "convergence": result.record(),
             "robot_table": {"res": table.res, "certified": table.certified,
                             "gap_per_unit_gradient_max": float(np.max(table.gap)), "build_time_s": table_time},
@@ -144,10 +185,28 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
     return write_value_file(path, values, meta)
 
 
-def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
+def load_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                         settings: SolverSettings | None = None, cache_dir="hji_cache", out_of_grid: str = "inf",
                         progress: bool = True) -> ValueFunction:
-    """``ValueFunction.load(build_value_function(...))``, checked against ``game``'s model."""
-    path = build_value_function(preset_or_grid, game, settings, cache_dir, progress)
+    """``open_value_function(build_value_function(...), game)``."""
+    _, grid, settings = resolve(preset_or_grid, settings)
+    game = game_for(grid, game)
+    return open_value_function(build_value_function(preset_or_grid, game, settings, cache_dir, progress), game,
+                               out_of_grid)
+
+
+def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str = "inf") -> ValueFunction:
+    """``ValueFunction.load(path)`` checked against ``game`` (default ``VehicleGame()``): a 7-D file where the
+    8-D ``SlewGame`` is expected, or the reverse, raises ValueError naming the file and both dimensions;
+    then the model (``params``, ``human_limits``, ``steer_terms``) must match the file's."""
+    game = VehicleGame() if game is None else game
+    if not isinstance(game, VehicleGame):
+        raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
+    _, meta = read_value_file(path)
+    ndim = len(meta["grid"]["shape"])
+    if ndim != game.ndim:
+        held = meta.get("game", meta.get("dynamics", {}).get("name"))
+        raise ValueError(f"value-function file {path} holds a {ndim}-D value function ({held} game) but the "
+                         f"{game.name} game ({type(game).__name__}) needs a {game.ndim}-D one")
     return ValueFunction.load(path, out_of_grid, params=game.params, human_limits=game.human_limits,
                               steer_terms=game.steer_terms)

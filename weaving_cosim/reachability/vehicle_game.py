@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 from numba import njit, prange
@@ -61,11 +62,14 @@ def _face_direction(face, i, j, res):
 
 
 @njit(cache=True, parallel=True)
-def _build_tables(ux_axis, uy_axis, r_axis, p, delta_max, steer_terms, res, tol):
-    nv, nr = uy_axis.shape[0], r_axis.shape[0]
+def build_tables(ux_axis, uy_axis, r_axis, deltas, p, delta_max, steer_terms, sample_steering, res, tol):
+    """(points, upper) of shape (n_cells, n_branch, 6, res + 1, res + 1[, 3]): per (Ux, Uy, r) cell and
+    steering branch ``deltas[b]``, the maximiser over Fx at every cube-map corner and its certified upper
+    value; with ``sample_steering`` every branch holds ``game.robot_input_kernel``'s sampled optimum."""
+    nv, nr, nb = uy_axis.shape[0], r_axis.shape[0], deltas.shape[0]
     ncell = ux_axis.shape[0] * nv * nr
-    points = np.empty((ncell, 2, 6, res + 1, res + 1, 3))
-    upper = np.empty((ncell, 2, 6, res + 1, res + 1))
+    points = np.empty((ncell, nb, 6, res + 1, res + 1, 3))
+    upper = np.empty((ncell, nb, 6, res + 1, res + 1))
     for cc in prange(ncell):
         c = np.int64(cc)
         ux, uy, r = ux_axis[c // (nv * nr)], uy_axis[(c // nr) % nv], r_axis[c % nr]
@@ -74,12 +78,12 @@ def _build_tables(ux_axis, uy_axis, r_axis, p, delta_max, steer_terms, res, tol)
                 for j in range(res + 1):
                     q = _face_direction(face, i, j, res)
                     scale = tol * (abs(q[0]) + abs(q[1]) + abs(q[2]))
-                    for b in range(2):
-                        if steer_terms:
+                    for b in range(nb):
+                        if sample_steering:
                             delta, fx, val, gap = robot_input_kernel(q[0], q[1], q[2], ux, uy, r, p, delta_max,
                                                                      steer_terms, scale)
                         else:
-                            delta = delta_max if b == 0 else -delta_max
+                            delta = deltas[b]
                             fx, val, gap = fx_branch_and_bound(q[0], q[1], q[2], ux, uy, r, delta, p, steer_terms,
                                                                scale)
                         a = body_accel(ux, uy, r, delta, fx, p, steer_terms)
@@ -106,7 +110,7 @@ def _better_branch(points, res):
 
 
 @njit(cache=True, parallel=True)
-def _table_gap(points, upper, res):
+def table_gap(points, upper, res):
     """Max over cells, squares and a 9 x 9 sample of bilinear weights of the certified error per unit |q|
     (``points`` the corner maximisers, ``upper`` the per-branch upper values)."""
     ncell = points.shape[0]
@@ -125,7 +129,7 @@ def _table_gap(points, upper, res):
                                  + w[3] * _face_direction(face, i + 1, j + 1, res))
                             up = -math.inf
                             low = -math.inf
-                            for b in range(2):
+                            for b in range(upper.shape[1]):
                                 up = max(up, w[0] * upper[c, b, face, i, j] + w[1] * upper[c, b, face, i + 1, j]
                                          + w[2] * upper[c, b, face, i, j + 1] + w[3] * upper[c, b, face, i + 1, j + 1])
                             for di in range(2):
@@ -167,7 +171,7 @@ class RobotTable:
     points: np.ndarray
     """(n_cells, 6, res + 1, res + 1, 3) maximisers (dUx, dUy, dr) of the better branch at the square corners."""
     upper: np.ndarray
-    """(n_cells, 2, 6, res + 1, res + 1) certified upper values h_c."""
+    """(n_cells, n_branch, 6, res + 1, res + 1) certified upper values h_c (2 branches in 7-D, 1 in 8-D)."""
     bounds: np.ndarray
     """(n_cells, 3) bounds on |dUx|, |dUy|, |dr| over the achievable set (partial bounds)."""
     gap: np.ndarray
@@ -183,22 +187,34 @@ class RobotTable:
 def robot_table(ux_axis, uy_axis, r_axis, params: VehicleParams = X1, steer_terms: bool = False,
                 res: int = DIRECTION_RES) -> RobotTable:
     """Build the tables for every (Ux, Uy, r) of the given axes (see the module doc)."""
-    ux_axis, uy_axis, r_axis = (np.ascontiguousarray(a, dtype=np.float64) for a in (ux_axis, uy_axis, r_axis))
-    if not (ux_axis > 0).all():
-        raise ValueError(f"robot tables need Ux > 0 m/s, got min {ux_axis.min()}")
+    ux_axis, uy_axis, r_axis = check_table_inputs(ux_axis, uy_axis, r_axis, res=res)
+    branches = np.array([params.delta_max, -params.delta_max])
+    points, upper = build_tables(ux_axis, uy_axis, r_axis, branches, params.packed(), float(params.delta_max),
+                                 bool(steer_terms), bool(steer_terms), int(res), GAP_TOL)
+    best = _better_branch(points, int(res))
+    return RobotTable(best, upper, support_bounds(upper), table_gap(best, upper, int(res)), not steer_terms)
+
+
+def check_table_inputs(*axes, res: int) -> tuple[np.ndarray, ...]:
+    """The table axes as contiguous float64 (the first one, Ux, must be > 0) after checking ``res``."""
+    axes = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in axes)
+    if not (axes[0] > 0).all():
+        raise ValueError(f"robot tables need Ux > 0 m/s, got min {axes[0].min()}")
     if res < 2 or res % 2:
         raise ValueError(f"res must be an even integer >= 2, got {res!r}")
-    points, upper = _build_tables(ux_axis, uy_axis, r_axis, params.packed(), float(params.delta_max),
-                                  bool(steer_terms), int(res), GAP_TOL)
-    mid = res // 2  # face centres are +-e_i: h(+-e_i) bounds |accel_i|
+    return axes
+
+
+def support_bounds(upper: np.ndarray) -> np.ndarray:
+    """(n_cells, 3) bounds on |dUx|, |dUy|, |dr|: the face centres of the cube map are +-e_i, and h(+-e_i)
+    over all branches bounds |accel_i|."""
+    mid = (upper.shape[-1] - 1) // 2
     top = upper.max(axis=1)
-    bounds = np.stack([np.maximum(top[:, 2 * i, mid, mid], top[:, 2 * i + 1, mid, mid]) for i in range(3)], -1)
-    best = _better_branch(points, int(res))
-    return RobotTable(best, upper, bounds, _table_gap(best, upper, int(res)), not steer_terms)
+    return np.stack([np.maximum(top[:, 2 * i, mid, mid], top[:, 2 * i + 1, mid, mid]) for i in range(3)], -1)
 
 
 @njit(cache=True, inline="always")
-def _cell(x, info):
+def cell_index(x, info):
     """Table cell of the node with coordinates x; info = (lo, 1 / h, n) for Ux, Uy, r, then (lo, 1 / h) for psi."""
     iu = int(math.floor((x[3] - info[0]) * info[1] + 0.5))
     iv = int(math.floor((x[4] - info[3]) * info[4] + 0.5))
@@ -213,35 +229,46 @@ def _psi_trig(psi, info, trig):
     return trig[ip, 0], trig[ip, 1]
 
 
+@njit(cache=True, inline="always")
+def kinematic_human_term(x, p, k, lim, info, trig):
+    """The robot-independent part of H at node k: p0 dx_rel + p1 dy_rel - p2 r + min_uH (p2 omega + p5 a)."""
+    xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
+    cp, sp = _psi_trig(psi, info, trig)
+    h = p[k, 0] * (vh * cp - ux + yr * r) + p[k, 1] * (vh * sp - uy - xr * r) - p[k, 2] * r
+    omega, a = human_input_kernel(p[k, 2], p[k, 5], vh, lim)
+    return h + p[k, 2] * omega + p[k, 5] * a
+
+
+@njit(cache=True, inline="always")
+def fill_partials(x, k, c, lim, info, bounds, trig, out):
+    """Partial bounds of the 7 relative-dynamics rows at node k (robot rows from table cell c)."""
+    xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
+    v = max(vh, 1e-6)
+    cp, sp = _psi_trig(psi, info, trig)
+    out[k, 0] = abs(vh * cp - ux + yr * r)
+    out[k, 1] = abs(vh * sp - uy - xr * r)
+    out[k, 2] = min(lim[3] * v, lim[0] / v) + abs(r)
+    out[k, 3] = bounds[c, 0]
+    out[k, 4] = bounds[c, 1]
+    out[k, 5] = lim[0]
+    out[k, 6] = bounds[c, 2]
+
+
 @njit(cache=True, fastmath=True)
 def vehicle_hamiltonian(x, p, aux, out):
     """H at grid nodes: kinematics + closed-form human minimum + tabulated robot maximum."""
     lim, info, points, trig = aux[0], aux[1], aux[2], aux[4]
     res = points.shape[2] - 1
     for k in range(x.shape[0]):
-        xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
-        cp, sp = _psi_trig(psi, info, trig)
-        h = p[k, 0] * (vh * cp - ux + yr * r) + p[k, 1] * (vh * sp - uy - xr * r) - p[k, 2] * r
-        omega, a = human_input_kernel(p[k, 2], p[k, 5], vh, lim)
-        h += p[k, 2] * omega + p[k, 5] * a
-        out[k] = h + robot_support(p[k, 3], p[k, 4], p[k, 6], points, _cell(x[k], info), res)
+        h = kinematic_human_term(x, p, k, lim, info, trig)
+        out[k] = h + robot_support(p[k, 3], p[k, 4], p[k, 6], points, cell_index(x[k], info), res)
 
 
 @njit(cache=True, fastmath=True)
 def vehicle_partials(x, aux, out):
     lim, info, bounds, trig = aux[0], aux[1], aux[3], aux[4]
     for k in range(x.shape[0]):
-        xr, yr, psi, ux, uy, vh, r = x[k, 0], x[k, 1], x[k, 2], x[k, 3], x[k, 4], x[k, 5], x[k, 6]
-        v = max(vh, 1e-6)
-        c = _cell(x[k], info)
-        cp, sp = _psi_trig(psi, info, trig)
-        out[k, 0] = abs(vh * cp - ux + yr * r)
-        out[k, 1] = abs(vh * sp - uy - xr * r)
-        out[k, 2] = min(lim[3] * v, lim[0] / v) + abs(r)
-        out[k, 3] = bounds[c, 0]
-        out[k, 4] = bounds[c, 1]
-        out[k, 5] = lim[0]
-        out[k, 6] = bounds[c, 2]
+        fill_partials(x, k, cell_index(x[k], info), lim, info, bounds, trig, out)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -259,9 +286,17 @@ class VehicleGame:
     human_size: VehicleParams = X1
     """Vehicle whose length and width give the human's bounding box."""
 
+    name: ClassVar[str] = "vehicle"
+    state: ClassVar[tuple[str, ...]] = STATE
+    """The grid's axes."""
+
+    @property
+    def ndim(self) -> int:
+        return len(self.state)
+
     def check_grid(self, grid: Grid) -> None:
-        if grid.ndim != 7:
-            raise ValueError(f"the vehicle game needs a 7-D grid {STATE}, got {grid.ndim} axes")
+        if grid.ndim != self.ndim:
+            raise ValueError(f"the {self.name} game needs a {self.ndim}-D grid {self.state}, got {grid.ndim} axes")
         if grid.lo[3] <= 0:
             raise ValueError(f"the vehicle grid needs Ux > 0 m/s (slip angles divide by it), got lo {grid.lo[3]}")
         if grid.lo[5] < 0:
@@ -273,18 +308,24 @@ class VehicleGame:
         self.check_grid(grid)
         return robot_table(grid.axis(3), grid.axis(4), grid.axis(6), self.params, self.steer_terms)
 
-    def dynamics(self, grid: Grid, table: RobotTable | None = None) -> Dynamics:
-        table = self.table(grid) if table is None else table
+    @staticmethod
+    def grid_info(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+        """(info, trig) for ``cell_index`` / ``_psi_trig``: (lo, 1 / h, n) of Ux, Uy, r, (lo, 1 / h) of psi_rel,
+        and (cos, sin) of every psi_rel node."""
         h = grid.spacing
         info = np.array([grid.lo[3], 1 / h[3], grid.shape[3], grid.lo[4], 1 / h[4], grid.shape[4], grid.lo[6], 1 / h[6],
                          grid.shape[6], grid.lo[2], 1 / h[2]], dtype=np.float64)
         psi = grid.axis(2)
-        trig = np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], -1))
+        return info, np.ascontiguousarray(np.stack([np.cos(psi), np.sin(psi)], -1))
+
+    def dynamics(self, grid: Grid, table: RobotTable | None = None) -> Dynamics:
+        table = self.table(grid) if table is None else table
+        info, trig = self.grid_info(grid)
         aux = (self.human_limits.packed(), info, table.points, table.bounds, trig)
         return Dynamics("vehicle", vehicle_hamiltonian, vehicle_partials, aux, self.description(), vehicle_sweep)
 
     def description(self) -> dict:
-        return {"name": "vehicle", "params": asdict(self.params), "human_limits": asdict(self.human_limits),
+        return {"name": self.name, "params": asdict(self.params), "human_limits": asdict(self.human_limits),
                 "steer_terms": bool(self.steer_terms), "human_size": [self.human_size.length, self.human_size.width]}
 
     def terminal_value(self, grid: Grid) -> np.ndarray:
@@ -292,7 +333,8 @@ class VehicleGame:
         self.check_grid(grid)
         pose = np.stack(np.meshgrid(grid.axis(0), grid.axis(1), grid.axis(2), indexing="ij"), -1)
         sd = terminal_value(np.concatenate([pose, np.ones(pose.shape[:-1] + (4,))], -1), self.params, self.human_size)
-        return np.ascontiguousarray(np.broadcast_to(sd[:, :, :, None, None, None, None], grid.shape), dtype=np.float32)
+        return np.ascontiguousarray(np.broadcast_to(sd.reshape(sd.shape + (1,) * (grid.ndim - 3)), grid.shape),
+                                    dtype=np.float32)
 
     @staticmethod
     def boundary(grid: Grid) -> tuple[str, ...]:
