@@ -11,9 +11,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     hsub = p.add_subparsers(dest="hji_command", metavar="ACTION")
 
     b = hsub.add_parser("build", help="solve the game and write the cache file (skipped if cached)")
-    b.add_argument("--preset", default="paper", help="grid preset: coarse, medium or paper (default paper)")
+    b.add_argument("--preset", default="paper",
+                   help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-paper (8-D slew "
+                        "game, steering angle as a state; default paper)")
     b.add_argument("--shape", default=None,
-                   help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5 (overrides --preset)")
+                   help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5, or 8 for the slew game "
+                        "(the last over the steering range) (overrides --preset)")
     b.add_argument("--order", type=int, choices=(1, 2), default=None,
                    help="accuracy: 1 = first-order upwind + forward Euler (quick looks), 2 = ENO2 + TVD-RK2 "
                         "(default; the controllers' cache)")
@@ -37,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--psi", type=float, default=0.0, help="relative heading [rad] (default 0)")
     q.add_argument("--uy", type=float, default=0.0, help="robot lateral speed [m/s] (default 0)")
     q.add_argument("--r", type=float, default=0.0, help="robot yaw rate [rad/s] (default 0)")
+    q.add_argument("--delta", default="-0.1,0,0.1",
+                   help="8-D slew game only: comma-separated steering angles [rad], one column each (default -0.1,0,0.1)")
     q.set_defaults(func=run_plot)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -57,26 +62,26 @@ def _settings(args, base):
 
 
 def run_build(args: argparse.Namespace) -> int:
-    from ..reachability.build import PRESETS, build_value_function, cache_path, resolve
+    from ..reachability.build import PRESETS, build_value_function, cache_path, game_for, resolve
     from ..reachability.solver import SolverSettings
-    from ..reachability.vehicle_game import VehicleGame
 
     if args.shape is not None:
         try:
             target = tuple(int(s) for s in args.shape.split(","))
         except ValueError as exc:
-            raise ValueError(f"--shape must be 7 comma-separated integers, got {args.shape!r}") from exc
+            raise ValueError(f"--shape must be 7 or 8 comma-separated integers, got {args.shape!r}") from exc
         base = SolverSettings()
     else:
         if args.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {args.preset!r}")
         target, base = args.preset, PRESETS[args.preset].settings
     settings = _settings(args, base)
-    game = VehicleGame(steer_terms=args.steer_terms)
     name, grid, _ = resolve(target, settings)
+    game = game_for(grid)
+    game = type(game)(steer_terms=args.steer_terms)
     path = cache_path(target, game, settings, args.cache_dir)
     cached = path.exists() and not args.force
-    print(f"HJI {name} grid {grid.shape} ({grid.size:,} nodes), order {settings.space_order}/{settings.time_order}, "
+    print(f"HJI {game.name} game, {name} grid {grid.shape} ({grid.size:,} nodes), order {settings.space_order}/{settings.time_order}, "
           f"horizon {settings.horizon:g} s: {'cached' if cached else 'building'} {path}")
     build_value_function(target, game, settings, args.cache_dir, progress=True, force=args.force)
     print(path)
@@ -102,13 +107,21 @@ def run_info(args: argparse.Namespace) -> int:
           f"sweep {conv['sweep_time_s'] * 1e3:.1f} ms")
     print("  max |dV| per check: " + ", ".join(f"{t:.1f} s: {c:.3g}" for t, c in conv["history"]))
     dyn = meta["dynamics"]
-    print(f"  dynamics {dyn['name']}, steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
+    print(f"  game {dyn['name']} ({len(grid['shape'])}-D), steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
     print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
           f"unsafe (V <= 0) {np.mean(values <= 0) * 100:.1f} % of nodes")
     return 0
 
 
+def _floats(text: str, flag: str) -> list[float]:
+    try:
+        return [float(s) for s in text.split(",")]
+    except ValueError as exc:
+        raise ValueError(f"{flag} must be comma-separated numbers, got {text!r}") from exc
+
+
 def run_plot(args: argparse.Namespace) -> int:
+    """V over (x_rel, y_rel): one row per human speed; for the 8-D slew game one column per steering angle."""
     from pathlib import Path
 
     import matplotlib
@@ -117,36 +130,36 @@ def run_plot(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from ..atomic import atomic_write
     from ..reachability.value_function import ValueFunction
 
     vf = ValueFunction.load(args.file, out_of_grid="clamp")
-    if vf.grid.ndim != 7:
-        raise ValueError(f"{args.file}: plot needs the 7-D vehicle value function, got {vf.grid.ndim} axes")
-    try:
-        speeds = [float(s) for s in args.vh.split(",")]
-    except ValueError as exc:
-        raise ValueError(f"--vh must be comma-separated speeds, got {args.vh!r}") from exc
+    if vf.grid.ndim not in (7, 8):
+        raise ValueError(f"{args.file}: plot needs the 7-D vehicle or 8-D slew value function, got {vf.grid.ndim} axes")
+    speeds = _floats(args.vh, "--vh")
+    deltas = _floats(args.delta, "--delta") if vf.grid.ndim == 8 else [None]
     out = Path(args.out) if args.out else Path(args.file).with_suffix(".png")
     g = vf.grid
     xs = np.linspace(g.lo[0], g.hi[0], 241)
     ys = np.linspace(g.lo[1], g.hi[1], 121)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    fig, axes = plt.subplots(len(speeds), 1, figsize=(8.0, 2.9 * len(speeds)), squeeze=False)
-    for ax, vh in zip(axes[:, 0], speeds):
-        state = np.stack(np.broadcast_arrays(X, Y, args.psi, args.ux, args.uy, vh, args.r), -1)
-        V = vf.evaluate(state).value
-        cs = ax.contourf(X, Y, V, levels=np.linspace(-3, 6, 19), cmap="RdYlGn", extend="both")
-        ax.contour(X, Y, V, levels=[0.0], colors="k", linewidths=1.5)
-        ax.add_patch(plt.Rectangle((-vf.params.length / 2, -vf.params.width / 2), vf.params.length,
-                                   vf.params.width, fill=False, color="b", lw=1.2))
-        ax.set_title(f"Ux = {args.ux:g} m/s, v_H = {vh:g} m/s, psi_rel = {args.psi:g}", fontsize=9)
-        ax.set_xlabel("x_rel [m] (human ahead > 0)")
-        ax.set_ylabel("y_rel [m]")
-        ax.set_aspect("equal")
-    fig.colorbar(cs, ax=axes[:, 0].tolist(), label="V [m] (black: V = 0, unsafe inside)")
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    fig.savefig(tmp, dpi=120)
+    fig, axes = plt.subplots(len(speeds), len(deltas), figsize=(8.0 * len(deltas), 2.9 * len(speeds)), squeeze=False)
+    for row, vh in enumerate(speeds):
+        for col, delta in enumerate(deltas):
+            ax = axes[row, col]
+            pose = (X, Y, args.psi, args.ux, args.uy, vh, args.r) + (() if delta is None else (delta,))
+            V = vf.evaluate(np.stack(np.broadcast_arrays(*pose), -1)).value
+            cs = ax.contourf(X, Y, V, levels=np.linspace(-3, 6, 19), cmap="RdYlGn", extend="both")
+            ax.contour(X, Y, V, levels=[0.0], colors="k", linewidths=1.5)
+            ax.add_patch(plt.Rectangle((-vf.params.length / 2, -vf.params.width / 2), vf.params.length,
+                                       vf.params.width, fill=False, color="b", lw=1.2))
+            steer = "" if delta is None else f", delta = {delta:g} rad"
+            ax.set_title(f"Ux = {args.ux:g} m/s, v_H = {vh:g} m/s, psi_rel = {args.psi:g}{steer}", fontsize=9)
+            ax.set_xlabel("x_rel [m] (human ahead > 0)")
+            ax.set_ylabel("y_rel [m]")
+            ax.set_aspect("equal")
+    fig.colorbar(cs, ax=axes.ravel().tolist(), label="V [m] (black: V = 0, unsafe inside)")
+    atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
-    tmp.replace(out)
     print(out)
     return 0

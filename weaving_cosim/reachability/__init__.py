@@ -1,10 +1,12 @@
 """Hamilton-Jacobi-Isaacs reachability for the robot/human relative dynamics."""
 
-from .build import PRESETS, build_value_function, cache_path, load_value_function, vehicle_grid
+from .build import (PRESETS, build_value_function, cache_path, load_value_function, open_value_function, slew_grid,
+                    vehicle_grid)
 from .game import GameSolution, hamiltonian, optimal_robot_input, solve_game, worst_case_human_input
 from .grid import Grid
 from .relative_dynamics import (human_state, relative_dynamics, relative_dynamics_scalar, relative_state,
                                 terminal_value)
+from .slew_game import SlewGame, slew_optimal_robot_input, slew_worst_case_human_input, solve_slew_game
 from .solver import Dynamics, SolveResult, SolverSettings, solve
 from .symmetry import asymmetry
 from .value_function import ValueFunction, ValueQuery
@@ -14,4 +16,5 @@ __all__ = ["relative_dynamics", "relative_dynamics_scalar", "relative_state", "h
            "Grid", "ValueFunction", "ValueQuery", "GameSolution", "solve_game", "worst_case_human_input",
            "optimal_robot_input", "hamiltonian", "SolverSettings", "SolveResult", "Dynamics", "solve",
            "VehicleGame", "PRESETS", "vehicle_grid", "build_value_function", "load_value_function", "cache_path",
-           "asymmetry"]
+           "asymmetry", "SlewGame", "solve_slew_game", "slew_optimal_robot_input", "slew_worst_case_human_input",
+           "slew_grid", "open_value_function"]

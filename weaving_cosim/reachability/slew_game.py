@@ -36,6 +36,8 @@ from .vehicle_game import (DIRECTION_RES, RobotTable, VehicleGame, build_tables,
 
 SLEW_STATE = STATE + ("delta",)
 DELTA_AXIS = 7
+FACE_TOL = 1e-9
+"""A state within this [rad] of +-delta_max is at the steering face (no outward slew)."""
 
 
 def slew_robot_table(ux_axis, uy_axis, r_axis, delta_axis, params: VehicleParams = X1, steer_terms: bool = False,
@@ -48,10 +50,11 @@ def slew_robot_table(ux_axis, uy_axis, r_axis, delta_axis, params: VehicleParams
                          f"[{delta_axis.min()}, {delta_axis.max()}]")
     points, upper = build_tables(ux_axis, uy_axis, r_axis, delta_axis, params.packed(), float(params.delta_max),
                                  bool(steer_terms), False, int(res), GAP_TOL)
-    n = points.shape[0] * points.shape[1]
-    points = np.ascontiguousarray(points.reshape((n,) + points.shape[2:]))
-    upper = np.ascontiguousarray(upper.reshape((n, 1) + upper.shape[2:]))
-    return RobotTable(points, upper, support_bounds(upper), table_gap(points, upper, int(res)), True)
+    n7, nd = points.shape[:2]
+    bounds = np.repeat(support_bounds(upper), nd, axis=0)  # over every steering node: the 7-D game's bounds
+    points = np.ascontiguousarray(points.reshape((n7 * nd,) + points.shape[2:]))
+    upper = np.ascontiguousarray(upper.reshape((n7 * nd, 1) + upper.shape[2:]))
+    return RobotTable(points, upper, bounds, table_gap(points, upper, int(res)), True)
 
 
 @njit(cache=True, inline="always")
@@ -127,15 +130,16 @@ class SlewGame(VehicleGame):
 # ------------------------------------------------------------------------------------------ point-wise
 @njit(cache=True)
 def slew_input_kernel(g, x, p, delta_max, rate, steer_terms, tol):
-    """(delta_dot*, Fx*, Fx objective, gap) at one state: bang-bang slew on sign(g7) within the box,
-    ``fx_branch_and_bound`` at the state's delta (clipped to +-delta_max)."""
+    """(delta_dot*, Fx*, Fx objective, gap) at one state ``x`` (8,) for the gradient ``g`` (8,): bang-bang
+    slew on sign(g7) (0 at a face for an outward sign), ``fx_branch_and_bound`` at the state's delta
+    (clipped to +-delta_max)."""
     delta = min(max(x[7], -delta_max), delta_max)
     scale = tol * (abs(g[3]) + abs(g[4]) + abs(g[6]))
     fx, val, gap = fx_branch_and_bound(g[3], g[4], g[6], x[3], x[4], x[6], delta, p, steer_terms, scale)
     rate_dot = 0.0
-    if g[7] > 0.0 and delta < delta_max:
+    if g[7] > 0.0 and delta < delta_max - FACE_TOL:
         rate_dot = rate
-    elif g[7] < 0.0 and delta > -delta_max:
+    elif g[7] < 0.0 and delta > -delta_max + FACE_TOL:
         rate_dot = -rate
     return rate_dot, fx, val, gap
 

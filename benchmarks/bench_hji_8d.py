@@ -1,0 +1,135 @@
+"""The 8-D slew game (``reachability.slew_game``): sweep cost beside the 7-D game, the steering-resolution
+study, and the paper-scale build.
+
+    .venv/bin/python benchmarks/bench_hji_8d.py sweep [--axes 13,13,9,5,5,5,5] [--deltas 7] [--steps 3]
+    .venv/bin/python benchmarks/bench_hji_8d.py study [--axes 13,13,9,5,5,5,5] [--deltas 5,7,9] [--horizon 3]
+    .venv/bin/python benchmarks/bench_hji_8d.py paper [--preset slew-paper]
+
+``sweep``: median wall time of one fused sweep per solved node (y >= 0 half grids) for the 7-D game on
+``--axes`` and the 8-D game on the same axes plus ``--deltas`` steering nodes, first order and ENO2, the
+time step, the peak RSS, and the projected paper-scale build (model in BENCHMARKS.md).
+``study``: builds (cached, ``--cache-dir``) the 7-D V on ``--axes`` and the 8-D V with each steering
+resolution, prints V at the side-by-side probes (x_rel = psi_rel = Uy = r = 0, Ux = v_H = 8 m/s,
+y_rel = 3.4 / 4.3 / 5.0 m) at delta = 0 and +-0.1 rad and the BRT volume fraction (V <= 0).
+``paper``: the paper-scale 8-D build (``--preset slew-paper``: about an hour of both cores; run it on a
+quiet machine), wall time, peak RSS and the convergence record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+
+import numba
+import numpy as np
+
+from weaving_cosim.reachability.build import PRESETS, build_value_function, game_for, slew_grid, vehicle_grid
+from weaving_cosim.reachability.cache_file import read_value_file
+from weaving_cosim.reachability.grid import Grid
+from weaving_cosim.reachability.solver import SolverSettings, solve
+from weaving_cosim.reachability.symmetry import half_grid, mirror_reflection
+from weaving_cosim.reachability.value_function import ValueFunction
+
+PROBE_Y = (3.4, 4.3, 5.0)
+PROBE_DELTA = (-0.1, 0.0, 0.1)
+
+
+def peak_rss_gb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
+
+
+def sweep_cost(full, steps: int) -> dict:
+    """Median sweep per solved node at first order and ENO2 on the half of ``full`` (after 0.05 s)."""
+    game = game_for(full)
+    grid = half_grid(full)
+    t = time.perf_counter()
+    dyn = game.dynamics(grid, game.table(full))
+    row = {"game": game.name, "shape": list(full.shape), "solved_nodes": grid.size,
+           "table_s": round(time.perf_counter() - t, 1)}
+    v0 = game.terminal_value(grid)
+    for order in (1, 2):
+        kw = dict(boundary=game.boundary(grid), reflection=mirror_reflection(grid.ndim))
+        warm = solve(grid, dyn, v0, SolverSettings(space_order=order, time_order=order, horizon=0.05, tol=None), **kw)
+        r = solve(grid, dyn, warm.values, SolverSettings(space_order=order, time_order=order,
+                                                         horizon=steps * warm.dt, tol=None), **kw)
+        row[f"order{order}"] = {"dt_s": round(r.dt, 5), "sweep_s": round(r.sweep_time, 3),
+                                "ns_per_solved_node": round(r.sweep_time / grid.size * 1e9, 1)}
+    return row
+
+
+def run_sweep(args) -> None:
+    axes = tuple(int(s) for s in args.axes.split(","))
+    rows = [sweep_cost(vehicle_grid(axes), args.steps), sweep_cost(slew_grid(axes + (args.deltas,)), args.steps)]
+    for row in rows:
+        print(json.dumps(row), flush=True)
+    ratio = rows[1]["order2"]["ns_per_solved_node"] / rows[0]["order2"]["ns_per_solved_node"]
+    paper = PRESETS["slew-paper"]
+    nodes = half_grid(paper.grid).size
+    ns = rows[1]["order2"]["ns_per_solved_node"]
+    steps = int(np.ceil(paper.settings.horizon / rows[1]["order2"]["dt_s"]))  # same CFL rate (set by the 7 axes)
+    print(json.dumps({"threads": numba.get_num_threads(), "ns_ratio_8d_over_7d_order2": round(ratio, 2),
+                      "paper_solved_nodes": nodes, "paper_projected_order2_s": round(ns * 1e-9 * nodes * 2 * steps),
+                      "paper_projected_order1_s": round(rows[1]["order1"]["ns_per_solved_node"] * 1e-9 * nodes * steps),
+                      "peak_rss_gb": round(peak_rss_gb(), 2)}))
+
+
+def probes(vf: ValueFunction) -> dict:
+    out = {}
+    for delta in PROBE_DELTA if vf.grid.ndim == 8 else (None,):
+        x = [[0.0, y, 0.0, 8.0, 0.0, 8.0, 0.0] + ([] if delta is None else [delta]) for y in PROBE_Y]
+        out["7-D" if delta is None else f"delta={delta:+.1f}"] = np.round(vf.evaluate(np.array(x)).value, 3).tolist()
+    return out
+
+
+def run_study(args) -> None:
+    axes = tuple(int(s) for s in args.axes.split(","))
+    settings = SolverSettings(horizon=args.horizon, tol=None)
+    for shape in [axes] + [axes + (int(n),) for n in args.deltas.split(",")]:
+        start = time.perf_counter()
+        path = build_value_function(shape, settings=settings, cache_dir=args.cache_dir, progress=False)
+        values, meta = read_value_file(path)
+        vf = ValueFunction(Grid.from_dict(meta["grid"]), values)
+        print(json.dumps({"shape": list(shape), "path": str(path), "call_s": round(time.perf_counter() - start, 1),
+                          "solve_s": round(meta["convergence"]["wall_time_s"], 1), "steps": meta["convergence"]["steps"],
+                          "brt_fraction": round(float(np.mean(values <= 0)), 4), "V_at_probes": probes(vf),
+                          "peak_rss_gb": round(peak_rss_gb(), 2)}), flush=True)
+
+
+def run_paper(args) -> None:
+    start = time.perf_counter()
+    path = build_value_function(args.preset, cache_dir=args.cache_dir, progress=True)
+    values, meta = read_value_file(path)
+    conv = meta["convergence"]
+    print(json.dumps({"preset": args.preset, "path": str(path), "call_s": round(time.perf_counter() - start, 1),
+                      "solve_s": round(conv["wall_time_s"], 1), "table_s": round(meta["robot_table"]["build_time_s"], 1),
+                      "steps": conv["steps"], "sweep_s": round(conv["sweep_time_s"], 3), "history": conv["history"],
+                      "brt_fraction": round(float(np.mean(values <= 0)), 4), "peak_rss_gb": round(peak_rss_gb(), 2)}))
+    print(json.dumps({"V_at_probes": probes(ValueFunction(Grid.from_dict(meta["grid"]), values))}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="mode", required=True)
+    s = sub.add_parser("sweep")
+    s.add_argument("--axes", default="13,13,9,5,5,5,5", help="the 7 axis sizes over the paper's box")
+    s.add_argument("--deltas", type=int, default=7)
+    s.add_argument("--steps", type=int, default=3)
+    s.set_defaults(func=run_sweep)
+    st = sub.add_parser("study")
+    st.add_argument("--axes", default="13,13,9,5,5,5,5")
+    st.add_argument("--deltas", default="5,7,9")
+    st.add_argument("--horizon", type=float, default=3.0)
+    st.add_argument("--cache-dir", default="hji_cache")
+    st.set_defaults(func=run_study)
+    p = sub.add_parser("paper")
+    p.add_argument("--preset", default="slew-paper")
+    p.add_argument("--cache-dir", default="hji_cache")
+    p.set_defaults(func=run_paper)
+    args = ap.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
