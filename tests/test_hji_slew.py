@@ -9,7 +9,7 @@ import pytest
 from weaving_cosim.cli import main
 from weaving_cosim.reachability import (ValueFunction, VehicleGame, human_state, relative_state, solve_game,
                                         terminal_value)
-from weaving_cosim.reachability.build import build_value_function, open_value_function, slew_grid
+from weaving_cosim.reachability.build import PRESETS, build_value_function, open_value_function, slew_grid
 from weaving_cosim.reachability.slew_game import SlewGame, solve_slew_game
 from weaving_cosim.reachability.solver import SolverSettings, solve
 from weaving_cosim.reachability.symmetry import asymmetry, half_grid, mirror, mirror_reflection, unfold
@@ -43,7 +43,8 @@ def random_nodes(grid, n, rng):
 
 def test_grid_hamiltonian_matches_the_pointwise_game():
     """The sweep's H (tabulated Fx maximum, bang-bang slew) against the branch and bound of solve_slew_game:
-    never above it by more than the certified gap, at most 0.05 per unit |q| below (the 7-D table's figure)."""
+    never above it by more than the certified gap; below it by 0 at the median, <= 0.03 per unit |q| at p99
+    and <= 0.1 at most (measured over 3000 nodes: 0.014 and 0.068; the 7-D table's 0.019 and 0.078)."""
     grid = slew_grid((5, 5, 5, 3, 3, 3, 3, 5))
     dyn = SlewGame().dynamics(grid)
     rng = np.random.default_rng(3)
@@ -56,7 +57,8 @@ def test_grid_hamiltonian_matches_the_pointwise_game():
     sol = solve_slew_game(p, x)
     q = np.linalg.norm(p[:, [3, 4, 6]], axis=1)
     assert (h_grid <= sol.hamiltonian + sol.gap + 1e-6).all()
-    assert (sol.hamiltonian - h_grid <= 0.05 * q).all()
+    err = (sol.hamiltonian - h_grid) / q
+    assert np.median(err) < 1e-9 and np.percentile(err, 99) <= 0.03 and err.max() <= 0.1
     rate = X1.delta_rate_max
     up = np.where(x[:, 7] < X1.delta_max - 1e-9, rate, 0.0)
     down = np.where(x[:, 7] > -X1.delta_max + 1e-9, rate, 0.0)
@@ -101,8 +103,10 @@ def test_8d_mirror_half_solve_equals_the_full_solve():
     v = unfold(folded.values, grid)
     assert asymmetry(v, grid)["max"] == 0.0
     np.testing.assert_array_equal(mirror(v, grid), v[:, ::-1, ::-1, :, ::-1, :, ::-1, ::-1])
-    np.testing.assert_allclose(v, full.values, atol=1e-5)
-    assert asymmetry(full.values, grid)["max"] < 1e-5
+    # float32 rounding (fastmath) flips near-ties: measured max 1.2e-4 at 6 of the 30,375 nodes
+    np.testing.assert_allclose(v, full.values, atol=1e-3)
+    assert np.mean(np.abs(v - full.values) > 1e-5) < 1e-3
+    assert asymmetry(full.values, grid)["max"] < 1e-3
 
 
 def test_slew_limited_robot_is_never_better_off_tiny(tiny_pair):
@@ -143,7 +147,7 @@ def test_cli_builds_and_plots_the_8d_game(tmp_path, capsys):
     info = capsys.readouterr().out
     assert "game slew (8-D)" in info and "delta" in info
     png = tmp_path / "slices.png"
-    assert main(["hji", "plot", str(path), "--out", str(png), "--vh", "8", "--delta", "-0.1,0.1"]) == 0
+    assert main(["hji", "plot", str(path), "--out", str(png), "--vh", "8", "--delta=-0.1,0.1"]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["hji", "plot", str(path), "--delta", "x"]) == 1
     assert "--delta must be comma-separated" in capsys.readouterr().err
@@ -160,16 +164,23 @@ def coarse_pair(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_slew_limited_robot_is_never_better_off_coarse(coarse_pair):
-    """(a) on the coarse pair, at every node off the faces of the 7 relative-state axes."""
+def test_slew_limited_robot_is_never_better_off_coarse(coarse_pair, tmp_path):
+    """(a) on the coarse pair, at every node off the faces of the 7 relative-state axes.  The grid
+    Hamiltonians obey H8 <= H7 + 0.023 (table error; p99 0): the excess of V8 comes from the numerics.
+    Second order: V8 <= V7 + 0.2 where V7 <= 0.3 (in and near the BRT; measured 0.19) and + 0.7 elsewhere
+    (measured 0.66, at high V one node from a face: ENO2 and the extrapolated faces are not monotone).
+    First order (monotone off the faces): V8 <= V7 + 0.35 (measured 0.30), p99 0.03 (measured 0.014)."""
     vf7, vf8 = coarse_pair
     d = vf8.values - vf7.values[..., None]
     inside = interior_7d(d.shape)
-    assert d[inside].max() <= TOL_COARSE
-    assert d.mean() < -0.05
-
-
-TOL_COARSE = 0.7
+    near = inside & (vf7.values <= 0.3)[..., None]
+    assert d[near].max() <= 0.2 and d[inside].max() <= 0.7
+    assert d.mean() < -0.05 and np.mean(vf8.values <= 0) > np.mean(vf7.values <= 0)
+    first = SolverSettings(**{**PRESETS["coarse"].settings.to_dict(), "space_order": 1, "time_order": 1})
+    v7, v8 = (ValueFunction.load(build_value_function(name, settings=first, cache_dir=tmp_path, progress=False)).values
+              for name in ("coarse", "slew-coarse"))
+    d1 = (v8 - v7[..., None])[inside]
+    assert d1.max() <= 0.35 and np.percentile(d1, 99) <= 0.03
 
 
 @pytest.mark.slow

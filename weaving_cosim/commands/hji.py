@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--uy", type=float, default=0.0, help="robot lateral speed [m/s] (default 0)")
     q.add_argument("--r", type=float, default=0.0, help="robot yaw rate [rad/s] (default 0)")
     q.add_argument("--delta", default="-0.1,0,0.1",
-                   help="8-D slew game only: comma-separated steering angles [rad], one column each (default -0.1,0,0.1)")
+                   help="8-D slew game only: comma-separated steering angles [rad], one column each (default -0.1,0,0.1; "
+                        "a leading minus needs the = form: --delta=-0.2,0.2)")
     q.set_defaults(func=run_plot)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 

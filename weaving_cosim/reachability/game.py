@@ -273,27 +273,40 @@ class GameSolution:
     """Certified bound on (true max over u_R) - found max (steer_terms=False); sampled search otherwise."""
 
 
-def solve_game(grad, x_rel, params: VehicleParams = X1, limits: HumanLimits = X1_HUMAN,
-               steer_terms: bool = False, tol: float = GAP_TOL) -> GameSolution:
-    """u_R* = argmax_uR min_uH grad . f, u_H* = argmin_uH grad . f and H, broadcasting grad and x_rel (..., 7)."""
+def game_batches(grad, x, params, limits, tol, width: int, state: str) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """Validated (batch shape, grad rows, state rows) of a point-wise game with ``width`` states."""
     if not isinstance(params, VehicleParams):
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
     if not isinstance(limits, HumanLimits):
         raise ValueError(f"limits must be a HumanLimits, got {type(limits).__name__}")
     if not (isinstance(tol, (int, float)) and tol > 0):
         raise ValueError(f"tol must be > 0, got {tol!r}")
-    g = as_batch(grad, "value gradient grad V (..., 7)", 7)
-    x = as_batch(x_rel, "relative state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)", 7)
-    lead, (gf, xf) = broadcast_batch({"grad": g, "x_rel": x})
+    g = as_batch(grad, f"value gradient grad V (..., {width})", width)
+    xs = as_batch(x, state, width)
+    lead, (gf, xf) = broadcast_batch({"grad": g, "x": xs})
     if xf.size and not (xf[:, 3] > 0).all():
-        raise ValueError(f"relative state Ux must be > 0 m/s (slip angles divide by it); min is {xf[:, 3].min()!r}")
-    out = _game_kernel(gf, xf, params.packed(), limits.packed(), float(params.delta_max), bool(steer_terms),
-                       float(tol))
-    if gf.shape[0] == 1 and xf.shape[0] == 1:
+        raise ValueError(f"{state.split(' (')[0]} Ux must be > 0 m/s (slip angles divide by it); min is "
+                         f"{xf[:, 3].min()!r}")
+    return lead, gf, xf
+
+
+def game_solution(out: np.ndarray, lead: tuple[int, ...], single: bool) -> GameSolution:
+    """``GameSolution`` from kernel rows (robot 2, human 2, H, gap) over the batch shape ``lead``."""
+    if single:
         out = np.broadcast_to(out, (int(np.prod(lead, dtype=np.int64)), 6))
     out = out.reshape(lead + (6,))
     return GameSolution(robot=out[..., 0:2].copy(), human=out[..., 2:4].copy(), hamiltonian=out[..., 4].copy(),
                         gap=out[..., 5].copy())
+
+
+def solve_game(grad, x_rel, params: VehicleParams = X1, limits: HumanLimits = X1_HUMAN,
+               steer_terms: bool = False, tol: float = GAP_TOL) -> GameSolution:
+    """u_R* = argmax_uR min_uH grad . f, u_H* = argmin_uH grad . f and H, broadcasting grad and x_rel (..., 7)."""
+    lead, gf, xf = game_batches(grad, x_rel, params, limits, tol, 7,
+                                "relative state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)")
+    out = _game_kernel(gf, xf, params.packed(), limits.packed(), float(params.delta_max), bool(steer_terms),
+                       float(tol))
+    return game_solution(out, lead, gf.shape[0] == 1 and xf.shape[0] == 1)
 
 
 def worst_case_human_input(grad, x_rel, limits: HumanLimits = X1_HUMAN) -> np.ndarray:

@@ -25,9 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..validation import as_batch, broadcast_batch
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
-from .game import GAP_TOL, GameSolution, fx_branch_and_bound, human_input_kernel
+from .game import GAP_TOL, GameSolution, fx_branch_and_bound, game_batches, game_solution, human_input_kernel
 from .grid import Grid
 from .relative_dynamics import STATE, relative_dynamics_scalar
 from .solver import Dynamics, sweep_kernel
@@ -167,25 +166,11 @@ def solve_slew_game(grad, x, params: VehicleParams = X1, limits: HumanLimits = X
                     tol: float = GAP_TOL) -> GameSolution:
     """Saddle point of the 8-D game at (grad V, x) pairs (..., 8), broadcasting: robot (delta_dot [rad/s],
     Fx [N]), human (omega, a), H = grad . f8 and the certified Fx gap."""
-    if not isinstance(params, VehicleParams):
-        raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
-    if not isinstance(limits, HumanLimits):
-        raise ValueError(f"limits must be a HumanLimits, got {type(limits).__name__}")
-    if not (isinstance(tol, (int, float)) and tol > 0):
-        raise ValueError(f"tol must be > 0, got {tol!r}")
-    g = as_batch(grad, "value gradient grad V (..., 8)", 8)
-    xs = as_batch(x, "slew state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r, delta)", 8)
-    lead, (gf, xf) = broadcast_batch({"grad": g, "x": xs})
-    if xf.size and not (xf[:, 3] > 0).all():
-        raise ValueError(f"slew state Ux must be > 0 m/s (slip angles divide by it); min is {xf[:, 3].min()!r}")
+    lead, gf, xf = game_batches(grad, x, params, limits, tol, 8,
+                                "slew state (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r, delta)")
     out = _slew_game_kernel(gf, xf, params.packed(), limits.packed(), float(params.delta_max),
                             float(params.delta_rate_max), bool(steer_terms), float(tol))
-    if gf.shape[0] == 1 and xf.shape[0] == 1:
-        out = np.broadcast_to(out, (int(np.prod(lead, dtype=np.int64)), 6))
-    out = out.reshape(lead + (6,))
-    return GameSolution(robot=out[..., 0:2].copy(), human=out[..., 2:4].copy(), hamiltonian=out[..., 4].copy(),
-                        gap=out[..., 5].copy())
-
+    return game_solution(out, lead, gf.shape[0] == 1 and xf.shape[0] == 1)
 
 def slew_optimal_robot_input(grad, x, params: VehicleParams = X1, steer_terms: bool = False) -> np.ndarray:
     """u_R* = (delta_dot, Fx) (..., 2) of the 8-D game (the human's term does not depend on u_R)."""
