@@ -1,13 +1,14 @@
 """The 8-D slew game (``reachability.slew_game``): sweep cost beside the 7-D game, the steering-resolution
 study, and the paper-scale build.
 
-    .venv/bin/python benchmarks/bench_hji_8d.py sweep [--axes 13,13,9,5,5,5,5] [--deltas 7] [--steps 3]
+    .venv/bin/python benchmarks/bench_hji_8d.py sweep [--axes 13,13,9,5,5,5,5] [--deltas 7] [--repeat 5]
     .venv/bin/python benchmarks/bench_hji_8d.py study [--axes 13,13,9,5,5,5,5] [--deltas 5,7,9] [--horizon 3]
     .venv/bin/python benchmarks/bench_hji_8d.py paper [--preset slew-paper]
 
 ``sweep``: median wall time of one fused sweep per solved node (y >= 0 half grids) for the 7-D game on
-``--axes`` and the 8-D game on the same axes plus ``--deltas`` steering nodes, first order and ENO2, the
-time step, the peak RSS, and the projected paper-scale build (model in BENCHMARKS.md).
+``--axes`` and the 8-D game on the same axes plus ``--deltas`` steering nodes, first order and ENO2 (the
+two games' solves interleaved), the time step, the 8-D / 7-D ratio and the peak RSS (the paper-scale
+projection from these figures: BENCHMARKS.md).
 ``study``: builds (cached, ``--cache-dir``) the 7-D V on ``--axes`` and the 8-D V with each steering
 resolution, prints V at the side-by-side probes (x_rel = psi_rel = Uy = r = 0, Ux = v_H = 8 m/s,
 y_rel = 3.4 / 4.3 / 5.0 m) at delta = 0 and +-0.1 rad and the BRT volume fraction (V <= 0).
@@ -40,39 +41,37 @@ def peak_rss_gb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
 
 
-def sweep_cost(full, steps: int) -> dict:
-    """Median sweep per solved node at first order and ENO2 on the half of ``full`` (after 0.05 s)."""
+def prepared(full) -> tuple:
+    """(game, half grid, dynamics, V after 0.05 s of ENO2, solve keywords) of the grid ``full``."""
     game = game_for(full)
     grid = half_grid(full)
-    t = time.perf_counter()
     dyn = game.dynamics(grid, game.table(full))
-    row = {"game": game.name, "shape": list(full.shape), "solved_nodes": grid.size,
-           "table_s": round(time.perf_counter() - t, 1)}
-    v0 = game.terminal_value(grid)
-    for order in (1, 2):
-        kw = dict(boundary=game.boundary(grid), reflection=mirror_reflection(grid.ndim))
-        warm = solve(grid, dyn, v0, SolverSettings(space_order=order, time_order=order, horizon=0.05, tol=None), **kw)
-        r = solve(grid, dyn, warm.values, SolverSettings(space_order=order, time_order=order,
-                                                         horizon=steps * warm.dt, tol=None), **kw)
-        row[f"order{order}"] = {"dt_s": round(r.dt, 5), "sweep_s": round(r.sweep_time, 3),
-                                "ns_per_solved_node": round(r.sweep_time / grid.size * 1e9, 1)}
-    return row
+    kw = dict(boundary=game.boundary(grid), reflection=mirror_reflection(grid.ndim))
+    warm = solve(grid, dyn, game.terminal_value(grid), SolverSettings(horizon=0.05, tol=None), **kw)
+    return game, grid, dyn, warm, kw
 
 
 def run_sweep(args) -> None:
+    """Median sweep per solved node of the two games, their solves interleaved (``--repeat`` rounds of
+    ``--steps`` steps each) so that a load on the machine affects both alike."""
     axes = tuple(int(s) for s in args.axes.split(","))
-    rows = [sweep_cost(vehicle_grid(axes), args.steps), sweep_cost(slew_grid(axes + (args.deltas,)), args.steps)]
-    for row in rows:
-        print(json.dumps(row), flush=True)
-    ratio = rows[1]["order2"]["ns_per_solved_node"] / rows[0]["order2"]["ns_per_solved_node"]
+    cases = [prepared(vehicle_grid(axes)), prepared(slew_grid(axes + (args.deltas,)))]
+    times = {(c, order): [] for c in range(2) for order in (1, 2)}
+    for _ in range(args.repeat):
+        for order in (1, 2):
+            for c, (game, grid, dyn, warm, kw) in enumerate(cases):
+                settings = SolverSettings(space_order=order, time_order=order, horizon=args.steps * warm.dt, tol=None)
+                times[c, order].append(solve(grid, dyn, warm.values, settings, **kw).sweep_time / grid.size * 1e9)
+    rows = []
+    for c, (game, grid, dyn, warm, kw) in enumerate(cases):
+        rows.append({"game": game.name, "shape": list(grid.shape), "solved_nodes": grid.size, "dt_s": round(warm.dt, 5),
+                     **{f"order{o}_ns_per_solved_node": round(float(np.median(times[c, o])), 1) for o in (1, 2)}})
+        print(json.dumps(rows[-1]), flush=True)
     paper = PRESETS["slew-paper"]
     nodes = half_grid(paper.grid).size
-    ns = rows[1]["order2"]["ns_per_solved_node"]
-    steps = int(np.ceil(paper.settings.horizon / rows[1]["order2"]["dt_s"]))  # same CFL rate (set by the 7 axes)
-    print(json.dumps({"threads": numba.get_num_threads(), "ns_ratio_8d_over_7d_order2": round(ratio, 2),
-                      "paper_solved_nodes": nodes, "paper_projected_order2_s": round(ns * 1e-9 * nodes * 2 * steps),
-                      "paper_projected_order1_s": round(rows[1]["order1"]["ns_per_solved_node"] * 1e-9 * nodes * steps),
-                      "peak_rss_gb": round(peak_rss_gb(), 2)}))
+    ratio = {o: rows[1][f"order{o}_ns_per_solved_node"] / rows[0][f"order{o}_ns_per_solved_node"] for o in (1, 2)}
+    print(json.dumps({"threads": numba.get_num_threads(), "ns_ratio_8d_over_7d": {o: round(r, 2) for o, r in ratio.items()},
+                      "paper_solved_nodes": nodes, "peak_rss_gb": round(peak_rss_gb(), 2)}))
 
 
 def probes(vf: ValueFunction) -> dict:
@@ -115,7 +114,8 @@ def main() -> None:
     s = sub.add_parser("sweep")
     s.add_argument("--axes", default="13,13,9,5,5,5,5", help="the 7 axis sizes over the paper's box")
     s.add_argument("--deltas", type=int, default=7)
-    s.add_argument("--steps", type=int, default=3)
+    s.add_argument("--steps", type=int, default=2)
+    s.add_argument("--repeat", type=int, default=5)
     s.set_defaults(func=run_sweep)
     st = sub.add_parser("study")
     st.add_argument("--axes", default="13,13,9,5,5,5,5")
