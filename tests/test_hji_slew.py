@@ -41,6 +41,21 @@ def random_nodes(grid, n, rng):
     return np.stack([grid.axis(i)[idx[i]] for i in range(grid.ndim)], -1)
 
 
+def test_value_function_interpolates_8d_and_its_steering_slope():
+    """Multilinear interpolation is exact for a multilinear V on an 8-D grid; the gradient's delta entry is
+    dV/d delta."""
+    grid = slew_grid((3, 3, 3, 3, 3, 3, 3, 5))
+    w = np.arange(1.0, 9.0)
+    x = grid.states()
+    values = x @ w * 0.1 + 0.5 * x[..., 0] * x[..., 7]
+    vf = ValueFunction(grid, values, params=None, human_limits=None)
+    pts = np.asarray(grid.lo) + (np.asarray(grid.hi) - np.asarray(grid.lo)) * np.random.default_rng(1).random((30, 8))
+    q = vf.evaluate(pts)
+    np.testing.assert_allclose(q.value, pts @ w * 0.1 + 0.5 * pts[:, 0] * pts[:, 7], atol=1e-4)
+    np.testing.assert_allclose(q.gradient[:, 7], 0.8 + 0.5 * pts[:, 0], atol=1e-4)
+    assert q.gradient.shape == (30, 8) and q.in_grid.all()
+
+
 def test_grid_hamiltonian_matches_the_pointwise_game():
     """The sweep's H (tabulated Fx maximum, bang-bang slew) against the branch and bound of solve_slew_game:
     never above it by more than the certified gap; below it by 0 at the median, <= 0.03 per unit |q| at p99

@@ -4,7 +4,8 @@ The gradient is taken from the grid: central differences of V at the nodes (one-
 faces), interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
 interpolated V to the grid's resolution.  Outside the grid box the policy is either ``"inf"`` (V = +inf,
 gradient 0: no constraint) or ``"clamp"`` (the query is moved to the nearest point of the box); either
-way ``in_grid`` reports it.  Periodic axes wrap.
+way ``in_grid`` reports it.  Periodic axes wrap.  Any number of axes: the 7-D vehicle game's V and the 8-D
+slew game's (``slew_game``, gradient entry 7 = dV/d delta) alike.
 """
 
 from __future__ import annotations
