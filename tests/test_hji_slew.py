@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from weaving_cosim.cli import main
-from weaving_cosim.reachability import (ValueFunction, VehicleGame, human_state, relative_state, solve_game,
+from weaving_cosim.reachability import (Grid, ValueFunction, VehicleGame, human_state, relative_state, solve_game,
                                         terminal_value)
 from weaving_cosim.reachability.build import PRESETS, build_value_function, open_value_function, slew_grid
 from weaving_cosim.reachability.slew_game import SlewGame, solve_slew_game
@@ -150,6 +150,10 @@ def test_file_dimension_errors_and_metadata(tiny_pair):
         open_value_function(p8, SlewGame(params=replace(X1, delta_rate_max=1.0)))
     with pytest.raises(ValueError, match="slew game .* is 8-D but the grid"):
         build_value_function(TINY, SlewGame(), cache_dir=p7.parent)
+    narrow = slew_grid(TINY + (5,))
+    narrow = Grid(narrow.lo[:7] + (-0.2,), narrow.hi[:7] + (0.2,), narrow.shape, narrow.periodic, narrow.names)
+    with pytest.raises(ValueError, match="must span the steering range"):
+        SlewGame().table(narrow)
 
 
 def test_cli_builds_and_plots_the_8d_game(tmp_path, capsys):

@@ -108,7 +108,8 @@ def run_info(args: argparse.Namespace) -> int:
           f"sweep {conv['sweep_time_s'] * 1e3:.1f} ms")
     print("  max |dV| per check: " + ", ".join(f"{t:.1f} s: {c:.3g}" for t, c in conv["history"]))
     dyn = meta["dynamics"]
-    print(f"  game {dyn['name']} ({len(grid['shape'])}-D), steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
+    slew = f", steering slew limit {dyn['params']['delta_rate_max']:g} rad/s" if dyn["name"] == "slew" else ""
+    print(f"  game {dyn['name']} ({len(grid['shape'])}-D){slew}, steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
     print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
           f"unsafe (V <= 0) {np.mean(values <= 0) * 100:.1f} % of nodes")
     return 0

@@ -108,9 +108,9 @@ class SlewGame(VehicleGame):
     def check_grid(self, grid: Grid) -> None:
         super().check_grid(grid)
         d = self.params.delta_max
-        if grid.lo[DELTA_AXIS] < -d * (1 + 1e-9) or grid.hi[DELTA_AXIS] > d * (1 + 1e-9):
-            raise ValueError(f"the slew grid's delta axis [{grid.lo[DELTA_AXIS]}, {grid.hi[DELTA_AXIS]}] must lie "
-                             f"within +-delta_max = {d:.4f} rad")
+        if not np.allclose([grid.lo[DELTA_AXIS], grid.hi[DELTA_AXIS]], [-d, d], rtol=0.0, atol=1e-9 * d):
+            raise ValueError(f"the slew grid's delta axis [{grid.lo[DELTA_AXIS]}, {grid.hi[DELTA_AXIS]}] must span "
+                             f"the steering range +-delta_max = +-{d:.4f} rad (its faces are the steering limits)")
 
     def table(self, grid: Grid) -> RobotTable:
         self.check_grid(grid)
