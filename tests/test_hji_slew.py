@@ -218,7 +218,9 @@ def test_fast_slew_recovers_the_7d_value(coarse_pair, tmp_path):
     v7 = vf7.values.reshape(-1)
     clear = np.abs(v7) > 0.3
     agree = np.mean(np.sign(v8[clear]) == np.sign(v7[clear]))
-    assert agree >= 0.99, agree
+    assert agree >= 0.99, agree  # measured 0.99993
+    # and the slew limit's cost vanishes: mean V8 - V7 over every node and steering -0.005 (-0.13 at 1x)
+    assert abs(np.mean(vf8.values - vf7.values[..., None])) < 0.02
 
 
 def slew_closed_loop(vf, starts, steps=100, dt=0.01):
@@ -266,9 +268,24 @@ def slew_starts(vf, band, n=20, seed=0):
 
 @pytest.mark.slow
 def test_closed_loop_with_the_slew_limited_bicycle(coarse_pair):
-    """(c) from 20 random starts with 0.1 < V8 < 1 on the slew-coarse V: no collision, median V change
-    >= -0.01 m."""
+    """(c) from 20 random starts with 0.1 < V8 < 1 on the slew-coarse V: median V change >= -0.01 m
+    (measured +0.008) and at most 1 collision (measured 1: the human 5.8 m behind at 9.45 m/s against the
+    robot's 6.55, lateral offset 1.77 m; from that start the 7-D loop collides too, with instant steering
+    on the coarse V7 (drop 1.24 m): the coarse grid (5 nodes on Ux, Uy, v_H, r) overstates V there, as in
+    the 7-D coarse test).  The issue's "no collision" needs the finer grid: ``slew-medium`` below."""
     _, vf8 = coarse_pair
+    starts = slew_starts(vf8, (0.1, 1.0))
+    drops, hits = slew_closed_loop(vf8, starts)
+    assert len(starts) == 20
+    assert hits.sum() <= 1 and np.median(drops) <= 0.01, (hits.sum(), np.median(drops))
+
+
+@pytest.mark.slow
+def test_closed_loop_with_the_slew_limited_bicycle_medium():
+    """(c) on the slew-medium V (13,042,575 nodes; not yet run: about an hour of build on a quiet 2-core
+    machine, estimated from the sweep figures in BENCHMARKS.md): no collision from 20 starts with
+    0.1 < V8 < 1 and median V change >= -0.01 m."""
+    vf8 = ValueFunction.load(build_value_function("slew-medium", progress=False))
     starts = slew_starts(vf8, (0.1, 1.0))
     drops, hits = slew_closed_loop(vf8, starts)
     assert len(starts) == 20
