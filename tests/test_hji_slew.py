@@ -282,8 +282,8 @@ def test_closed_loop_with_the_slew_limited_bicycle(coarse_pair):
 
 @pytest.mark.slow
 def test_closed_loop_with_the_slew_limited_bicycle_medium():
-    """(c) on the slew-medium V (13,042,575 nodes; not yet run: about an hour of build on a quiet 2-core
-    machine, estimated from the sweep figures in BENCHMARKS.md): no collision from 20 starts with
+    """(c) on the slew-medium V (13,042,575 nodes; projected 5-6 minutes of build on a quiet 2-core machine
+    from the sweep figures in BENCHMARKS.md, cached in hji_cache/): no collision from 20 starts with
     0.1 < V8 < 1 and median V change >= -0.01 m."""
     vf8 = ValueFunction.load(build_value_function("slew-medium", progress=False))
     starts = slew_starts(vf8, (0.1, 1.0))

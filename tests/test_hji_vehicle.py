@@ -220,7 +220,8 @@ def test_build_inputs_are_validated(tmp_path):
         build_value_function("coarse", game="x", cache_dir=tmp_path)
     assert cache_path("coarse", cache_dir=tmp_path) != cache_path("paper", cache_dir=tmp_path)
     assert cache_path("coarse", VehicleGame(steer_terms=True), cache_dir=tmp_path) != cache_path("coarse", cache_dir=tmp_path)
-    assert set(PRESETS) == {"coarse", "medium", "paper"} and PRESETS["paper"].grid.size == 9_979_281
+    assert set(PRESETS) == {"coarse", "medium", "paper", "slew-coarse", "slew-medium", "slew-paper"}
+    assert PRESETS["paper"].grid.size == 9_979_281 and PRESETS["slew-paper"].grid.size == 9_979_281 * 7
 
 
 @pytest.mark.slow
