@@ -282,9 +282,9 @@ def test_closed_loop_with_the_slew_limited_bicycle(coarse_pair):
 
 @pytest.mark.slow
 def test_closed_loop_with_the_slew_limited_bicycle_medium():
-    """(c) on the slew-medium V (13,042,575 nodes; projected 5-6 minutes of build on a quiet 2-core machine
-    from the sweep figures in BENCHMARKS.md, cached in hji_cache/): no collision from 20 starts with
-    0.1 < V8 < 1 and median V change >= -0.01 m."""
+    """(c) on the slew-medium V (13,042,575 nodes; 25 minutes of build on the loaded 2-core machine, about
+    5.5 projected on a quiet one; cached in hji_cache/): no collision from 20 starts with 0.1 < V8 < 1 and
+    median V change >= -0.01 m (measured 0 / 20, +0.002 m)."""
     vf8 = ValueFunction.load(build_value_function("slew-medium", progress=False))
     starts = slew_starts(vf8, (0.1, 1.0))
     drops, hits = slew_closed_loop(vf8, starts)
