@@ -128,7 +128,8 @@ def _print_record(meta: dict, values) -> None:
     print("  max |dV| per check: " + ", ".join(f"{t:.1f} s: {c:.3g}" for t, c in conv["history"]))
     dyn = meta["dynamics"]
     slew = f", steering slew limit {dyn['params']['delta_rate_max']:g} rad/s" if dyn["name"] == "slew" else ""
-    print(f"  game {dyn['name']} ({len(grid['shape'])}-D){slew}, steer_terms {dyn.get('steer_terms')}; robot table {meta.get('robot_table')}")
+    print(f"  game {dyn['name']} ({len(meta['grid']['shape'])}-D){slew}, steer_terms {dyn.get('steer_terms')}; "
+          f"robot table {meta.get('robot_table')}")
     print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
           f"unsafe (V <= 0) {np.mean(values <= 0) * 100:.1f} % of nodes")
 
@@ -158,6 +159,7 @@ def run_plot(args: argparse.Namespace) -> int:
         raise ValueError(f"value-function file {args.file}: plot needs the 7-D vehicle or 8-D slew value function, "
                          f"got {vf.grid.ndim} axes")
     speeds = _floats(args.vh, "--vh")
+    deltas = _floats(args.delta, "--delta") if vf.grid.ndim == 8 else [None]
     out = Path(args.out) if args.out else Path(args.file).with_suffix(".png")
     g = vf.grid
     xs = np.linspace(g.lo[0], g.hi[0], 241)
