@@ -1,5 +1,5 @@
 """``weaving-cosim animate`` on the log of a short real co-simulation (SUMO, the careless-human scenario cut
-to 3 s, analytic value function): the file has one frame per ``--every`` seconds of the log; the safety
+to 3 s, the analytic value-function stand-in): the file has one frame per ``--every`` seconds of the log; the safety
 marker is drawn exactly on the frames whose step the run log's intervention rule flags."""
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ def run_dir(tmp_path_factory):
     sc = load_scenario(SCENARIO)
     d = sc.to_dict()
     d["duration"] = DURATION
+    d["value_function"].update(path="analytic", eps=0.05)  # the shipped scenario's paper grid takes ~8 min
     out = tmp_path_factory.mktemp("run")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,6 +1,7 @@
 """``backend = "highway-env"``: the careless-human finding on highway-env's road built from the SUMO merge
 network (tracking-only MPC collides and highway-env reports the crash; MPC + HJI does not collide), the
-same log schema as SUMO's runs, and the bad-input errors.  Value function: the scenario's (analytic)."""
+same log schema as SUMO's runs, and the bad-input errors.  Value function: the analytic look-ahead stand-in
+(``reachability.analytic.AnalyticValueFunction``; the shipped scenarios name the paper grid), eps 0.05."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ def scenario(name: str, **top):
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     d = sc.to_dict()
     d.update(top)
+    d["value_function"].update(path="analytic", eps=0.05)  # the shipped scenario's paper grid takes ~8 min
     return d, sc.source
 
 

@@ -76,6 +76,10 @@ def _needs_value_function(scenario) -> list[str]:
                     if getattr(BEHAVIOURS[h.behaviour], "needs_value_function", False)]
 
 
+STATE_DIM = 7
+"""The relative state the controllers evaluate V at (``reachability.relative_state``)."""
+
+
 def make_value_function(scenario, cache_dir=None):
     """The scenario's value function (None when ``value_function.path`` is '' and nothing needs one).
 
@@ -101,16 +105,20 @@ def make_value_function(scenario, cache_dir=None):
         from ..reachability import PRESETS, load_value_function
 
         preset = path.partition(":")[2] or "paper"
-        if preset not in PRESETS:
-            raise ValueError(f"{src}: key 'value_function.path' = {path!r}: unknown HJI grid preset {preset!r} "
-                             f"(choose 'auto' or one of {', '.join('auto:' + p for p in sorted(PRESETS))})")
+        usable = sorted(p for p in PRESETS if PRESETS[p].grid.ndim == STATE_DIM)
+        if preset not in usable:
+            raise ValueError(f"{src}: key 'value_function.path' = {path!r}: "
+                             + (f"preset {preset!r} is {PRESETS[preset].grid.ndim}-D; the controllers use a "
+                                f"{STATE_DIM}-D value function" if preset in PRESETS else
+                                f"unknown HJI grid preset {preset!r}")
+                             + f" (choose 'auto' or one of {', '.join('auto:' + p for p in usable)})")
         return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir))
     from ..reachability.value_function import ValueFunction
 
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
-    return ValueFunction.load(file)
+    return ValueFunction.load(file, ndim=STATE_DIM)
 
 
 def mpc_settings(scenario):
