@@ -34,7 +34,7 @@ def test_multilinear_values_are_exact_and_gradient_consistent():
 
 
 def test_out_of_grid_policies_and_periodic_axes():
-    vf = ValueFunction(GRID, field(GRID.states()), params=None, human_limits=None)
+    vf = ValueFunction(GRID, field(GRID.states()), params=None, human_limits=None, out_of_grid="inf")
     outside = np.array([[3.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
     q = vf.evaluate(outside)
     assert q.value[0] == np.inf and (q.gradient[0] == 0).all() and q.in_grid.tolist() == [False, True]
@@ -102,7 +102,7 @@ def test_gradient_is_exact_per_axis_on_an_uneven_grid():
 def test_every_face_on_and_just_past(axis, face):
     """On the face: in grid, exact value.  Just past it (1e-6 of a cell): out of grid; "inf" gives V = +inf and
     a zero gradient, "clamp" the value and gradient of the nearest face point."""
-    vf = ValueFunction(UNEVEN, field(UNEVEN.states()), params=None, human_limits=None)
+    vf = ValueFunction(UNEVEN, field(UNEVEN.states()), params=None, human_limits=None, out_of_grid="inf")
     clamp = vf.with_out_of_grid("clamp")
     centre = 0.5 * (np.array(UNEVEN.lo) + np.array(UNEVEN.hi)) + 0.013  # off the node lines
     on = centre.copy()

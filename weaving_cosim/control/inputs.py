@@ -1,11 +1,16 @@
 """The controllers' inputs checked (robot state, human states), the humans evaluated against the value
-function, and the optimal avoidance input (``reachability.game.optimal_robot_input``)."""
+function, and the optimal avoidance input (``reachability.game.optimal_robot_input``).
+
+Humans whose V may be used (``reachability.off_grid.usable``: in the grid, or clamped with its
+conservative correction) are judged by V <= eps; an ``UNVERIFIED`` human is never judged safe: the safe
+controllers apply ``unverified_avoidance`` against it."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..reachability.game import optimal_robot_input
+from ..reachability.off_grid import UNVERIFIED, usable
 from ..reachability.relative_dynamics import relative_state
 
 
@@ -48,24 +53,37 @@ def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
     return x_rel, value_function.evaluate(x_rel)
 
 
+def critical_mask(values, status, eps: float) -> np.ndarray:
+    """Per human: V usable (``off_grid.usable`` of the status codes), finite and <= eps."""
+    values = np.asarray(values, dtype=float)
+    return usable(status) & np.isfinite(values) & (values <= eps)
+
+
 def critical(query, eps: float) -> bool:
-    """Some human inside the grid has V <= eps."""
-    if query is None:
-        return False
-    values = np.asarray(query.value, dtype=float)
-    ok = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values)
-    return bool(ok.any() and values[ok].min() <= eps)
+    """Some human with a usable V has V <= eps (``query`` a ``ValueQuery`` or None)."""
+    return query is not None and bool(critical_mask(query.value, query.status, eps).any())
 
 
-def avoidance_input(value_function, x_rel, query) -> np.ndarray | None:
-    """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the in-grid human of least V
-    (``reachability.game.optimal_robot_input`` with the value function's model), or None if there is none."""
+def avoidance_input(value_function, x_rel, query, among=None) -> np.ndarray | None:
+    """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the human of least V among
+    ``among`` (default: those with a usable, finite V), with the value function's model
+    (``reachability.game.optimal_robot_input``); None if there is none."""
     if query is None:
         return None
-    finite = np.asarray(query.in_grid, dtype=bool) & np.isfinite(query.value)
-    if not finite.any():
+    if among is None:
+        among = usable(query.status) & np.isfinite(query.value)
+    if not among.any():
         return None
-    i = int(np.flatnonzero(finite)[np.argmin(np.asarray(query.value)[finite])])
+    i = int(np.flatnonzero(among)[np.argmin(np.asarray(query.value)[among])])
     vf = value_function
     return optimal_robot_input(query.gradient[i], x_rel[i], vf.params, vf.human_limits,
                                vf.steer_terms).reshape(2)
+
+
+def unverified_avoidance(value_function, x_rel, query) -> np.ndarray | None:
+    """The fallback for humans whose V is not trusted (``off_grid.UNVERIFIED``): the optimal avoidance input
+    against the one of least (clamped, corrected) V, from the gradient at its clamped state; None if no
+    human is unverified."""
+    if query is None:
+        return None
+    return avoidance_input(value_function, x_rel, query, np.asarray(query.status) == UNVERIFIED)

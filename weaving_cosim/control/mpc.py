@@ -10,8 +10,14 @@ first step or after ``set_reference``).  ``TrackingMPC`` and ``SafeMPC`` solve t
 fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so with every
 V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or linearisation):
 keep the previous control and relinearise about the nominal next step; from the second consecutive fault
-on, a safe fallback (optimal avoidance if a value function is present and some in-grid human has
-V <= eps, else braking with the steering held) and a warning.
+on, a safe fallback (optimal avoidance if a value function is present and some human with a usable V
+has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human it
+cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
+instead of the QP's input and counts it.
+
+Viability of the speed (``actuate``): no command may brake the robot below ``ux_min`` (V's lower Ux face
+and the MPC's speed bound) within one period, Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the
+small r Uy and steering terms of dUx); below ux_min this asks for traction back up to it.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from .inputs import as_humans, as_robot, avoidance_input, critical, evaluate_humans
+from .inputs import as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans, unverified_avoidance
 from .qp import TrackingQP
 from .safety import capped_rows_kernel, worst_case_rows_kernel
 from .settings import MPCSettings, node_times
@@ -98,12 +104,22 @@ class TrackingMPC:
         self._failures = 0
         self._failure_count = 0
         self._fallback_count = 0
+        self._unverified_count = 0
         self._reset_dual = False
         self._u_applied = None if control is None else self._check_control(control)
 
     def set_applied_control(self, control) -> None:
         """Record the control actually applied this period (slew-rate row and input-change cost start from it)."""
         self._u_applied = self._check_control(control)
+
+    @property
+    def unverified_count(self) -> int:
+        """Steps so far that applied the unverified-human fallback."""
+        return self._unverified_count
+
+    def count_unverified(self) -> None:
+        """Count one step that applied the unverified-human fallback (``SwitchingController`` applies it)."""
+        self._unverified_count += 1
 
     @property
     def qp(self) -> TrackingQP:
@@ -131,9 +147,11 @@ class TrackingMPC:
 
     def actuate(self, control, ux: float, slew: bool = True) -> np.ndarray:
         """``control`` within the actuator limits: |delta| <= delta_max (and, with ``slew``, within the slew
-        rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux)."""
-        p = self.params
-        delta, fx = float(control[0]), float(control[1])
+        rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux), and above the
+        speed floor of the module docstring."""
+        p, s = self.params, self.settings
+        delta = float(control[0])
+        fx = max(float(control[1]), p.drag_0 + p.drag_1 * ux - p.mass * (ux - s.ux_min) / s.period)
         if slew and self._u_applied is not None:
             delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
         return np.array(p.clip_input(delta, fx, ux))
@@ -141,6 +159,10 @@ class TrackingMPC:
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         """Fill the HJI rows; returns the per-human "constrained" mask.  Tracking-only: none."""
         return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
+
+    def _unverified(self, u_cmd, mode, x_rel, query):
+        """(control, mode) after the unverified-human rule.  Tracking-only: unchanged (V is only monitored)."""
+        return u_cmd, mode
 
     # ---------------------------------------------------------------- step
     def step(self, robot_state, humans=(), t: float = 0.0):
@@ -159,6 +181,7 @@ class TrackingMPC:
         t_solve = time.perf_counter()
         ok = sol is not None and sol.ok
         u_cmd, mode = self._command(sol if ok else None, tau, u_prev, status, x_rel, query, t)
+        u_cmd, mode = self._unverified(u_cmd, mode, x_rel, query)
         u_out = self.actuate(u_cmd, robot[3])
         self._u_applied = u_out
         times = dict(linearise_time=(t_lin - t_start) + (t_asm - t_safe), safety_time=t_safe - t_lin,
@@ -233,27 +256,28 @@ class TrackingMPC:
     def _info(self, mode, status, iters, sol, k, query, constrained, extended, errors, times, t_start) -> StepInfo:
         s = self.settings
         if query is None:
-            values, in_grid = np.full(k, np.nan), np.zeros(k, dtype=bool)
+            values, grid_status = np.full(k, np.nan), np.full(k, -1, dtype=np.int8)
         else:
-            values, in_grid = np.asarray(query.value, dtype=float), np.asarray(query.in_grid, dtype=bool)
+            values, grid_status = np.asarray(query.value, dtype=float), np.asarray(query.status, dtype=np.int8)
         hji_slack = np.zeros(k)
         if sol is not None and constrained.any():
             per_slot = sol.hji_slack.max(axis=1)
             hji_slack[self._slot_humans] = per_slot[: self._slot_humans.size]
-        return StepInfo(mode=mode, status=status, iterations=iters, values=values, in_grid=in_grid,
+        return StepInfo(mode=mode, status=status, iterations=iters, values=values, grid_status=grid_status,
                         constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
                         hji_slack=hji_slack,
                         hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k),
                         env_slack=float(sol.env_slack.max()) if sol is not None else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
-                        fallback_count=self._fallback_count, reference_extended=bool(extended),
+                        fallback_count=self._fallback_count, unverified_count=self._unverified_count,
+                        reference_extended=bool(extended),
                         tracking_errors=tuple(float(v) for v in errors), **times,
                         total_time=time.perf_counter() - t_start)
 
 
 class SafeMPC(TrackingMPC):
-    """MPC + HJI (Leung et al.): for each human with V(x_rel) <= eps inside the grid (the most critical
-    ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
+    """MPC + HJI (Leung et al.): for each human with a usable V(x_rel) <= eps (in the grid or clamped,
+    ``reachability.off_grid``; the most critical ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
 
     Where -b exceeds what the actuators can reach by step j (steering slew rate, steering and force
     limits), the bound is capped at ``hji_reach_fraction`` of the way from M u_prev to the best reachable
@@ -293,7 +317,7 @@ class SafeMPC(TrackingMPC):
         if query is None:
             return np.zeros(n_h, dtype=bool)
         values = np.asarray(query.value, dtype=float)
-        critical = np.asarray(query.in_grid, dtype=bool) & np.isfinite(values) & (values <= self.settings.eps)
+        critical = critical_mask(values, query.status, self.settings.eps)
         constrained = np.zeros(n_h, dtype=bool)
         if not critical.any():
             return constrained
@@ -314,4 +338,10 @@ class SafeMPC(TrackingMPC):
         constrained[idx] = True
         return constrained
 
-
+    def _unverified(self, u_cmd, mode, x_rel, query):
+        """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``)."""
+        avoid = unverified_avoidance(self.value_function, x_rel, query)
+        if avoid is None:
+            return u_cmd, mode
+        self.count_unverified()
+        return avoid, "unverified-avoid"

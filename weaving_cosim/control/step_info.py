@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..reachability.off_grid import IN_GRID
+
 
 @dataclass(frozen=True)
 class StepInfo:
@@ -13,14 +15,16 @@ class StepInfo:
 
     mode: str
     """"mpc" (QP solution), "hold" (fault: previous control kept), "fallback-brake", "fallback-avoid",
-    "avoid" (switching controller's optimal avoidance input)."""
+    "avoid" (switching controller's optimal avoidance input), "unverified-avoid" (a human off the grid
+    beyond the trust margin: ``inputs.unverified_avoidance``)."""
     status: str
     """OSQP status ("not solved" if the QP was skipped)."""
     iterations: int
     values: np.ndarray
-    """V(x_rel) per human (NaN without a value function; +inf outside the grid with the "inf" policy)."""
-    in_grid: np.ndarray
-    """Per human: inside the value function's grid (False without a value function)."""
+    """V(x_rel) per human (NaN without a value function; off the grid: ``reachability.off_grid``)."""
+    grid_status: np.ndarray
+    """Per human: ``reachability.off_grid`` status code (in grid, far, clamped, unverified; -1 without a
+    value function)."""
     constrained: np.ndarray
     """Per human: HJI rows were added this step."""
     n_constraint_rows: int
@@ -35,6 +39,8 @@ class StepInfo:
     failure_count: int
     fallback_count: int
     """Steps so far that applied a fallback."""
+    unverified_count: int
+    """Steps so far that applied the unverified-human fallback ("unverified-avoid")."""
     reference_extended: bool
     """The horizon ran past the end (or start) of the nominal trajectory (held last sample)."""
     tracking_errors: tuple
@@ -46,6 +52,11 @@ class StepInfo:
     total_time: float
 
     @property
+    def in_grid(self) -> np.ndarray:
+        """Per human: inside the value function's grid (False without a value function)."""
+        return self.grid_status == IN_GRID
+
+    @property
     def out_of_grid(self) -> np.ndarray:
-        """Per human: outside the value function's grid (so never constrained)."""
+        """Per human: outside the value function's grid."""
         return ~self.in_grid

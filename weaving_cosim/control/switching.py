@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
-
+from ..reachability.off_grid import UNVERIFIED
 from ..vehicles.params import X1, VehicleParams
-from .inputs import as_humans, as_robot, avoidance_input, evaluate_humans
+from .inputs import as_humans, as_robot, avoidance_input, critical_mask, evaluate_humans, unverified_avoidance
 from .mpc import TrackingMPC
 from .settings import MPCSettings
 from .trajectory import NominalTrajectory
@@ -15,7 +14,8 @@ from .trajectory import NominalTrajectory
 
 class SwitchingController:
     """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
-    argmax_uR min_uH grad V . f when min V <= eps (in grid).  The avoidance input is clipped to the
+    argmax_uR min_uH grad V . f when min V <= eps (over the humans with a usable V, ``off_grid.usable``),
+    and by ``inputs.unverified_avoidance`` ("unverified-avoid") when a human is ``UNVERIFIED``.  The avoidance input is clipped to the
     steering and force limits and, with ``slew_limit``, to the steering slew rate (False: applied as is,
     as in the paper)."""
 
@@ -36,14 +36,18 @@ class SwitchingController:
         """As ``TrackingMPC.step``; ``info.mode == "avoid"`` when the avoidance input was applied."""
         u_before = self.mpc.applied_control
         u, info = self.mpc.step(robot_state, humans, t)
-        finite = info.in_grid & np.isfinite(info.values)
-        if not (finite.any() and info.values[finite].min() <= self.settings.eps):
+        unverified = bool((info.grid_status == UNVERIFIED).any())
+        if not (unverified or critical_mask(info.values, info.grid_status, self.settings.eps).any()):
             return u, info
         robot = as_robot(robot_state)
         x_rel, query = evaluate_humans(self.value_function, robot, as_humans(humans))
-        avoid = avoidance_input(self.value_function, x_rel, query)
+        if unverified:
+            avoid, mode = unverified_avoidance(self.value_function, x_rel, query), "unverified-avoid"
+            self.mpc.count_unverified()
+        else:
+            avoid, mode = avoidance_input(self.value_function, x_rel, query), "avoid"
         if u_before is not None and self.slew_limit:
             self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
         u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit)
         self.mpc.set_applied_control(u)
-        return u, replace(info, mode="avoid")
+        return u, replace(info, mode=mode, unverified_count=self.mpc.unverified_count)

@@ -12,7 +12,9 @@ is non-zero and the HJI row M = grad V . df/du_R acts on steering and force, as 
 tau_r > 0 credits the robot's yaw response (dV/dr = tau (g_x y - g_y x) - tau_r dV/dpsi), without which the
 human's heading authority would dominate everywhere (max_uR min_uH grad V . f < 0 on the zero level).
 With the defaults two cars side by side 3.7 m apart at equal speed have V = 0.5 (the paper's figure).
-Outside ``bounds`` (the paper's grid box) V = +inf, gradient 0, ``in_grid`` False.
+Beyond the x_rel/y_rel extent of ``bounds`` (the paper's grid box) V = +inf, gradient 0, status ``FAR``;
+beyond its other faces the formula, defined everywhere, is used as is (status ``CLAMPED``: outside the box,
+V from a closed-form extension; see ``off_grid``).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .off_grid import CLAMPED, FAR, IN_GRID
 from .value_function import ValueQuery
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 
@@ -58,7 +61,7 @@ class AnalyticValueFunction:
             raise ValueError(f"AnalyticValueFunction.bounds must be 7 (lo, hi) pairs with lo < hi, got {self.bounds!r}")
 
     def evaluate(self, x_rel) -> ValueQuery:
-        """V, grad V (exact) and the in-box flag at ``x_rel`` (..., 7)."""
+        """V, grad V (exact) and the ``off_grid`` status at ``x_rel`` (..., 7)."""
         x = np.asarray(x_rel, dtype=float)
         if x.ndim == 0 or x.shape[-1] != 7:
             raise ValueError(f"states must have shape (..., 7), got {x.shape}")
@@ -79,7 +82,9 @@ class AnalyticValueFunction:
         grad = np.stack([gx - gy * tau * r, gx * tau * r + gy, g_psi, -tau * gx, -tau * gy, tau * (gx * c + gy * s),
                          tau * (gx * py - gy * px) - tau_r * g_psi], axis=-1)
         b = np.asarray(self.bounds)
-        inside = ((x >= b[:, 0]) & (x <= b[:, 1])).all(axis=-1)
-        value = np.where(inside, value, np.inf)
-        grad = np.where(inside[..., None], grad, 0.0)
-        return ValueQuery(value, grad, inside)
+        off = (x < b[:, 0]) | (x > b[:, 1])
+        far = off[..., :2].any(axis=-1)
+        status = np.where(far, FAR, np.where(off.any(axis=-1), CLAMPED, IN_GRID)).astype(np.int8)
+        value = np.where(far, np.inf, value)
+        grad = np.where(far[..., None], 0.0, grad)
+        return ValueQuery(value, grad, status)

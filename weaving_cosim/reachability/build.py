@@ -157,7 +157,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame
 
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame = VehicleGame(),
-                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "inf",
+                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "conservative",
                         progress: bool = True) -> ValueFunction:
     """``ValueFunction.load(build_value_function(...))``, checked against ``game``'s model."""
     path = build_value_function(preset_or_grid, game, settings, cache_dir, progress)

@@ -2,9 +2,11 @@
 
 The gradient is taken from the grid: central differences of V at the nodes (one-sided at non-periodic
 faces), interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
-interpolated V to the grid's resolution.  Outside the grid box the policy is either ``"inf"`` (V = +inf,
-gradient 0: no constraint) or ``"clamp"`` (the query is moved to the nearest point of the box); either
-way ``in_grid`` reports it.  Periodic axes wrap.
+interpolated V to the grid's resolution.  Outside the grid box the policy (``off_grid``) is
+``"conservative"`` (the default: +inf only beyond the position extent, else the clamped value less a
+Lipschitz correction, and states beyond a trust margin flagged unverified), ``"inf"`` (V = +inf, gradient
+0: no constraint) or ``"clamp"`` (the query moved to the nearest point of the box); ``status`` classifies
+every query whatever the policy.  Periodic axes wrap.
 """
 
 from __future__ import annotations
@@ -19,21 +21,27 @@ from numba import njit
 
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
+from . import off_grid
 from .grid import Grid
 
-OUT_OF_GRID = ("inf", "clamp")
+OUT_OF_GRID = off_grid.POLICIES
 
 
 @dataclass(frozen=True)
 class ValueQuery:
-    """V, grad V and whether each query lay inside the grid box."""
+    """V, grad V and where each query lay against the grid box."""
 
     value: np.ndarray
     """V (...)."""
     gradient: np.ndarray
     """grad V (..., ndim)."""
-    in_grid: np.ndarray
-    """(...) bool."""
+    status: np.ndarray
+    """(...) int8 ``off_grid`` code: IN_GRID, FAR, CLAMPED or UNVERIFIED."""
+
+    @property
+    def in_grid(self) -> np.ndarray:
+        """(...) bool: inside the grid box."""
+        return np.asarray(self.status) == off_grid.IN_GRID
 
 
 @runtime_checkable
@@ -123,7 +131,7 @@ class ValueFunction:
     params: VehicleParams | None = X1
     human_limits: HumanLimits | None = X1_HUMAN
     steer_terms: bool = False
-    out_of_grid: str = "inf"
+    out_of_grid: str = "conservative"
     metadata: dict = field(default_factory=dict, compare=False)
     source: Path | None = None
 
@@ -148,7 +156,7 @@ class ValueFunction:
                                                np.asarray(self.grid.periodic), self.grid.strides))
 
     @classmethod
-    def load(cls, path, out_of_grid: str = "inf", *, ndim: int | None = None, grid: Grid | None = None,
+    def load(cls, path, out_of_grid: str = "conservative", *, ndim: int | None = None, grid: Grid | None = None,
              params: VehicleParams | None = None, human_limits: HumanLimits | None = None,
              steer_terms: bool | None = None) -> "ValueFunction":
         """Read and verify a cache file (``verify_value_file``).  ``ndim`` (the state dimension the caller
@@ -192,8 +200,20 @@ class ValueFunction:
         flat = np.ascontiguousarray(x.reshape(-1, n))
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
-        _interp_kernel(self._table, *self._geometry, flat, self.out_of_grid == "clamp", out, inside)
-        return ValueQuery(out[:, 0].reshape(lead), out[:, 1:].reshape(lead + (n,)), inside.reshape(lead))
+        _interp_kernel(self._table, *self._geometry, flat, self.out_of_grid != "inf", out, inside)
+        status, beyond = off_grid.classify(flat, self.grid, self._off_grid_model()[1])
+        value, grad = out[:, 0], out[:, 1:]
+        if self.out_of_grid == "conservative" and not inside.all():
+            value = off_grid.conservative_values(value, grad, status, beyond, self._off_grid_model()[0])
+        return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
+
+    def _off_grid_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """(``off_grid.axis_slopes``, ``off_grid.trust_margins``), computed on first use."""
+        model = self.__dict__.get("_off_grid")
+        if model is None:
+            model = (off_grid.axis_slopes(self.values, self.grid), off_grid.trust_margins(self.grid))
+            object.__setattr__(self, "_off_grid", model)
+        return model
 
     def value(self, x) -> np.ndarray:
         """V only (same interpolation as ``evaluate``)."""

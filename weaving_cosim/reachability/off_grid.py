@@ -1,0 +1,113 @@
+"""Off the grid is never silently safe: what a grid value function reports for a state outside its box.
+
+Every query is classified per axis (``classify``), whatever the policy:
+
+- ``IN_GRID``: inside the box.
+- ``FAR``: beyond a face of a position axis (``FAR_AXES``: x_rel, y_rel): the cars are farther apart than
+  the grid reaches; V = +inf (no constraint) is right there.
+- ``CLAMPED``: inside the position extent, beyond a face of another axis (psi_rel, Ux, Uy, v_H, r) by at
+  most its trust margin: one node spacing, and for the heading no farther than |psi_rel| = pi/2
+  (``HEADING_LIMIT``; beyond it the human drives across or against the robot's direction, which the
+  game near the +-pi/2 faces says nothing about).
+- ``UNVERIFIED``: beyond a trust margin.
+
+The ``"conservative"`` policy (``conservative_values``) reads a clamped state as
+
+    V(x) = V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|,   grad V(x) = grad V(clamp(x)),
+
+with L_i = max over the grid of |V(node + e_i) - V(node)| / h_i (``axis_slopes``): the exact Lipschitz
+constant of the multilinear interpolant along axis i (its slope along i is a convex combination of those
+node difference quotients), so the correction holds as long as V beyond the face is no steeper than it is
+anywhere on the grid.  The gradient is that of the clamped point, so the HJI row still acts.  An
+``UNVERIFIED`` state gets the same finite number for the log, but the controllers do not trust it: they
+apply the avoidance fallback for it (``control.inputs.unverified_avoidance``) and count it.  The ``"inf"``
+policy (the paper's released code) reads every off-grid state as +inf, ``"clamp"`` as V(clamp(x)); both
+keep the classification, so the run log and the summary still show what was not verified.
+
+Cars stopped or crawling (v_H in [0, 1) m/s, below the 1 m/s face) lie within one node spacing of that face
+on the shipped grids (spacing 2.75 m/s coarse, 1.375 m/s on the paper's grid): they are ``CLAMPED`` with
+the correction L_vH (1 - v_H), which lowers V and brings the constraint on earlier.  The robot itself
+cannot stop: its MPC keeps Ux >= ``MPCSettings.ux_min`` (1 m/s, V's lower Ux face) and the bicycle model
+needs Ux > 0, so against a car stopped in its lane it brakes to ux_min and steers around as the constraint
+asks; where there is no room to steer around it closes on the car at ux_min (the rule's limit).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .grid import Grid
+
+IN_GRID, FAR, CLAMPED, UNVERIFIED = 0, 1, 2, 3
+LABELS = ("in grid", "far", "clamped", "unverified")
+"""Status code -> label (the run log's ``<id>_grid`` column)."""
+FAR_AXES = ("x_rel", "y_rel")
+HEADING_AXIS = "psi_rel"
+HEADING_LIMIT = math.pi / 2
+POLICIES = ("conservative", "inf", "clamp")
+"""Out-of-grid policies of ``ValueFunction`` (the first is the default)."""
+
+
+def axis_slopes(values: np.ndarray, grid: Grid) -> np.ndarray:
+    """L_i = max |V(node + e_i) - V(node)| / h_i over the grid, per axis (the interpolant's Lipschitz constant
+    along axis i; periodic axes include the wrap-around pair)."""
+    out = np.empty(grid.ndim)
+    v = np.asarray(values, dtype=np.float64)
+    for i in range(grid.ndim):
+        d = np.diff(v, axis=i, append=np.take(v, [0], axis=i)) if grid.periodic[i] else np.diff(v, axis=i)
+        out[i] = float(np.abs(d).max()) / grid.spacing[i]
+    return out
+
+
+def trust_margins(grid: Grid) -> np.ndarray:
+    """How far beyond a face (either side) clamping is trusted, per axis: inf on the ``FAR_AXES`` and periodic
+    axes (never clamped), one node spacing elsewhere, and for ``HEADING_AXIS`` at most up to |psi| = pi/2."""
+    out = np.asarray(grid.spacing, dtype=float).copy()
+    for i, name in enumerate(grid.names):
+        if name in FAR_AXES or grid.periodic[i]:
+            out[i] = math.inf
+        elif name == HEADING_AXIS:
+            out[i] = max(0.0, min(out[i], HEADING_LIMIT - max(-grid.lo[i], grid.hi[i])))
+    return out
+
+
+def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(status (k,) int8, distance beyond the box per axis (k, ndim) >= 0) of states ``x`` (k, ndim)."""
+    lo, hi = np.asarray(grid.lo), np.asarray(grid.hi)
+    tol = 1e-9 * grid.spacing  # the interpolation kernel's own inside test
+    below, above = np.maximum(lo - x, 0.0), np.maximum(x - hi, 0.0)
+    periodic = np.asarray(grid.periodic)
+    below[:, periodic] = 0.0
+    above[:, periodic] = 0.0
+    beyond = below + above
+    off = beyond > tol
+    far_axis = np.array([n in FAR_AXES for n in grid.names], dtype=bool)
+    far = (off & far_axis).any(axis=1)
+    unverified = ~far & (off & (beyond > margins)).any(axis=1)
+    status = np.where(far, FAR, np.where(unverified, UNVERIFIED, np.where(off.any(axis=1), CLAMPED, IN_GRID)))
+    beyond[:, far_axis] = 0.0
+    return status.astype(np.int8), np.where(off, beyond, 0.0)
+
+
+def conservative_values(clamped_value: np.ndarray, gradient: np.ndarray, status: np.ndarray, beyond: np.ndarray,
+                        slopes: np.ndarray) -> np.ndarray:
+    """V of the ``"conservative"`` policy from the clamped interpolation (module docstring); sets the gradient
+    of ``FAR`` states to 0 in place."""
+    value = clamped_value - beyond @ slopes
+    far = status == FAR
+    value[far] = math.inf
+    gradient[far] = 0.0
+    return value
+
+
+def labels(status) -> list[str]:
+    """Status codes -> ``LABELS``."""
+    return [LABELS[int(s)] for s in np.asarray(status).reshape(-1)]
+
+
+def usable(status) -> np.ndarray:
+    """Whether V at these states may be used as is by the controllers (in the grid, or clamped)."""
+    s = np.asarray(status)
+    return (s == IN_GRID) | (s == CLAMPED)
