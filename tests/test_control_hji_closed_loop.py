@@ -19,6 +19,7 @@ from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, Switc
 from weaving_cosim.control import avoidance_input
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability import relative_state, terminal_value, worst_case_human_input
+from weaving_cosim.reachability.off_grid import UNVERIFIED
 
 LANE = 3.7
 ROBOT0 = [0.0, 0.0, 0.0, 8.0, 0.0, 0.0]
@@ -131,10 +132,7 @@ def test_safe_mpc_on_the_solved_value_function(coarse, coarse_interpolation_erro
     assert residual.size > 0 and residual.min() >= 0.0
 
 
-SWITCHING_CASES = [pytest.param(*c, marks=pytest.mark.xfail(
-    strict=True, raises=ValueError, reason="the avoidance input brakes the robot to a stop: Ux reaches 0, below "
-                                           "the grid and the bicycle model's domain (issue #14, viability)"))
-                   if c == ("aggressive", "side") else c for c in CASES if not hasattr(c, "marks")]
+SWITCHING_CASES = [c for c in CASES if not hasattr(c, "marks")]
 
 
 @pytest.mark.parametrize("behaviour,start", SWITCHING_CASES)
@@ -145,9 +143,13 @@ def test_switching_controller_on_the_solved_value_function(coarse, coarse_interp
     ctrl = SwitchingController(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings)
     res, x_rel, dist = run(ctrl, vf, STARTS[start], policy, duration)
     check_safe(res, dist, vf, settings, coarse_interpolation_error)
-    values = res.series("values")[:, 0]
-    avoid = np.array([i.mode == "avoid" for i in res.infos])
-    np.testing.assert_array_equal(avoid, values <= settings.eps)  # switches exactly when V <= eps
+    values, status = res.series("values")[:, 0], res.series("grid_status")[:, 0]
+    modes = np.array([i.mode for i in res.infos])
+    unverified = status == UNVERIFIED
+    # switches exactly when V <= eps (V in the grid or clamped), or the pair is unverified (off_grid)
+    np.testing.assert_array_equal(np.isin(modes, ("avoid", "unverified-avoid")), (values <= settings.eps) | unverified)
+    np.testing.assert_array_equal(modes == "unverified-avoid", unverified)
+    assert res.robot[:, 3].min() > 0.0  # the speed floor keeps the robot in the bicycle model's domain
 
 
 def test_fallback_avoid_is_the_optimal_avoidance_input(coarse, settings):

@@ -27,6 +27,10 @@ Example::
     [robot.planner]                # or planner = "fixed" | "interaction" (the default: "fixed")
     kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
     n_samples = 16
+    [value_function]
+    path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'analytic' | a cache file
+    eps = 0.05                     # m
+    out_of_grid = "conservative"   # conservative | inf | clamp (reachability.off_grid)
     [robot.mpc]                    # any MPCSettings field but period (= control_dt) and eps
     w_hji = 500.0
     [[humans]]
@@ -48,6 +52,7 @@ from typing import Any
 
 from .cosim.components import CONTROLLERS
 from .cosim.humans import BEHAVIOURS
+from .reachability.off_grid import POLICIES as OUT_OF_GRID
 from .runlog.schema import human_id_problem
 from .spec import (REQUIRED, Bool, Num, Str, StrList, dataclass_specs, parse_table, settings_from_table,
                    spec_error)
@@ -83,6 +88,7 @@ SCHEMA: dict[str, Any] = {
     "value_function": {
         "path": Str(""),
         "eps": Num(0.05, 0.0, 10.0, "m"),
+        "out_of_grid": Str("conservative", OUT_OF_GRID),
     },
     "perception": {
         "noise_std": Num(0.0, 0.0, 10.0, "m"),
@@ -140,6 +146,9 @@ class ValueFunctionConfig:
     path: str
     """'' for none, 'auto' for the default value function (built on first use), else a file path."""
     eps: float
+    out_of_grid: str
+    """Out-of-grid policy of a grid value function (``reachability.off_grid``: conservative | inf | clamp;
+    the analytic stand-in has its own closed-form extension and ignores it)."""
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..cache_dir import add_cache_dir_argument, with_cache_dir
@@ -52,12 +53,17 @@ def run(args: argparse.Namespace) -> int:
           f"ended: {s['ended']}")
     print(f"  collided          {'YES at t = ' + num(s['collision_time'], '.2f') + ' s with ' + str(s['collision_with']) if s['collided'] else 'no'}"
           f"  (SUMO reported: {'yes' if s['sumo_collision'] else 'no'})")
-    print(f"  min V             {num(s['min_V'], '.3f')}")
+    print(f"  min V             {num(s['min_V'], '.3f')}  (clamped steps {s['clamped_steps']}, unverified "
+          f"steps {s['unverified_steps']})")
     print(f"  min distance      {num(s['min_distance'], '.3f')} m")
     print(f"  weave completed   {'yes at t = ' + num(s['weave_time'], '.2f') + ' s' if s['weave_completed'] else 'no'}")
     print(f"  left the road     {'YES at t = ' + num(s['off_road_time'], '.2f') + ' s' if s['off_road'] else 'no'}")
     print(f"  real-time factor  {num(s['real_time_factor'], '.1f')}x  (SUMO {s['time_sumo']:.2f} s, control "
           f"{s['time_control']:.2f} s, dynamics {s['time_dynamics']:.2f} s, checks {s['time_checks']:.2f} s)")
+    if s["unverified_steps"]:
+        print(f"WARNING: on {s['unverified_steps']} steps a human's relative state lay off the value function's "
+              "grid beyond its trust margin (unverified, reachability.off_grid): V did not vouch for those steps",
+              file=sys.stderr)
     if args.out:
         print(f"  wrote {args.out}/log.parquet and {args.out}/summary.json")
     return 0

@@ -104,13 +104,14 @@ def make_value_function(scenario, cache_dir=None):
         if preset not in PRESETS:
             raise ValueError(f"{src}: key 'value_function.path' = {path!r}: unknown HJI grid preset {preset!r} "
                              f"(choose 'auto' or one of {', '.join('auto:' + p for p in sorted(PRESETS))})")
-        return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir))
+        return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir),
+                                   out_of_grid=scenario.value_function.out_of_grid)
     from ..reachability.value_function import ValueFunction
 
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
-    return ValueFunction.load(file)
+    return ValueFunction.load(file, scenario.value_function.out_of_grid)
 
 
 def mpc_settings(scenario):
@@ -141,8 +142,9 @@ def make_planner(scenario, road):
 
 def worst_case_policy(value_function):
     """(robot (6,), human (4,)) -> u_H* = argmin_uH grad V . f (``reachability.game.worst_case_human_input``),
-    or None outside the value function's grid."""
+    or None where V's gradient is not usable (``reachability.off_grid.usable``: far or unverified)."""
     from ..reachability.game import worst_case_human_input
+    from ..reachability.off_grid import usable
     from ..reachability.relative_dynamics import relative_state
     from ..vehicles.params import X1_HUMAN
 
@@ -151,7 +153,7 @@ def worst_case_policy(value_function):
     def policy(robot, human):
         x_rel = relative_state(robot, human)
         q = value_function.evaluate(x_rel)
-        if not bool(q.in_grid):
+        if not bool(usable(q.status)):
             return None
         return worst_case_human_input(q.gradient, x_rel, limits)
 

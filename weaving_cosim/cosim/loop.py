@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
+from ..reachability.off_grid import LABELS
 from ..reachability.relative_dynamics import relative_state
 from ..road import WeavingRoad
 from ..runlog import rows as logrows
@@ -148,18 +149,19 @@ class _Run:
         self.reference.sample_into(self._t_buf, self._ref_buf)
         ref = self._ref_buf[0, [I_X, I_Y, I_HEADING, I_V]]
         row = logrows.robot_columns(t, self.t_origin + t, self.robot, u[0], u[1], ref)
-        values = getattr(info, "values", None)
-        if values is not None and np.shape(values) != (len(self.agents),):
+        values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
+        if values is None or status is None or np.shape(values) != (len(self.agents),):
             values = None
         vf = self.setup.value_function
         for j, (ag, s, sn) in enumerate(zip(self.agents, humans_true, seen)):
             if vf is None:
-                v = math.nan
+                v, code = math.nan, None
             elif ag.kf is None and values is not None:  # the controller saw the true state
-                v = float(values[j])
+                v, code = float(values[j]), int(status[j])
             else:
-                v = float(vf.evaluate(relative_state(self.robot, s)).value)
-            row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v))
+                q = vf.evaluate(relative_state(self.robot, s))
+                v, code = float(q.value), int(q.status)
+            row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v, "" if code is None else LABELS[code]))
         row.update(logrows.info_columns(info, self.agent_ids))
         row.update(logrows.check_columns(control_time, dists, self.agent_ids + self.traffic_ids,
                                          off_road(self.setup.netmap.area, self.robot[:3], X1.length, X1.width),

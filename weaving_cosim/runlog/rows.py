@@ -42,12 +42,12 @@ def robot_columns(t: float, sumo_time: float, robot, delta: float, fx: float, re
             "ref_heading": ref[2], "ref_v": ref[3]}
 
 
-def human_columns(hid: str, true_state, seen, dist: float, value: float) -> dict:
-    """One human's columns: true (x, y, psi, v), perceived (x, y), box distance, V."""
+def human_columns(hid: str, true_state, seen, dist: float, value: float, grid: str) -> dict:
+    """One human's columns: true (x, y, psi, v), perceived (x, y), box distance, V and its grid status label."""
     return {human_column(hid, "x"): true_state[0], human_column(hid, "y"): true_state[1],
             human_column(hid, "psi"): true_state[2], human_column(hid, "v"): true_state[3],
             human_column(hid, "seen_x"): seen[0], human_column(hid, "seen_y"): seen[1],
-            human_column(hid, "dist"): dist, human_column(hid, "V"): value}
+            human_column(hid, "dist"): dist, human_column(hid, "V"): value, human_column(hid, "grid"): grid}
 
 
 def check_columns(control_time: float, dists, ids: list[str], off_road: bool, n_vehicles: int,

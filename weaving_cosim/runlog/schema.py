@@ -55,7 +55,9 @@ HUMAN_COLUMNS: tuple[Column, ...] = (
     Column("seen_x", "m", "perceived x (Kalman estimate, or the truth without noise)"),
     Column("seen_y", "m", "perceived y"),
     Column("dist", "m", "signed box distance to the robot"),
-    Column("V", "m", "value function at the true relative state (NaN without one, +inf outside its grid)"),
+    Column("V", "m", "value function at the true relative state (NaN without one; off its grid: see grid)"),
+    Column("grid", "", "where that state lay against V's grid (reachability.off_grid.LABELS: 'in grid', 'far' "
+                       "(V = +inf), 'clamped' (conservative correction), 'unverified' (fallback); '' without V)"),
 )
 """Per-human fields: column ``<id>_<field>``."""
 

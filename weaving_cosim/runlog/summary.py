@@ -2,13 +2,15 @@
 
 Outcome: collided (a step with min_dist < 0), collision_time [s], collision_speed (robot speed
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
-(SUMO's own report), min_V (over humans and steps; None without a value function), min_distance [m].
+(SUMO's own report), min_V (over humans and steps; None without a value function or while every pair was
+beyond the grid's position extent), min_distance [m], clamped_steps / unverified_steps (steps on which some
+human's true relative state was "clamped" / "unverified", ``<id>_grid``; ``reachability.off_grid``).
 
 Safety statistics (deviation from the plan in the reference's frame at the same time):
 e_lat = -(x - x_ref) sin(h_ref) + (y - y_ref) cos(h_ref), e_lon = (x - x_ref) cos(h_ref) + (y - y_ref) sin(h_ref);
 lateral acceleration a_y = dUy/dt + r Ux (finite differences).  The safety layer intervened on a step when
 the controller added HJI rows (``ctrl_n_constraint_rows`` > 0) or applied an avoidance input (``ctrl_mode``
-"avoid" or "fallback-avoid").  time_V_negative [s], intervention_fraction, mean/max_lateral_deviation,
+"avoid", "fallback-avoid" or "unverified-avoid").  time_V_negative [s], intervention_fraction, mean/max_lateral_deviation,
 mean_longitudinal_deviation [m], peak_steering_rate [rad/s], peak_lateral_accel [m/s^2], lane_excursion
 (largest distance [m] of the robot's box, heading neglected, beyond the section's road edges inside the
 section), time_off_road [s] (total), control_time_median / _p99 [s].
@@ -29,7 +31,7 @@ import pandas as pd
 
 from .schema import human_column, human_ids, require
 
-AVOID_MODES = ("avoid", "fallback-avoid")
+AVOID_MODES = ("avoid", "fallback-avoid", "unverified-avoid")
 REQUIRED = ("t", "x", "y", "psi", "ux", "uy", "r", "delta", "ref_x", "ref_y", "ref_heading", "min_dist")
 TIMED_PARTS = ("sumo", "plan", "control", "dynamics", "checks", "perception")
 
@@ -41,6 +43,12 @@ def min_value(log: pd.DataFrame, ids=None) -> pd.Series:
     if not cols:
         return pd.Series(np.nan, index=log.index)
     return log[cols].min(axis=1, skipna=True)
+
+
+def grid_steps(log: pd.DataFrame, label: str, ids=None) -> int:
+    """Steps on which some human's ``<id>_grid`` is ``label``."""
+    cols = [c for c in (human_column(h, "grid") for h in (human_ids(log) if ids is None else ids)) if c in log.columns]
+    return int((log[cols] == label).any(axis=1).sum()) if cols and len(log) else 0
 
 
 def intervention(log: pd.DataFrame) -> pd.Series:
@@ -75,7 +83,8 @@ def outcome(log: pd.DataFrame, ids=None) -> dict:
             "collision_with": str(hit["nearest"].iloc[0]) if len(hit) and "nearest" in hit else None,
             "sumo_collision": bool(log["sumo_collision"].any()) if "sumo_collision" in log and len(log) else False,
             "min_V": float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None,
-            "min_distance": float(log["min_dist"].min()) if len(log) else None}
+            "min_distance": float(log["min_dist"].min()) if len(log) else None,
+            "clamped_steps": grid_steps(log, "clamped", ids), "unverified_steps": grid_steps(log, "unverified", ids)}
 
 
 def safety_statistics(log: pd.DataFrame, road, width: float, ids=None) -> dict:
