@@ -201,10 +201,14 @@ class ValueFunction:
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
         _interp_kernel(self._table, *self._geometry, flat, self.out_of_grid != "inf", out, inside)
-        status, beyond = off_grid.classify(flat, self.grid, self._off_grid_model()[1])
         value, grad = out[:, 0], out[:, 1:]
-        if self.out_of_grid == "conservative" and not inside.all():
-            value = off_grid.conservative_values(value, grad, status, beyond, self._off_grid_model()[0])
+        if inside.all():
+            status = np.full(flat.shape[0], off_grid.IN_GRID, dtype=np.int8)
+        else:
+            slopes, margins = self._off_grid_model()
+            status, beyond = off_grid.classify(flat, self.grid, margins)
+            if self.out_of_grid == "conservative":
+                value = off_grid.conservative_values(value, grad, status, beyond, slopes)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
 
     def _off_grid_model(self) -> tuple[np.ndarray, np.ndarray]:
