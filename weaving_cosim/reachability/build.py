@@ -198,7 +198,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame | None = None
 
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
-                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "inf",
+                        settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "conservative",
                         progress: bool = True) -> ValueFunction:
     """``open_value_function(build_value_function(...), game)``."""
     _, grid, settings = resolve(preset_or_grid, settings)
@@ -207,7 +207,7 @@ def load_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                                out_of_grid)
 
 
-def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str = "inf") -> ValueFunction:
+def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str = "conservative") -> ValueFunction:
     """``ValueFunction.load(path)`` checked against ``game`` (default ``VehicleGame()``): a 7-D file where the
     8-D ``SlewGame`` is expected, or the reverse, raises ValueError naming the file and both dimensions;
     then the model (``params``, ``human_limits``, ``steer_terms``) must match the file's."""

@@ -2,11 +2,13 @@
 
 The gradient is taken from the grid: central differences of V at the nodes (one-sided at non-periodic
 faces), computed at the query cell's corners on the fly (no gradient table: loading the paper grid's V is
-a read, not a 300 MB computation) and interpolated multilinearly like V itself, so it is continuous and agrees with the slope of the
-interpolated V to the grid's resolution.  Outside the grid box the policy is either ``"inf"`` (V = +inf,
-gradient 0: no constraint) or ``"clamp"`` (the query is moved to the nearest point of the box); either
-way ``in_grid`` reports it.  Periodic axes wrap.  Any number of axes: the 7-D vehicle game's V and the 8-D
-slew game's (``slew_game``, gradient entry 7 = dV/d delta) alike.
+a read, not a 300 MB computation) and interpolated multilinearly like V itself, so it is continuous and
+agrees with the slope of the interpolated V to the grid's resolution.  Outside the grid box the policy
+(``off_grid``) is ``"conservative"`` (the default: +inf only beyond the position extent, else the clamped
+value less a Lipschitz correction, and states beyond a trust margin flagged unverified), ``"inf"`` (V =
++inf, gradient 0: no constraint) or ``"clamp"`` (the query moved to the nearest point of the box);
+``status`` classifies every query whatever the policy.  Periodic axes wrap.  Any number of axes: the 7-D
+vehicle game's V and the 8-D slew game's (``slew_game``, gradient entry 7 = dV/d delta) alike.
 """
 
 from __future__ import annotations
@@ -21,21 +23,27 @@ from numba import njit
 
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
+from . import off_grid
 from .grid import Grid
 
-OUT_OF_GRID = ("inf", "clamp")
+OUT_OF_GRID = off_grid.POLICIES
 
 
 @dataclass(frozen=True)
 class ValueQuery:
-    """V, grad V and whether each query lay inside the grid box."""
+    """V, grad V and where each query lay against the grid box."""
 
     value: np.ndarray
     """V (...)."""
     gradient: np.ndarray
     """grad V (..., ndim)."""
-    in_grid: np.ndarray
-    """(...) bool."""
+    status: np.ndarray
+    """(...) int8 ``off_grid`` code: IN_GRID, FAR, CLAMPED or UNVERIFIED."""
+
+    @property
+    def in_grid(self) -> np.ndarray:
+        """(...) bool: inside the grid box."""
+        return np.asarray(self.status) == off_grid.IN_GRID
 
 
 @runtime_checkable
@@ -124,7 +132,7 @@ class ValueFunction:
     params: VehicleParams | None = X1
     human_limits: HumanLimits | None = X1_HUMAN
     steer_terms: bool = False
-    out_of_grid: str = "inf"
+    out_of_grid: str = "conservative"
     metadata: dict = field(default_factory=dict, compare=False)
     source: Path | None = None
 
@@ -145,7 +153,7 @@ class ValueFunction:
                                                np.asarray(self.grid.periodic), self.grid.strides))
 
     @classmethod
-    def load(cls, path, out_of_grid: str = "inf", *, ndim: int | None = None, grid: Grid | None = None,
+    def load(cls, path, out_of_grid: str = "conservative", *, ndim: int | None = None, grid: Grid | None = None,
              params: VehicleParams | None = None, human_limits: HumanLimits | None = None,
              steer_terms: bool | None = None) -> "ValueFunction":
         """Read and verify a cache file (``verify_value_file``).  ``ndim`` (the state dimension the caller
@@ -189,8 +197,24 @@ class ValueFunction:
         flat = np.ascontiguousarray(x.reshape(-1, n))
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
-        _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid == "clamp", out, inside)
-        return ValueQuery(out[:, 0].reshape(lead), out[:, 1:].reshape(lead + (n,)), inside.reshape(lead))
+        _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
+        value, grad = out[:, 0], out[:, 1:]
+        if inside.all():
+            status = np.full(flat.shape[0], off_grid.IN_GRID, dtype=np.int8)
+        else:
+            slopes, margins = self._off_grid_model()
+            status, beyond = off_grid.classify(flat, self.grid, margins)
+            if self.out_of_grid == "conservative":
+                value = off_grid.conservative_values(value, grad, status, beyond, slopes)
+        return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
+
+    def _off_grid_model(self) -> tuple[np.ndarray, np.ndarray]:
+        """(``off_grid.axis_slopes``, ``off_grid.trust_margins``), computed on first use."""
+        model = self.__dict__.get("_off_grid")
+        if model is None:
+            model = (off_grid.axis_slopes(self.values, self.grid), off_grid.trust_margins(self.grid))
+            object.__setattr__(self, "_off_grid", model)
+        return model
 
     def value(self, x) -> np.ndarray:
         """V only (same interpolation as ``evaluate``)."""
