@@ -8,9 +8,9 @@ Environment ``weaving-cosim/slow-highway-v0`` (highway-v0 with 3 lanes, here 25 
 ``vehicles_density`` 1.5 (at 2 the traffic runs into an idle ego in most episodes), traffic speed limit 12 m/s, ego at 8 m/s, 20 s episodes, 2 Hz decisions).  Episode i resets with seed i and the
 agent draws its actions from ``action_space`` seeded with i, so both arms see the same scenes and the same
 action sequence until their trajectories part.  An episode ends at the env's first crash (highway-env's
-``crashed``) or after 20 s.  With the shield, an episode "stayed on the grid" when no pair was unjudged
-(``info['shield_unjudged']``: relative position inside the value function's box, another coordinate
-outside it).
+``crashed``) or after 20 s.  With the shield, an episode "stayed on the grid" when no pair-step was classified clamped or
+unverified (``info['shield_clamped']``, ``info['shield_unverified']``: inside the grid's position extent,
+beyond another face; ``reachability.off_grid``).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def value_function(name: str):
 def episode(env, seed: int, shielded: bool) -> dict:
     obs, info = env.reset(seed=seed)
     env.action_space.seed(seed)
-    steps, v_min, intervened, unjudged = 0, math.inf, 0, 0
+    steps, v_min, intervened, off_grid = 0, math.inf, 0, 0
     while True:
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         steps += 1
@@ -51,10 +51,10 @@ def episode(env, seed: int, shielded: bool) -> dict:
             v = info["shield_V"]
             v_min = min(v_min, v) if not math.isnan(v) else v_min
             intervened += int(info["shield_intervened"])
-            unjudged += info["shield_unjudged"]
+            off_grid += info["shield_clamped"] + info["shield_unverified"]
         if terminated or truncated:
             return {"seed": seed, "crashed": bool(info["crashed"]), "steps": steps, "min_V": v_min,
-                    "intervened_steps": intervened, "unjudged": unjudged, "time": env.unwrapped.time}
+                    "intervened_steps": intervened, "off_grid": off_grid, "time": env.unwrapped.time}
 
 
 def main() -> None:
@@ -90,7 +90,7 @@ def main() -> None:
         line = (f"{arm:>9}: {crashes} collisions in {len(eps)} episodes ({crashes / len(eps):.2f} per episode), "
                 f"{statistics.median(e['time'] for e in eps):.1f} s median episode, wall {wall:.0f} s")
         if arm == "shield":
-            on_grid = [e for e in eps if e["unjudged"] == 0]
+            on_grid = [e for e in eps if e["off_grid"] == 0]
             line += (f"; {len(on_grid)} episodes stayed on the grid, "
                      f"{sum(e['crashed'] for e in on_grid)} collisions in them; "
                      f"min V {min(e['min_V'] for e in eps):.3f} m; intervened on "

@@ -77,7 +77,7 @@ def test_coarse_hji_grid_speed_range(coarse):
             obs, _, terminated, truncated, info = env.step(1)
     assert env.observation_space.contains(obs)
     assert set(info) >= {"shield_V", "shield_intervened", "shield_applied_action", "shield_agent_action",
-                         "shield_unjudged"}
+                         "shield_clamped", "shield_unverified"}
     assert info["shield_agent_action"] == 1 and np.isfinite(info["shield_applied_action"]).all()
 
 
@@ -114,7 +114,7 @@ def test_careless_cut_in_hits_the_plain_ego_not_the_shielded_one(seed):
     crashed, infos = drive(env, seed)
     assert not crashed and len(infos) == 16
     assert any(i["shield_intervened"] for i in infos)
-    assert sum(i["shield_unjudged"] for i in infos) == 0
+    assert sum(i["shield_clamped"] + i["shield_unverified"] for i in infos) == 0
     assert min(i["shield_V"] for i in infos if not math.isnan(i["shield_V"])) > 0.0
 
 
@@ -160,6 +160,6 @@ def test_shield_V_is_the_value_function_at_the_true_relative_state():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         core.advance(other, core.period)  # exactly one control step
-    _, values, unjudged, controls = core.take_records()
-    assert len(values) == len(controls) == 1 and unjudged == 0
+    _, values, off_grid, controls = core.take_records()
+    assert len(values) == len(controls) == 1 and off_grid.sum() == 0
     assert values[0] == pytest.approx(float(VF.evaluate(relative_state(state0, other[0])).value), rel=1e-12)

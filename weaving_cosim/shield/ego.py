@@ -4,10 +4,10 @@ agent's last action (``reference``).
 
 The other vehicles are seen at their true (x, y, heading, speed), extrapolated at constant velocity inside
 one highway-env frame (as the SUMO loop extrapolates its traffic).  Per control step the core records the
-controller's ``info`` as run-log columns (``runlog.info_columns``) and, per pair, whether its relative
-position lay inside the value function's box while the state did not (``unjudged``: V is not known there,
-SafeMPC adds no row for it; the pair is counted in ``info`` so that a collision in such a state is never
-passed off as one the shield judged).
+controller's ``info`` as run-log columns (``runlog.info_columns``) and counts the pair-steps the controller
+classified "clamped" or "unverified" (``reachability.off_grid``: inside the grid's position extent, beyond
+another face; V there is the conservative extrapolation or, unverified, not trusted), so that a collision
+in such a state is never passed off as one the shield judged on the grid.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import math
 import numpy as np
 from highway_env.vehicle.kinematics import Vehicle
 
-from ..reachability.relative_dynamics import relative_state
+from ..reachability.off_grid import CLAMPED, UNVERIFIED
 from ..runlog import info_columns
 from ..vehicles.compiled import bicycle_rk4_step
 from ..vehicles.params import X1
@@ -32,13 +32,13 @@ SEEN_RANGE = 25.0
 class ShieldCore:
     """Controller, reference state (target lane and speed of the meta-actions) and per-step records."""
 
-    def __init__(self, controller, value_function, box: np.ndarray, period: float, kind: str,
-                 lane_y: np.ndarray, target_speeds, speeds: tuple[float, float], lane_change_length: float):
-        self.controller, self.vf, self.box, self.period, self.kind = controller, value_function, box, period, kind
+    def __init__(self, controller, period: float, kind: str, lane_y: np.ndarray, target_speeds,
+                 speeds: tuple[float, float], lane_change_length: float):
+        self.controller, self.period, self.kind = controller, period, kind
         self.lane_y, self.target_speeds, self.speeds = np.asarray(lane_y), np.asarray(target_speeds), speeds
         self.lane_change_length = lane_change_length
         self.state = np.zeros(6)
-        self.t, self.rows, self.values, self.unjudged = 0.0, [], [], 0
+        self.t, self.rows, self.values, self.off_grid = 0.0, [], [], np.zeros(2, dtype=int)
         self.controls: list[np.ndarray] = []
         self.p_packed = X1.packed()
         self.target_lane, self.target_index = 0, 0
@@ -88,21 +88,20 @@ class ShieldCore:
             u, info = self.controller.step(self.state.copy(), [tuple(s) for s in seen], self.t)
             u = X1.clip_input(float(u[0]), float(u[1]), self.state[3])
             self.rows.append(info_columns(info, []))
-            values = np.asarray(getattr(info, "values", []), dtype=float)
+            values = np.asarray(info.values, dtype=float)
             if values.size:
                 self.values.append(float(np.min(values)))
-                x_rel = relative_state(self.state, seen)
-                pos_in = ((x_rel[:, :2] >= self.box[:2, 0]) & (x_rel[:, :2] <= self.box[:2, 1])).all(axis=1)
-                self.unjudged += int(np.sum(pos_in & ~np.asarray(info.in_grid, dtype=bool)))
+                self.off_grid += [int(np.sum(info.grid_status == CLAMPED)), int(np.sum(info.grid_status == UNVERIFIED))]
             self.controls.append(np.asarray(u, dtype=float))
             self.state = bicycle_rk4_step(self.state, u[0], u[1], h, self.p_packed, True)
             self.state[3] = max(self.state[3], MIN_SPEED)
             self.t += h
 
-    def take_records(self) -> tuple[list[dict], list[float], int, list[np.ndarray]]:
-        """The records since the last call (and clear them)."""
-        out = self.rows, self.values, self.unjudged, self.controls
-        self.rows, self.values, self.unjudged, self.controls = [], [], 0, []
+    def take_records(self) -> tuple[list[dict], list[float], np.ndarray, list[np.ndarray]]:
+        """The records since the last call: info rows, min V per step, (clamped, unverified) pair-steps,
+        applied controls (and clear them)."""
+        out = self.rows, self.values, self.off_grid, self.controls
+        self.rows, self.values, self.off_grid, self.controls = [], [], np.zeros(2, dtype=int), []
         return out
 
 

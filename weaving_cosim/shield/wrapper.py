@@ -12,8 +12,9 @@ step carries, besides the env's own keys:
   ``runlog.summary.intervention``),
 - ``shield_applied_action``: (delta [rad], Fx [N]) applied at the last control step,
 - ``shield_agent_action``: the agent's action,
-- ``shield_unjudged``: pair-steps whose relative position was inside the value function's box while
-  another coordinate (speed, heading, yaw rate...) was outside: V is unknown there (counted, never hidden).
+- ``shield_clamped``, ``shield_unverified``: pair-steps of this env step the controller classified
+  "clamped" / "unverified" (``reachability.off_grid``: inside the grid's position extent, beyond another
+  face; counted, never hidden; SafeMPC's rules for them are those of ``control``).
 
 ``eps`` (``ShieldSettings.eps``) is raised by ``size_margin``: the value function's boxes are X1-sized
 while highway-env's vehicles are 5 m x 2 m, and highway-env counts a crash when two boxes would touch
@@ -35,7 +36,7 @@ from ..control import MPCSettings, SafeMPC
 from ..runlog.summary import intervention
 from ..vehicles.params import X1
 from .ego import ShieldCore, ShieldedVehicle
-from .support import check_env, grid_box, lane_centres
+from .support import check_env, lane_centres
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,8 @@ class SafetyShield(gym.Wrapper):
                                                                 ux_min=self.speeds[0], ux_max=self.speeds[1]))
         kind = type(base.action_type).__name__
         targets = base.action_type.target_speeds if kind == "DiscreteMetaAction" else []
-        self.core = ShieldCore(mpc, self.value_function, grid_box(self.value_function), frame_dt / n_sub, kind,
-                               lane_centres(base.road), targets, self.speeds, self.settings.lane_change_length)
+        self.core = ShieldCore(mpc, frame_dt / n_sub, kind, lane_centres(base.road), targets, self.speeds,
+                               self.settings.lane_change_length)
         old = base.vehicle
         ego = ShieldedVehicle(base.road, old.position, old.heading, old.speed, self.core)
         base.road.vehicles[base.road.vehicles.index(old)] = ego
@@ -98,12 +99,13 @@ class SafetyShield(gym.Wrapper):
         self.eps = eps
 
     def _info(self, agent_action) -> dict:
-        rows, values, unjudged, controls = self.core.take_records()
+        rows, values, off_grid, controls = self.core.take_records()
         finite = [v for v in values if not math.isnan(v)]
         return {"shield_V": min(finite) if finite else math.nan,
                 "shield_intervened": bool(rows and intervention(pd.DataFrame(rows)).any()),
                 "shield_applied_action": controls[-1] if controls else np.full(2, math.nan),
-                "shield_agent_action": agent_action, "shield_unjudged": unjudged}
+                "shield_agent_action": agent_action, "shield_clamped": int(off_grid[0]),
+                "shield_unverified": int(off_grid[1])}
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
