@@ -1,8 +1,10 @@
-"""Self-contained HTML safety report of a batch folder (figures embedded as PNG), plus CSV tables.
+"""Self-contained HTML safety report of a batch folder (figures embedded as PNG and GIF), plus CSV tables.
 
-Figures: V over time of each controller on the same case (as the paper's figure 5), a time-lapse of the
-robot's and the humans' paths with the lane geometry, and the distributions of min V and of the lateral
-deviation from the plan per controller.  Tables: per-group means with bootstrap 95 % intervals, and the
+The page leads with the answer (sentences with the collision counts and their intervals, the headline
+table, the paired comparison).  Figures: V over time of each controller on the same case (as the paper's
+figure 5), a time-lapse of the robot's and the humans' paths with the lane geometry, an animation of that
+case per controller, and the distributions of min V and of the lateral deviation from the plan per
+controller.  Tables: per-group means with 95 % intervals (Wilson for rates, bootstrap otherwise), and the
 paired comparison of each controller against tracking-only MPC on identical (scenario, seed).
 """
 
@@ -180,6 +182,26 @@ def figure_distributions(summary: pd.DataFrame) -> str:
     return _png(fig)
 
 
+ANIMATION_STEP = 0.2
+"""Seconds of simulation between the frames of the report's animations (``weaving_cosim.animation``)."""
+
+
+def _animations_html(logs: dict[str, pd.DataFrame], road, out: Path) -> list[str]:
+    """The showcase case animated per controller: GIFs in ``figures/animation_<controller>.gif`` and
+    embedded in the page."""
+    from weaving_cosim.animation import animation_gif_bytes
+    from weaving_cosim.atomic import atomic_write_bytes
+
+    parts = ["<h3>Animation of the showcase case</h3><p>Boxes: robot, humans; dotted: the plan; the gauge "
+             "shows min V and the marker when the safety layer is active.</p>"]
+    for controller, log in logs.items():
+        gif = animation_gif_bytes(log, road, every=ANIMATION_STEP)
+        atomic_write_bytes(out / "figures" / f"animation_{controller}.gif", gif)
+        parts.append(f"<p>{html.escape(CONTROLLER_LABEL.get(controller, controller))}</p>"
+                     f"<img src='data:image/gif;base64,{base64.b64encode(gif).decode()}'/>")
+    return parts
+
+
 def _table_html(df: pd.DataFrame) -> str:
     return df.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-", border=0, classes="t")
 
@@ -247,6 +269,7 @@ def write_report(out_dir: str | Path) -> Path:
         atomic_write_bytes(out / "figures" / f"{title.lower().replace(' ', '_').replace('-', '_')}.png",
                            base64.b64decode(img))
     body += [f"<h3>{t}</h3><img src='data:image/png;base64,{img}'/>" for t, img in figures]
+    body += _animations_html(logs, road, out)
     body += ["<h2>All statistics by controller</h2>", _table_html(by_controller[cols])]
     body += ["<h2>All runs</h2>", _table_html(summary)]
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>weaving_cosim report</title><style>"

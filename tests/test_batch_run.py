@@ -119,7 +119,11 @@ def test_report_has_tables_figures_and_the_paired_comparison(tmp_path, coarse):
     assert not result.failed
     page = write_report(out).read_text()
     assert page.count("data:image/png;base64,") == 3
-    assert "By controller" in page and "tracking-only MPC" in page
+    assert "The answer" in page and "All statistics by controller" in page and "tracking-only MPC" in page
+    assert page.count("data:image/gif;base64,") == 2  # the showcase case animated per controller
+    answer = page.split("The answer")[1].split("<h2>")[0]
+    collided = int(result.summary.loc[result.summary["controller"] == "tracking", "collided"].sum())
+    assert f"tracking-only MPC {collided} of 2 runs" in answer
     table = pd.read_csv(out / "tables" / "by_controller.csv")
     assert table["n"].tolist() == [2, 2] and "min_distance_lo" in table.columns
     summary = result.summary.set_index(["controller", "seed"])["min_distance"]
@@ -131,6 +135,7 @@ def test_report_has_tables_figures_and_the_paired_comparison(tmp_path, coarse):
     assert "<td>safe</td>" in section and f"<td>{expected:.3g}</td>" in section
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "distributions.png", "time_lapse.png", "v_over_time.png"]
+    assert sorted(p.name for p in (out / "figures").glob("*.gif")) == ["animation_safe.gif", "animation_tracking.gif"]
 
 
 def test_missing_value_function_fails_before_any_case_runs(tmp_path):
