@@ -19,7 +19,7 @@ per unit |q| over a 9 x 9 sample of each square (concave in w, so the sample can
 supremum).  That certificate is loose where h+- have kinks (flat pieces of a curve's hull, where the
 maximiser jumps along the curve): about 0.47 per unit |q| on the paper's grid at ``DIRECTION_RES`` 12,
 while the error measured against the branch and bound over 3000 random (cell, direction) pairs of the
-paper's grid is 0 at the median, 0.019 per unit |q| at p99 and 0.078 at most (``tests/test_hji_vehicle.py``
+paper's grid is 0 at the median, 0.019 per unit |q| at p99 and 0.078 at most (``tests/reachability/test_hji_vehicle.py``
 checks <= 0.05).  Keeping only the better branch at each corner (instead of both) measured the same
 errors and makes the lookup 4 dot products instead of 8.  With ``steer_terms=True`` both "branches" hold the sampled-steering
 optimum of ``game.robot_input_kernel`` and the bound is not certified.

@@ -2,7 +2,7 @@
 
 Same equations as ``vehicles.bicycle.Bicycle`` (through ``body_accel``) and ``vehicles.unicycle.Unicycle``;
 the generic ``vehicles.integrate.rk4`` over the validated models costs ~80 us per step from Python,
-these ~2 us.  Both are checked against ``rk4`` in ``tests/test_cosim_units.py``.
+these ~2 us.  Both are checked against ``rk4`` in ``tests/cosim/test_cosim_units.py``.
 """
 
 from __future__ import annotations

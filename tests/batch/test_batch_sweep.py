@@ -7,7 +7,7 @@ import pytest
 from weaving_cosim.batch import load_sweep
 from weaving_cosim.batch.sweep import apply_overrides
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def write_sweep(tmp_path: Path, body: str) -> Path:

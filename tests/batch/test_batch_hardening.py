@@ -21,7 +21,7 @@ from weaving_cosim.batch.lock import FileLock, LockedError, process_start
 from weaving_cosim.batch.runner import case_spec, execute_case
 from weaving_cosim.batch.store import ResultStore
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 TIMING = ("real_time_factor", "wall_time", "time_", "control_time")
 
 

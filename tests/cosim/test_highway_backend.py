@@ -14,7 +14,7 @@ from weaving_cosim.cosim import run_scenario
 from weaving_cosim.runlog import COLUMNS
 from weaving_cosim.scenario import load_scenario, scenario_from_dict
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "sumo_scenarios" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "sumo_scenarios" / "scenarios"
 
 
 def scenario(name: str, **top):

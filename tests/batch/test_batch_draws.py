@@ -8,7 +8,7 @@ from weaving_cosim.batch import load_sweep
 from weaving_cosim.batch.draws import parse_draw
 from weaving_cosim.batch.sweep import case_dict
 
-BASE = Path(__file__).parent / "data" / "batch_base.toml"
+BASE = Path(__file__).resolve().parents[1] / "data" / "batch_base.toml"
 
 
 def write_sweep(tmp_path: Path, body: str) -> Path:

@@ -14,7 +14,7 @@ import pytest
 from analysis.report import write_report
 from weaving_cosim.batch import load_sweep, run_batch
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 # Columns that depend on wall-clock time, not on (scenario, seed).
 TIMING = ("real_time_factor", "wall_time", "time_", "control_time")
 
