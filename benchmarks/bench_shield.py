@@ -16,7 +16,6 @@ beyond another face; ``reachability.off_grid``).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import statistics

@@ -4,7 +4,6 @@ the environment variable and the default (the repository's hji_cache/, whatever 
 import dataclasses
 from pathlib import Path
 
-import pytest
 
 from weaving_cosim import cache_dir as rule
 from weaving_cosim.cli import main
