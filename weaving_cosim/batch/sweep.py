@@ -187,7 +187,8 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
         rows = list(itertools.product(*(range(len(v)) for v in params.values())))
     combos = _canonical_combos(base, params, rows, mode == "zip", source)
     draws = _draws(base, d.get("random", {}), params, source)
-    cases = tuple(Case(case_id(overrides, seed, draws_for(draws, seed)), overrides, seed, draws_for(draws, seed))
+    drawn = {seed: draws_for(draws, seed) for seed in seeds}
+    cases = tuple(Case(case_id(overrides, seed, drawn[seed]), overrides, seed, drawn[seed])
                   for overrides in combos for seed in seeds)
     if not cases:
         raise ValueError(f"{source}: the sweep expands to no cases")
