@@ -55,6 +55,21 @@ def processes_mentioning(text: str) -> list[int]:
     return found
 
 
+def fork_servers_of(parent: int) -> list[int]:
+    """Live fork servers (``weaving_cosim.batch.forkserver``) started by process ``parent``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                args = (proc / "cmdline").read_bytes().split(b"\0")
+                ppid = (proc / "stat").read_text().rpartition(")")[2].split()[1] if alive(int(proc.name)) else None
+            except OSError:
+                continue
+            if len(args) > 3 and b"forkserver import serve" in args[2] and ppid == str(parent):
+                found.append(int(proc.name))
+    return found
+
+
 def read_manifest(out: Path) -> dict:
     try:
         return json.loads((out / "manifest.json").read_text())
@@ -181,14 +196,16 @@ def test_kill_9_of_the_parent_ends_its_workers_and_resume_reruns_the_interrupted
     proc = start_batch(sweep_path, out)
     try:
         running = wait_for(lambda: running_entries(out) if len(running_entries(out)) == 2 else None, proc)
+        servers = fork_servers_of(proc.pid)
     finally:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-    pids = [v["pid"] for v in running.values()]
+    assert len(servers) == 2, "the local cases run in fork servers' children"
+    pids = [v["pid"] for v in running.values()] + servers
     deadline = time.time() + 5
     while any(alive(p) for p in pids) and time.time() < deadline:
         time.sleep(0.05)
-    assert not any(alive(p) for p in pids), "a worker outlived its parent"
+    assert not any(alive(p) for p in pids), "a worker or fork server outlived its parent"
     assert not processes_mentioning(str(out))
     stale = read_manifest(out)
     assert {k for k, v in stale.items() if v["status"] == "running"} == set(running)
@@ -249,3 +266,11 @@ def test_soak_fifty_cases_killed_five_times(tmp_path):
     assert {v["status"] for v in read_manifest(out).values()} == {"done"}
     assert not leftovers(out), "temporary or lock files left"
     pd.testing.assert_frame_equal(deterministic(on_disk), deterministic(reference.summary))
+
+
+def test_fork_server_children_give_the_results_of_fresh_worker_processes(tmp_path):
+    sweep = load_sweep(fast_sweep(tmp_path, seeds=2, durations=(2.0,)))
+    warm = run_batch(sweep, tmp_path / "warm", progress=False, warm=True)
+    cold = run_batch(sweep, tmp_path / "cold", progress=False, warm=False)
+    assert warm.failed == {} and cold.failed == {} and len(warm.summary) == 2
+    pd.testing.assert_frame_equal(deterministic(warm.summary), deterministic(cold.summary))

@@ -1,7 +1,9 @@
 """Run every case of a sweep, on local worker processes or a Dask cluster, resumably.
 
 Each case runs in its own child process (``weaving_cosim.batch.worker``) under a wall-clock limit, so a
-crash or hang is recorded as that case's failure and the batch goes on.  ``execute_case`` is the unit of
+crash or hang is recorded as that case's failure and the batch goes on; local cases run in children forked
+by warm fork servers (``forkserver``: no interpreter start-up, value-function load or kernel loading per
+case), Dask cases in fresh interpreters.  ``execute_case`` is the unit of
 work on both back ends: local runs call it from a thread pool (``workers`` at a time), Dask runs submit it
 to the cluster (the output folder must then be visible to the workers).  Rerunning a batch on the same
 folder runs only the cases that are not done (missing, failed, interrupted, or with unreadable files).
@@ -37,6 +39,7 @@ from ..atomic import atomic_write_json
 from .lock import LockedError, describe
 from .store import ResultStore, case_lock, check_case_dir, remove_temporaries
 from .sweep import Sweep, case_dict
+from .forkserver import ForkServer, available as fork_servers_available
 from .worker import worker_command
 
 CASE_LOCK_WAIT = 30.0
@@ -57,35 +60,76 @@ class BatchResult:
 
 
 class WorkerSet:
-    """The worker processes of one batch, so that Ctrl-C / SIGTERM can stop them all."""
+    """The worker processes of one batch, so that Ctrl-C / SIGTERM can stop them all.  With ``warm`` the
+    cases run in children of fork servers (``forkserver``: no interpreter start-up per case), else each in
+    a fresh ``worker_command`` process."""
 
-    def __init__(self) -> None:
+    def __init__(self, warm: bool = False) -> None:
         self._lock = threading.Lock()
-        self._procs: set[subprocess.Popen] = set()
+        self._procs: set = set()
+        self._servers: set[ForkServer] = set()
+        self._idle: list[ForkServer] = []
+        self.warm = warm
         self.stopping = threading.Event()
 
-    def start(self, cmd: list[str], on_start=None, **popen) -> subprocess.Popen | None:
-        """Start ``cmd`` (None once ``stop`` was called); ``on_start(pid)`` runs before any ``stop``."""
+    def start(self, case_dir: Path, lock_fd: int, stderr, on_start=None):
+        """Start the case in ``case_dir`` holding ``lock_fd`` (a Popen-like object, or None once ``stop``
+        was called); ``on_start(pid)`` runs before any ``stop`` acts on it."""
+        if self.warm:
+            return self._start_warm(case_dir, lock_fd, on_start)
         with self._lock:
             if self.stopping.is_set():
                 return None
-            proc = subprocess.Popen(cmd, **popen)
-            self._procs.add(proc)
-            try:
-                if on_start is not None:
-                    on_start(proc.pid)
-            except BaseException:
-                proc.kill()
-                proc.wait()
-                raise
+            proc = subprocess.Popen(worker_command(case_dir, os.getpid()), stdout=subprocess.DEVNULL,
+                                    stderr=stderr, pass_fds=(lock_fd,))
+            self._started(proc, on_start)
             return proc
 
-    def finished(self, proc: subprocess.Popen) -> None:
+    def _start_warm(self, case_dir: Path, lock_fd: int, on_start):
+        with self._lock:
+            if self.stopping.is_set():
+                return None
+            server = self._idle.pop() if self._idle else ForkServer()
+            self._servers.add(server)
+        try:
+            proc = server.run(case_dir, lock_fd)  # the first case of a server waits for its preload
+        except RuntimeError:
+            self._drop(server)
+            raise
+        with self._lock:
+            self._started(proc, on_start)
+            if self.stopping.is_set():  # ``stop`` ran while the server forked: it did not see this case
+                proc.kill()
+        return proc
+
+    def _started(self, proc, on_start) -> None:
+        self._procs.add(proc)
+        try:
+            if on_start is not None:
+                on_start(proc.pid)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+
+    def _drop(self, server: ForkServer) -> None:
+        with self._lock:
+            self._servers.discard(server)
+        server.close()
+
+    def finished(self, proc) -> None:
         with self._lock:
             self._procs.discard(proc)
+            server = getattr(proc, "server", None)
+            if server is not None and server.alive and not self.stopping.is_set():
+                self._idle.append(server)
+                return
+        if server is not None:
+            self._drop(server)
 
     def stop(self, grace: float = STOP_GRACE) -> None:
-        """Start no more workers; SIGTERM the running ones, SIGKILL those still alive ``grace`` s later."""
+        """Start no more workers; SIGTERM the running ones, SIGKILL those still alive ``grace`` s later;
+        end the fork servers."""
         with self._lock:
             self.stopping.set()
             procs = list(self._procs)
@@ -98,6 +142,11 @@ class WorkerSet:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+        with self._lock:
+            servers, self._idle = list(self._servers), []
+            self._servers.clear()
+        for server in servers:
+            server.close()
 
 
 def case_spec(sweep: Sweep, case) -> dict:
@@ -138,8 +187,7 @@ def execute_case(case_dir: str, spec: dict, timeout: float | None, workers: Work
 
 def _run_worker(d: Path, lock_fd: int, timeout, workers: WorkerSet, on_start, t0: float) -> dict:
     with open(d / "stderr.txt", "wb") as err:
-        proc = workers.start(worker_command(d, os.getpid()), on_start, stdout=subprocess.DEVNULL, stderr=err,
-                             pass_fds=(lock_fd,))
+        proc = workers.start(d, lock_fd, err, on_start)
         if proc is None:
             return _outcome(t0, "interrupted", "the batch was stopping")
         try:
@@ -195,9 +243,11 @@ def prebuild(sweep: Sweep, cases) -> None:
 
 
 def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: str | None = None,
-              timeout: float | None = 600.0, force: bool = False, progress: bool = True) -> BatchResult:
+              timeout: float | None = 600.0, force: bool = False, progress: bool = True,
+              warm: bool = True) -> BatchResult:
     """Run the cases of ``sweep`` not done yet into ``out_dir``, holding its batch lock; see the module
-    docstring.  The summary table is written when every submitted case has ended."""
+    docstring.  The summary table is written when every submitted case has ended.  ``warm``: local cases
+    run in children of fork servers (``forkserver``; where available), else each in a fresh interpreter."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if timeout is not None and not timeout > 0:
@@ -215,7 +265,7 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
             if problems[case.case_id] != "no summary":
                 print(f"case {case.case_id}: {problems[case.case_id]}; running it again", file=sys.stderr)
         prebuild(sweep, todo)
-        failed = _run_cases(store, sweep, todo, manifest, workers, scheduler, timeout, progress)
+        failed = _run_cases(store, sweep, todo, manifest, workers, scheduler, timeout, progress, warm)
         summary = store.summaries([c.case_id for c in sweep.cases])
         store.write_summary_table(summary)
     return BatchResult(out_dir=Path(out_dir), summary=summary, failed=failed, ran=len(todo),
@@ -223,13 +273,13 @@ def run_batch(sweep: Sweep, out_dir: str | Path, workers: int = 2, scheduler: st
 
 
 def _run_cases(store: ResultStore, sweep: Sweep, todo, manifest: dict, workers: int, scheduler: str | None,
-               timeout: float | None, progress: bool) -> dict[str, str]:
+               timeout: float | None, progress: bool, warm: bool) -> dict[str, str]:
     """Submit ``todo`` and record each outcome; on any exception (Ctrl-C, SIGTERM) stop the workers and
     mark the cases that did not end ``interrupted``.  Returns the failed cases (id -> error)."""
     failed: dict[str, str] = {}
     bar = tqdm(total=len(todo), desc=f"batch {sweep.name}", unit="case", disable=not progress,
                initial=0, dynamic_ncols=True)
-    running, futures = WorkerSet(), {}
+    running, futures = WorkerSet(warm=scheduler is None and warm and fork_servers_available()), {}
     client = pool = None
     try:
         if scheduler:

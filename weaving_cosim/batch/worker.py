@@ -38,16 +38,18 @@ def worker_command(case_dir: Path, parent_pid: int) -> list[str]:
     return [sys.executable, "-c", _BOOT, str(case_dir), str(parent_pid)]
 
 
-def run_case_dir(case_dir: Path) -> dict:
+def run_case_dir(case_dir: Path, value_function=None) -> dict:
     """Run the case and write its files; the summary row is the case's id, seed and overrides and the run's
-    summary (``runlog.summary.summarize``: outcome and safety statistics)."""
+    summary (``runlog.summary.summarize``: outcome and safety statistics).  ``value_function``: the one
+    ``cosim.components.make_value_function`` gives for the case's scenario, already loaded (``forkserver``),
+    else None (loaded here)."""
     from ..cosim import run_scenario
     from ..scenario import scenario_from_dict
 
     spec = json.loads((case_dir / "case.json").read_text())
     scenario = scenario_from_dict(spec["scenario"], spec["source"])
     t0 = time.perf_counter()
-    result = run_scenario(scenario)
+    result = run_scenario(scenario, value_function=value_function)
     wall = time.perf_counter() - t0
     write_log(case_dir / "log.parquet", result.log)
     summary = {"case_id": spec["case_id"], "seed": spec["seed"], "scenario": scenario.name,
@@ -62,9 +64,14 @@ def main(argv: list[str] | None = None) -> int:
     if len(argv) != 2:
         print("usage: python -m weaving_cosim.batch.worker CASE_DIR PARENT_PID", file=sys.stderr)
         return 2
+    return run_case(Path(argv[0]))
+
+
+def run_case(case_dir: Path, value_function=None) -> int:
+    """``run_case_dir`` with SIGTERM / Ctrl-C ending it with exit code 143 / 130; returns the exit code."""
     try:
         with handle_sigterm():
-            run_case_dir(Path(argv[0]))
+            run_case_dir(case_dir, value_function)
     except KeyboardInterrupt as exc:
         print(f"worker: {str(exc) or 'interrupted'}", file=sys.stderr)
         return exit_code(exc)

@@ -208,6 +208,11 @@ class ValueFunction:
                 value = off_grid.conservative_values(value, grad, status, beyond, slopes)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
 
+    def prepare(self) -> None:
+        """Compute now what queries otherwise compute on first use (the off-grid model), e.g. once in a
+        process that forks workers (``batch.forkserver``)."""
+        self._off_grid_model()
+
     def _off_grid_model(self) -> tuple[np.ndarray, np.ndarray]:
         """(``off_grid.axis_slopes``, ``off_grid.trust_margins``), computed on first use."""
         model = self.__dict__.get("_off_grid")
