@@ -1,7 +1,7 @@
 """A random-action agent on highway-env with and without ``SafetyShield``: collisions per episode.
 
     SDL_VIDEODRIVER=dummy .venv/bin/python benchmarks/bench_shield.py [--episodes 20]
-        [--value-function analytic|coarse|PATH] [--action discrete|continuous] [--vehicles 25]
+        [--value-function analytic|coarse|medium|paper|PATH[,...]] [--action discrete|continuous] [--vehicles 25]
         [--density 1.5] [--json FILE]
 
 Environment ``weaving-cosim/slow-highway-v0`` (highway-v0 with 3 lanes, here 25 IDM/MOBIL vehicles at
@@ -10,7 +10,9 @@ agent draws its actions from ``action_space`` seeded with i, so both arms see th
 action sequence until their trajectories part.  An episode ends at the env's first crash (highway-env's
 ``crashed``) or after 20 s.  With the shield, an episode "stayed on the grid" when no pair-step was classified clamped or
 unverified (``info['shield_clamped']``, ``info['shield_unverified']``: inside the grid's position extent,
-beyond another face; ``reachability.off_grid``).
+beyond another face; ``reachability.off_grid``).  Several value functions (comma-separated) share one
+unshielded arm; grid presets are read from the cache folder of ``weaving_cosim.cache_dir``
+(``$WEAVING_COSIM_CACHE_DIR``, else the repository's ``hji_cache/``).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ def value_function(name: str):
     if name in ("coarse", "medium", "paper"):
         from weaving_cosim.reachability import load_value_function
 
-        return load_value_function(name, cache_dir="hji_cache", progress=False)
+        return load_value_function(name, progress=False)
     from weaving_cosim.reachability.value_function import ValueFunction
 
     return ValueFunction.load(name)
@@ -56,6 +58,19 @@ def episode(env, seed: int, shielded: bool) -> dict:
                     "intervened_steps": intervened, "off_grid": off_grid, "time": env.unwrapped.time}
 
 
+def summary_line(arm: str, eps: list[dict], wall: float, shielded: bool) -> str:
+    crashes = sum(e["crashed"] for e in eps)
+    line = (f"{arm:>9}: {crashes} collisions in {len(eps)} episodes ({crashes / len(eps):.2f} per episode), "
+            f"{statistics.median(e['time'] for e in eps):.1f} s median episode, wall {wall:.0f} s")
+    if shielded:
+        on_grid = [e for e in eps if e["off_grid"] == 0]
+        line += (f"; {len(on_grid)} episodes stayed on the grid, {sum(e['crashed'] for e in on_grid)} collisions "
+                 f"in them (seeds {[e['seed'] for e in eps if e['crashed']]} collided); min V "
+                 f"{min(e['min_V'] for e in eps):.3f} m; intervened on {sum(e['intervened_steps'] for e in eps)} "
+                 f"of {sum(e['steps'] for e in eps)} decision steps")
+    return line
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=20)
@@ -73,32 +88,21 @@ def main() -> None:
     config = {"vehicles_count": args.vehicles, "vehicles_density": args.density}
     if args.action == "continuous":
         config["action"] = {"type": "ContinuousAction", "speed_range": [1.0, 12.0]}
-    vf = value_function(args.value_function)
+    arms = [("no shield", None)] + [(f"shield ({name})", name) for name in args.value_function.split(",")]
     results = {}
-    for arm in ("no shield", "shield"):
+    for arm, vf_name in arms:
         env = gym.make(shield.ENV_ID, config=config)
-        if arm == "shield":
-            env = shield.SafetyShield(env, vf)
+        if vf_name is not None:
+            env = shield.SafetyShield(env, value_function(vf_name))
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            results[arm] = [episode(env, i, arm == "shield") for i in range(args.episodes)]
-        wall = time.perf_counter() - t0
-        eps = results[arm]
-        crashes = sum(e["crashed"] for e in eps)
-        line = (f"{arm:>9}: {crashes} collisions in {len(eps)} episodes ({crashes / len(eps):.2f} per episode), "
-                f"{statistics.median(e['time'] for e in eps):.1f} s median episode, wall {wall:.0f} s")
-        if arm == "shield":
-            on_grid = [e for e in eps if e["off_grid"] == 0]
-            line += (f"; {len(on_grid)} episodes stayed on the grid, "
-                     f"{sum(e['crashed'] for e in on_grid)} collisions in them; "
-                     f"min V {min(e['min_V'] for e in eps):.3f} m; intervened on "
-                     f"{sum(e['intervened_steps'] for e in eps)} of {sum(e['steps'] for e in eps)} decision steps")
-        print(line, flush=True)
+            results[arm] = [episode(env, i, vf_name is not None) for i in range(args.episodes)]
+        print(summary_line(arm, results[arm], time.perf_counter() - t0, vf_name is not None), flush=True)
     if args.json:
         from weaving_cosim.atomic import atomic_write_json
 
-        atomic_write_json(args.json, {"value_function": args.value_function, "action": args.action,
+        atomic_write_json(args.json, {"value_functions": args.value_function, "action": args.action,
                                       "episodes": results})
 
 

@@ -49,12 +49,18 @@ class ShieldSettings:
     """Target control period (each highway-env frame is split into equal control steps about this long)."""
     lane_change_length: float = 20.0
     """Length of a meta-action lane change."""
+    max_pairs: int = 1
+    """Pairs given HJI rows per control step: those with the smallest V (``MPCSettings.max_humans``).  With
+    more, the QP's L1 slacks can trade the most critical pair for a less critical one when their rows
+    conflict (README, "Safety shield for highway-env": a slow car ahead and a car behind in the next lane)."""
 
     def __post_init__(self) -> None:
         for name in ("eps", "period", "lane_change_length"):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and (val > 0 or name == "eps" and val == 0)):
                 raise ValueError(f"ShieldSettings.{name} must be a finite number > 0, got {val!r}")
+        if not (isinstance(self.max_pairs, int) and not isinstance(self.max_pairs, bool) and self.max_pairs >= 1):
+            raise ValueError(f"ShieldSettings.max_pairs must be an integer >= 1, got {self.max_pairs!r}")
 
 
 def size_margin(vehicles, frame_dt: float, speeds: tuple[float, float]) -> float:
@@ -86,7 +92,8 @@ class SafetyShield(gym.Wrapper):
         others += [Vehicle, class_from_path(base.config["other_vehicles_type"])]  # vehicles added later
         eps = self.settings.eps + size_margin(others, frame_dt, self.speeds)
         mpc = SafeMPC(self.value_function, settings=MPCSettings(period=frame_dt / n_sub, eps=eps,
-                                                                ux_min=self.speeds[0], ux_max=self.speeds[1]))
+                                                                ux_min=self.speeds[0], ux_max=self.speeds[1],
+                                                                max_humans=self.settings.max_pairs))
         kind = type(base.action_type).__name__
         targets = base.action_type.target_speeds if kind == "DiscreteMetaAction" else []
         self.core = ShieldCore(mpc, frame_dt / n_sub, kind, lane_centres(base.road), targets, self.speeds,
