@@ -93,3 +93,63 @@ def test_gif_bytes_and_bad_input(run_dir, tmp_path):
     with pytest.raises(ValueError, match="ref_x"):
         render_frames(log.drop(columns=["ref_x"]))
     assert not (tmp_path / "a.avi").exists()
+
+
+def synthetic_traffic(log, ahead: float = 10.0, every: float = 0.1):
+    """One 4.5 m x 1.8 m car ``ahead`` m in front of the robot at every SUMO step (0.1 s) of ``log``."""
+    from weaving_cosim.runlog.traffic import traffic_frame
+
+    rows = log.iloc[frame_rows(log, every)]
+    return traffic_frame([(float(r["t"]), "car1", float(r["x"]) + ahead, float(r["y"]), 0.0, 4.5, 1.8)
+                          for _, r in rows.iterrows()])
+
+
+def grey_pixels(frame) -> int:
+    """Pixels of the traffic boxes' colour (matplotlib "0.45": RGB 115, 115, 115)."""
+    return int(np.sum(np.all(np.abs(frame.astype(int) - 115) <= 6, axis=-1)))
+
+
+def test_traffic_boxes_are_drawn_from_the_traffic_file(run_dir, tmp_path, capsys):
+    out, result = run_dir
+    from weaving_cosim.runlog import read_traffic
+    from weaving_cosim.runlog.io import write_run
+
+    assert len(result.traffic) == 0 and (out / "traffic.parquet").is_file()  # demand "none": an empty table
+    traffic = synthetic_traffic(result.log)
+    case = tmp_path / "case"
+    write_run(case, result.log, result.summary, traffic)
+    assert read_traffic(case).equals(traffic)
+    plain = render_frames(result.log, result.road, every=0.5)
+    boxed = render_frames(result.log, result.road, every=0.5, traffic=traffic)
+    assert len(boxed) == len(plain) == round(DURATION / 0.5)
+    assert all(grey_pixels(b) - grey_pixels(p) > 40 for b, p in zip(boxed, plain))  # a box outline per frame
+    late = traffic[traffic["t"] < 0.85]  # the last snapshot at 0.8 s: drawn up to 0.9 s (one step old at most)
+    frames = render_frames(result.log, result.road, every=0.5, traffic=late)
+    assert [grey_pixels(f) - grey_pixels(p) > 40 for f, p in zip(frames, plain)] == [True, True] + [False] * 4
+    assert main(["animate", str(case), "--every", "0.5", "--network", "weave"]) == 0
+    assert n_frames(case / "animation.gif") == round(DURATION / 0.5)
+    assert "30 traffic snapshots" in capsys.readouterr().out
+
+
+def test_highway_env_renderer_writes_one_frame_per_every_seconds(run_dir, tmp_path, capsys):
+    out, result = run_dir
+    from weaving_cosim.runlog.io import write_run
+
+    case = tmp_path / "case"
+    write_run(case, result.log, result.summary, synthetic_traffic(result.log))
+    gif = case / "hw.gif"
+    assert main(["animate", str(case), "--renderer", "highway-env", "--network", "weave", "--every", "0.5",
+                 "--out", str(gif)]) == 0
+    assert n_frames(gif) == round(DURATION / 0.5)
+    assert "6 frames" in capsys.readouterr().out
+    from weaving_cosim.cosim import build_network, load_network_map
+    from weaving_cosim.cosim.highway_render import TRAFFIC_COLOR, render_highway_frames
+
+    netmap = load_network_map(build_network("weave"))
+    with_car = render_highway_frames(result.log, netmap, 1.0, synthetic_traffic(result.log))
+    without = render_highway_frames(result.log, netmap, 1.0)
+    grey = [int(np.sum(np.all(f == TRAFFIC_COLOR, axis=-1))) for f in with_car]
+    assert len(with_car) == 3 and all(g > 200 for g in grey)  # 4.5 m x 1.8 m at 11 px/m, less the outline
+    assert all(int(np.sum(np.all(f == TRAFFIC_COLOR, axis=-1))) == 0 for f in without)
+    assert main(["animate", str(out), "--renderer", "highway-env"]) == 1  # no case.json, no --network
+    assert "needs the run's network" in capsys.readouterr().err

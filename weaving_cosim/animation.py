@@ -5,8 +5,10 @@ edges, dashed lane boundaries over the weaving section), the robot's and the des
 boxes at their true poses, the plan (``ref_x``/``ref_y``: the whole path dotted, the reference point at
 the frame's time), a gauge of min V over the humans (``runlog.min_value``; the bar is red below 0), and
 a "SAFETY ACTIVE" marker with a red robot outline on the steps where the safety layer intervened
-(``runlog.summary.intervention``).  The log holds no poses of the background traffic, only the count in
-the context range and the nearest vehicle's id and distance: the frame prints those.
+(``runlog.summary.intervention``), and the background traffic's boxes (grey) from the run's traffic file
+(``runlog.traffic``: recorded once per SUMO step, within ``RECORD_RANGE`` of the robot; each frame draws
+the latest snapshot at most one ``TRAFFIC_MAX_AGE`` old).  The title prints the time, the robot's speed,
+the count of vehicles in the context range and the nearest one's id and distance.
 
 ``render_frames(log, road)`` -> RGB arrays; ``animation_gif_bytes(log, road)`` -> a GIF (pillow), e.g. to
 embed in HTML as ``data:image/gif;base64,...``; ``write_animation(log, road, path)`` writes a GIF, or an
@@ -25,11 +27,15 @@ import pandas as pd
 
 from .runlog.schema import human_column, human_ids, require
 from .runlog.summary import intervention, min_value
+from .runlog.traffic import snapshot
 from .vehicles.params import X1
 
 REQUIRED = ("t", "x", "y", "psi", "ux", "uy", "ref_x", "ref_y")
 V_GAUGE_MAX = 10.0
 """Top of the V gauge [m]; larger values (and +inf, outside the grid) fill it."""
+TRAFFIC_COLOR = "0.45"
+TRAFFIC_MAX_AGE = 0.1
+"""A traffic snapshot is drawn up to this long [s] after it was recorded (one SUMO step)."""
 
 
 def frame_rows(log: pd.DataFrame, every: float) -> np.ndarray:
@@ -66,14 +72,15 @@ def _draw_road(ax, road, x_lo: float, x_hi: float) -> None:
 class _Scene:
     """The figure and its artists, updated in place per frame."""
 
-    def __init__(self, log: pd.DataFrame, road, window: float, dpi: int):
+    def __init__(self, log: pd.DataFrame, road, window: float, dpi: int, traffic: pd.DataFrame | None):
         import matplotlib
 
         matplotlib.use("Agg", force=False)
+        from matplotlib.collections import LineCollection
         from matplotlib.figure import Figure
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        self.log, self.road, self.window = log, road, window
+        self.log, self.road, self.window, self.traffic = log, road, window, traffic
         self.ids = human_ids(log)
         self.fig = Figure(figsize=(9.6, 3.2), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -92,6 +99,7 @@ class _Scene:
         self.robot, = self.ax.plot([], [], color="tab:blue", lw=1.8, label="robot")
         self.humans = [self.ax.plot([], [], color="tab:green", lw=1.5, label="human" if i == 0 else None)[0]
                        for i, _ in enumerate(self.ids)]
+        self.cars = self.ax.add_collection(LineCollection([], colors=TRAFFIC_COLOR, linewidths=1.2, label="traffic"))
         self.ax.legend(fontsize=7, loc="upper left", ncol=3)
         self.title = self.ax.set_title("", fontsize=9, loc="left")
         self.marker = self.ax.text(0.99, 0.95, "", transform=self.ax.transAxes, ha="right", va="top",
@@ -122,6 +130,9 @@ class _Scene:
             c = _box_xy(float(row[human_column(h, "x")]), float(row[human_column(h, "y")]),
                         float(row[human_column(h, "psi")]))
             line.set_data(c[:, 0], c[:, 1])
+        if self.traffic is not None:
+            cars = snapshot(self.traffic, float(row["t"]), TRAFFIC_MAX_AGE)
+            self.cars.set_segments([_box_xy(*c) for c in cars[["x", "y", "psi", "length", "width"]].to_numpy(float)])
         self.marker.set_text("SAFETY ACTIVE" if self.active[i] else "")
         self.marker.set_visible(bool(self.active[i]))
         v = self.v[i]
@@ -139,13 +150,14 @@ class _Scene:
 
 
 def render_frames(log: pd.DataFrame, road=None, every: float = 0.1, window: float = 60.0,
-                  dpi: int = 80) -> list[np.ndarray]:
+                  dpi: int = 80, traffic: pd.DataFrame | None = None) -> list[np.ndarray]:
     """RGB frames (H, W, 3) of ``log`` at ``frame_rows(log, every)``; the view follows the robot over
-    ``window`` [m] of road.  ``road``: the run's ``WeavingRoad`` (None: no lane lines)."""
+    ``window`` [m] of road.  ``road``: the run's ``WeavingRoad`` (None: no lane lines); ``traffic``: the run's
+    traffic table (``runlog.read_traffic``; None: no traffic boxes)."""
     require(log, REQUIRED, "the animation")
     if len(log) == 0:
         raise ValueError("the log has no rows: nothing to animate")
-    scene = _Scene(log.reset_index(drop=True), road, window, dpi)
+    scene = _Scene(log.reset_index(drop=True), road, window, dpi, traffic)
     return [scene.draw(int(i)) for i in frame_rows(log, every)]
 
 
@@ -159,15 +171,15 @@ def _gif(frames: list[np.ndarray], fps: float) -> bytes:
     return buf.getvalue()
 
 
-def _check_fps(fps: float) -> float:
+def check_fps(fps: float) -> float:
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 0 < fps <= 100):
         raise ValueError(f"fps must be a number in (0, 100], got {fps!r}")
     return float(fps)
 
 
 def animation_gif_bytes(log: pd.DataFrame, road=None, fps: float = 10.0, every: float = 0.1, **kwargs) -> bytes:
-    """The animation of ``log`` as GIF bytes (``render_frames``; ``kwargs``: ``window``, ``dpi``)."""
-    fps = _check_fps(fps)
+    """The animation of ``log`` as GIF bytes (``render_frames``; ``kwargs``: ``window``, ``dpi``, ``traffic``)."""
+    fps = check_fps(fps)
     return _gif(render_frames(log, road, every, **kwargs), fps)
 
 
@@ -181,21 +193,36 @@ def _mp4(frames: list[np.ndarray], fps: float, path: Path) -> None:
     subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), check=True)
 
 
-def write_animation(log: pd.DataFrame, road, path: str | Path, fps: float = 10.0, every: float = 0.1,
-                    **kwargs) -> tuple[Path, int]:
-    """Write the animation to ``path`` (.gif, or .mp4 with ffmpeg on PATH), atomically; returns
-    (path, number of frames)."""
+def write_frames(frames: list[np.ndarray], path: str | Path, fps: float = 10.0) -> tuple[Path, int]:
+    """Write RGB ``frames`` to ``path`` (.gif, or .mp4 with ffmpeg on PATH), atomically; returns (path,
+    number of frames)."""
     from .atomic import atomic_write, atomic_write_bytes
 
-    path, fps = Path(path), _check_fps(fps)
+    path, fps = check_output(path), check_fps(fps)
+    if not frames:
+        raise ValueError(f"no frames to write to {path}")
+    if path.suffix.lower() == ".gif":
+        atomic_write_bytes(path, _gif(frames, fps))
+    else:
+        atomic_write(path, lambda tmp: _mp4(frames, fps, tmp))
+    return path, len(frames)
+
+
+def check_output(path: str | Path) -> Path:
+    """``path`` if it can take an animation (.gif, or .mp4 with ffmpeg on PATH), else ValueError."""
+    path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise ValueError(f"animation file {path} must end in .gif or .mp4")
     if suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise ValueError(f"cannot write {path}: MP4 needs ffmpeg on PATH (not found); write a .gif instead")
-    frames = render_frames(log, road, every, **kwargs)
-    if suffix == ".gif":
-        atomic_write_bytes(path, _gif(frames, fps))
-    else:
-        atomic_write(path, lambda tmp: _mp4(frames, fps, tmp))
-    return path, len(frames)
+    return path
+
+
+def write_animation(log: pd.DataFrame, road, path: str | Path, fps: float = 10.0, every: float = 0.1,
+                    **kwargs) -> tuple[Path, int]:
+    """Write the animation (``render_frames``; ``kwargs``: ``window``, ``dpi``, ``traffic``) to ``path``
+    (``write_frames``); returns (path, number of frames)."""
+    check_output(path)
+    check_fps(fps)
+    return write_frames(render_frames(log, road, every, **kwargs), path, fps)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..interrupt import exit_code, handle_sigterm
 from ..runlog.io import write_log, write_summary
+from ..runlog.traffic import TRAFFIC_FILE, write_traffic
 from .draws import DRAWN_PREFIX
 
 
@@ -50,6 +51,7 @@ def run_case_dir(case_dir: Path) -> dict:
     result = run_scenario(scenario)
     wall = time.perf_counter() - t0
     write_log(case_dir / "log.parquet", result.log)
+    write_traffic(case_dir / TRAFFIC_FILE, result.traffic)
     summary = {"case_id": spec["case_id"], "seed": spec["seed"], "scenario": scenario.name,
                **{k: v for k, v in spec["overrides"]}, **{DRAWN_PREFIX + k: v for k, v in spec.get("draws", [])},
                **result.summary, "wall_time": wall}

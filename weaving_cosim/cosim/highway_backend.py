@@ -8,7 +8,9 @@ and the plugin-driven humans are ``PinnedVehicle`` s whose poses the loop writes
 ``behaviour = "sumo"`` become highway-env ``IDMVehicle`` s (IDM longitudinal, MOBIL lane changes).  The log
 is the run log of ``weaving_cosim.runlog``; its ``sumo_collision`` column holds highway-env's crash flag of
 the robot or a human in the step ending there, ``pose_error`` is 0 (the robot's box is written exactly).
-Background traffic from a demand file is not simulated (``sumo.demand`` must be "none").
+Background traffic from the scenario's demand file (``sumo.demand``) are highway-env IDM/MOBIL cars
+(``highway_traffic``), read back like SUMO's traffic (within ``sumo.context_range`` of the robot, ids
+``hw<n>``), so the planner, the checks and the traffic file see them as they see SUMO's.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
 from ..vehicles.params import X1
+from .highway_traffic import Background, read_flows, read_vtypes
 from .loop import _Run
 
 BACKEND = "highway-env"
@@ -33,6 +36,7 @@ class PinnedVehicle(Vehicle):
     collision impulse is not applied."""
 
     LENGTH, WIDTH = X1.length, X1.width
+    name = "pinned"
 
     def step(self, dt: float) -> None:
         self.impact = None
@@ -83,11 +87,11 @@ class HighwayWorld:
             if isinstance(v, PinnedVehicle):
                 v.crashed = False
         rows, ids = [], []
-        for k, v in enumerate(self.road.vehicles):
+        for v in self.road.vehicles:
             if id(v) in self.involved or math.hypot(*(v.position - robot[:2])) > self.context_range:
                 continue
             rows.append((v.position[0], v.position[1], v.heading, v.LENGTH, v.WIDTH, v.speed))
-            ids.append(f"hw{k}")
+            ids.append(v.name)
         for ag, proxy in zip(self.agents, self.proxies):
             if ag.policy is None:
                 ag.state = np.array([proxy.position[0], proxy.position[1], proxy.heading, proxy.speed])
@@ -101,9 +105,9 @@ class HighwayWorld:
 class _HighwayRun(_Run):
     """``loop._Run`` with highway-env's road as the world."""
 
-    def __init__(self, setup, world: HighwayWorld):
+    def __init__(self, setup, world: HighwayWorld, background: Background | None):
         super().__init__(setup, SimpleNamespace(simulation=SimpleNamespace(getTime=lambda: 0.0)), world)
-        self.max_sumo = len(world.road.vehicles)
+        self.background, self.max_sumo = background, len(world.road.vehicles)
 
     def sync(self) -> bool:
         import time
@@ -115,6 +119,9 @@ class _HighwayRun(_Run):
                 proxy.pin(*ag.state)
         self.world.road.act()
         self.world.road.step(self.setup.scenario.sumo.step_length)
+        if self.background is not None:
+            self.background.step(self.setup.scenario.sumo.step_length, world_step=False)
+            self.max_sumo = max(self.max_sumo, len(self.world.road.vehicles))
         self.pending, self.traffic, self.traffic_ids = self.world.read(self.robot, self.dt_c)
         (ex, ey), (dx, dy) = self.route_end
         if (self.robot[0] - ex) * dx + (self.robot[1] - ey) * dy > 0.0:
@@ -126,10 +133,17 @@ class _HighwayRun(_Run):
 def highway_run(setup) -> _HighwayRun:
     """The run's highway-env road, robot and humans placed at their start poses (``setup.prepare``)."""
     sc = setup.scenario
-    if sc.sumo.demand != "none":
-        raise ValueError(f"{sc.source}: key 'sumo.demand' must be 'none' with backend = {BACKEND!r} (background "
-                         f"traffic from demand files is not simulated there), got {sc.sumo.demand!r}")
     road = build_road(setup.netmap, sc.seed)
+    background = None
+    if setup.options.route_file is not None:
+        try:
+            flows = read_flows(setup.options.route_file)
+            background = Background(road, setup.netmap, flows, read_vtypes(), sc.seed)
+        except ValueError as exc:
+            raise ValueError(f"{sc.source}: key 'sumo.demand' = {sc.sumo.demand!r} with backend = {BACKEND!r}: "
+                             f"{exc}") from None
+        background.warm_up(sc.sumo.warmup, sc.sumo.step_length, [setup.robot_pose[:2]] +
+                           [p[:2] for p in setup.human_poses])
     robot = PinnedVehicle(road, np.array(setup.robot_pose[:2]), setup.robot_pose[2], sc.robot.speed)
     road.vehicles.append(robot)
     proxies = []
@@ -143,4 +157,4 @@ def highway_run(setup) -> _HighwayRun:
         proxies.append(proxy)
     world = HighwayWorld(road, robot, setup.agents, proxies, sc.sumo.context_range, sc.perception.noise_std,
                          np.random.default_rng(sc.seed))
-    return _HighwayRun(setup, world)
+    return _HighwayRun(setup, world, background)

@@ -27,6 +27,7 @@ from ..road import WeavingRoad
 from ..runlog import rows as logrows
 from ..runlog.io import write_run
 from ..runlog.summary import summarize
+from ..runlog.traffic import traffic_frame, traffic_records
 from ..scenario import Scenario
 from ..vehicles.params import X1
 from ..vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
@@ -48,11 +49,13 @@ class RunResult:
     scenario: Scenario
     road: WeavingRoad
     """The weaving section of the run's network (lane geometry for analysis and figures)."""
+    traffic: pd.DataFrame | None = None
+    """The background traffic's boxes per SUMO step near the robot (``runlog.traffic``)."""
 
 
 def write_outputs(result: RunResult, out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``log.parquet`` and ``summary.json`` into ``out_dir`` (``runlog.io.write_run``)."""
-    return write_run(out_dir, result.log, result.summary)
+    """Write ``log.parquet``, ``traffic.parquet`` and ``summary.json`` into ``out_dir`` (``runlog.io.write_run``)."""
+    return write_run(out_dir, result.log, result.summary, result.traffic)
 
 
 class _Timer:
@@ -101,6 +104,7 @@ class _Run:
         self.pending, self.traffic, self.traffic_ids = world.read(self.robot, 0.0)
         self.route_end = setup.netmap.route_end(setup.robot_route)
         self.rows: list[dict] = []
+        self.traffic_rows: list[tuple] = []
         self.timer, self.max_sumo, self.ended = _Timer(), 0, "duration"
         self._t_buf, self._ref_buf = np.empty(1), np.empty((1, 8))
 
@@ -182,6 +186,8 @@ class _Run:
         tick = time.perf_counter()
         humans_true, seen = self.perceive(k, tau)
         tick = self.timer.add("perception", tick)
+        if k == 0:
+            self.traffic_rows += traffic_records(t, float(self.robot[0]), self.traffic, self.traffic_ids)
         if self.planner is not None and k == 0:
             self.plan(t, seen)
         tick = self.timer.add("plan", tick)
@@ -269,7 +275,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
                         ended=run.ended, human_ids=run.agent_ids, goal_lane=rc.goal_lane, control_dt=rc.control_dt,
                         width=X1.width, wall=(loop_wall, time.perf_counter() - wall0), timings=run.timer.totals,
                         max_vehicles_sumo=run.max_sumo)
-    result = RunResult(pd.DataFrame(run.rows), summary, scenario, setup.road)
+    result = RunResult(pd.DataFrame(run.rows), summary, scenario, setup.road, traffic_frame(run.traffic_rows))
     if out_dir is not None:
         write_outputs(result, out_dir)
     return result

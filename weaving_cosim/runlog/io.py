@@ -1,4 +1,5 @@
-"""Writing and reading a run's files: ``log.parquet`` and ``summary.json`` (``weaving_cosim.atomic``)."""
+"""Writing and reading a run's files: ``log.parquet``, ``traffic.parquet`` (``traffic``) and ``summary.json``
+(``weaving_cosim.atomic``)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..atomic import atomic_write_json, atomic_write_parquet
+from .traffic import TRAFFIC_FILE, write_traffic
 
 LOG_FILE = "log.parquet"
 SUMMARY_FILE = "summary.json"
@@ -21,10 +23,15 @@ def write_summary(path: str | Path, summary: dict, indent: int | None = 1) -> Pa
     return atomic_write_json(Path(path), summary, indent=indent)
 
 
-def write_run(out_dir: str | Path, log: pd.DataFrame, summary: dict) -> tuple[Path, Path]:
-    """``out_dir/log.parquet`` then ``out_dir/summary.json`` (the summary last: it marks the run done)."""
+def write_run(out_dir: str | Path, log: pd.DataFrame, summary: dict,
+              traffic: pd.DataFrame | None = None) -> tuple[Path, Path]:
+    """``out_dir/log.parquet``, ``out_dir/traffic.parquet`` (when ``traffic`` is given), then
+    ``out_dir/summary.json`` (the summary last: it marks the run done)."""
     out = Path(out_dir)
-    return write_log(out / LOG_FILE, log), write_summary(out / SUMMARY_FILE, summary, indent=2)
+    log_path = write_log(out / LOG_FILE, log)
+    if traffic is not None:
+        write_traffic(out / TRAFFIC_FILE, traffic)
+    return log_path, write_summary(out / SUMMARY_FILE, summary, indent=2)
 
 
 def read_log(path: str | Path) -> pd.DataFrame:
