@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from weaving_cosim.batch.draws import DRAWN_PREFIX
+from weaving_cosim.runlog import read_traffic
 from weaving_cosim.vehicles import X1
 
 from .safety import human_ids, min_value
@@ -186,16 +187,16 @@ ANIMATION_STEP = 0.2
 """Seconds of simulation between the frames of the report's animations (``weaving_cosim.animation``)."""
 
 
-def _animations_html(logs: dict[str, pd.DataFrame], road, out: Path) -> list[str]:
-    """The showcase case animated per controller: GIFs in ``figures/animation_<controller>.gif`` and
-    embedded in the page."""
+def _animations_html(logs: dict[str, pd.DataFrame], road, out: Path, traffic: dict[str, pd.DataFrame]) -> list[str]:
+    """The showcase case animated per controller (``traffic``: its traffic tables, ``runlog.read_traffic``):
+    GIFs in ``figures/animation_<controller>.gif`` and embedded in the page."""
     from weaving_cosim.animation import animation_gif_bytes
     from weaving_cosim.atomic import atomic_write_bytes
 
-    parts = ["<h3>Animation of the showcase case</h3><p>Boxes: robot, humans; dotted: the plan; the gauge "
-             "shows min V and the marker when the safety layer is active.</p>"]
+    parts = ["<h3>Animation of the showcase case</h3><p>Boxes: robot, humans, traffic (grey); dotted: the plan; "
+             "the gauge shows min V and the marker when the safety layer is active.</p>"]
     for controller, log in logs.items():
-        gif = animation_gif_bytes(log, road, every=ANIMATION_STEP)
+        gif = animation_gif_bytes(log, road, every=ANIMATION_STEP, traffic=traffic.get(controller))
         atomic_write_bytes(out / "figures" / f"animation_{controller}.gif", gif)
         parts.append(f"<p>{html.escape(CONTROLLER_LABEL.get(controller, controller))}</p>"
                      f"<img src='data:image/gif;base64,{base64.b64encode(gif).decode()}'/>")
@@ -235,6 +236,7 @@ def write_report(out_dir: str | Path) -> Path:
 
     showcase = _showcase_case(summary)
     logs = {row["controller"]: store.read_log(row["case_id"]) for _, row in showcase.iterrows()}
+    traffic = {row["controller"]: read_traffic(store.case_dir(row["case_id"])) for _, row in showcase.iterrows()}
     logs = dict(sorted(logs.items(), key=lambda kv: CONTROLLER_ORDER.index(kv[0])
                        if kv[0] in CONTROLLER_ORDER else 99))
     case_spec = json.loads((store.case_dir(showcase.iloc[0]["case_id"]) / "case.json").read_text())
@@ -269,7 +271,7 @@ def write_report(out_dir: str | Path) -> Path:
         atomic_write_bytes(out / "figures" / f"{title.lower().replace(' ', '_').replace('-', '_')}.png",
                            base64.b64decode(img))
     body += [f"<h3>{t}</h3><img src='data:image/png;base64,{img}'/>" for t, img in figures]
-    body += _animations_html(logs, road, out)
+    body += _animations_html(logs, road, out, traffic)
     body += ["<h2>All statistics by controller</h2>", _table_html(by_controller[cols])]
     body += ["<h2>All runs</h2>", _table_html(summary)]
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>weaving_cosim report</title><style>"

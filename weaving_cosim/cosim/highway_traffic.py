@@ -14,9 +14,10 @@ route's origin, not its destination: at a fork it continues on the road its lane
 Warm-up (``sumo.warmup`` seconds on SUMO, simulated there): each flow's arrivals of the last ``warmup``
 seconds are placed where free flow would have taken them (a car that entered ``age`` s ago at speed v lies
 v * age along its lanes; dropped past the network's end; queued ``INSERT_GAP`` plus a car length behind a
-car it would overlap, the farthest placed first), which gives the flows' free-flow density q / v; then ``SETTLE`` seconds of IDM/MOBIL
-interaction run (simulating the whole warm-up at 10 Hz costs ~70 ms a step with 40 cars), and the traffic
-near the start poses of the robot and the humans is removed (``sumo_io.START_CLEARANCE``), as on SUMO.
+car it would overlap, the farthest placed first), which gives the flows' free-flow density q / v; then
+``SETTLE`` seconds of IDM/MOBIL interaction run (simulating the whole warm-up at 10 Hz costs ~70 ms a step
+with 40 cars), and the traffic near the start poses of the robot and the humans is removed
+(``sumo_io.START_CLEARANCE``), as on SUMO.
 """
 
 from __future__ import annotations
