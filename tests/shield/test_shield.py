@@ -163,3 +163,26 @@ def test_shield_V_is_the_value_function_at_the_true_relative_state():
     _, values, off_grid, controls = core.take_records()
     assert len(values) == len(controls) == 1 and off_grid.sum() == 0
     assert values[0] == pytest.approx(float(VF.evaluate(relative_state(state0, other[0])).value), rel=1e-12)
+
+
+@pytest.mark.parametrize("max_pairs", [1, 2])
+def test_hji_rows_go_to_the_most_critical_pairs(max_pairs):
+    """A slow car close ahead and a car close behind in the next lane, both below eps: the rows go to the
+    ``max_pairs`` pairs of smallest V (with both rows, their L1 slacks can trade one pair for the other)."""
+    env = shield.SafetyShield(make({"vehicles_count": 0}), VF, shield.ShieldSettings(max_pairs=max_pairs))
+    env.reset(seed=0)
+    core = env.core
+    assert core.controller.settings.max_humans == max_pairs
+    s = core.state
+    others = np.array([[s[0] + 6.5, s[1], 0.0, 2.0], [s[0] - 4.5, s[1] - 2.6, 0.0, 11.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, info = core.controller.step(s.copy(), [tuple(o) for o in others], core.t)
+    assert (info.values <= env.eps).all()
+    assert info.constrained.sum() == max_pairs and info.constrained[int(np.argmin(info.values))]
+
+
+def test_bad_max_pairs():
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="ShieldSettings.max_pairs must be an integer >= 1"):
+            shield.ShieldSettings(max_pairs=bad)
