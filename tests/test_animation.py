@@ -153,3 +153,11 @@ def test_highway_env_renderer_writes_one_frame_per_every_seconds(run_dir, tmp_pa
     assert all(int(np.sum(np.all(f == TRAFFIC_COLOR, axis=-1))) == 0 for f in without)
     assert main(["animate", str(out), "--renderer", "highway-env"]) == 1  # no case.json, no --network
     assert "needs the run's network" in capsys.readouterr().err
+    import highway_env
+
+    highway_env.__version__, version = "2.0.0", highway_env.__version__
+    try:
+        assert main(["animate", str(case), "--renderer", "highway-env", "--network", "weave"]) == 1
+    finally:
+        highway_env.__version__ = version
+    assert "--renderer highway-env supports highway-env 1.12.x; found highway-env 2.0.0" in capsys.readouterr().err

@@ -56,6 +56,16 @@ def test_careless_human_merge_on_highway_env():
     assert safe.summary["steps"] == len(safe.log) == round(safe.scenario.duration / safe.scenario.robot.control_dt)
 
 
+def test_unsupported_highway_env_version_names_the_supported_ones(monkeypatch):
+    import highway_env
+
+    monkeypatch.setattr(highway_env, "__version__", "1.9.1")
+    d, src = scenario("merge_careless", backend="highway-env")
+    with pytest.raises(ValueError, match=r"merge_careless.toml: backend = 'highway-env' supports highway-env "
+                                         r"1\.12\.x; found highway-env 1\.9\.1"):
+        run_scenario(scenario_from_dict(d, src))
+
+
 def test_bad_backend_and_demand(tmp_path):
     d, src = scenario("merge_careless", backend="carla")
     with pytest.raises(ValueError, match=r"key 'backend'.*'sumo'.*'highway-env'"):

@@ -24,6 +24,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
+from ..highway_version import check_version
 from ..vehicles.params import X1
 from .highway_traffic import Background, read_flows, read_vtypes
 from .loop import _Run
@@ -133,6 +134,7 @@ class _HighwayRun(_Run):
 def highway_run(setup) -> _HighwayRun:
     """The run's highway-env road, robot and humans placed at their start poses (``setup.prepare``)."""
     sc = setup.scenario
+    check_version(f"{sc.source}: backend = {BACKEND!r}")
     road = build_road(setup.netmap, sc.seed)
     background = None
     if setup.options.route_file is not None:

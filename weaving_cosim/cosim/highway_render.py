@@ -50,8 +50,10 @@ def render_highway_frames(log: pd.DataFrame, netmap, every: float = 0.1,
     import pygame
     from highway_env.road.graphics import RoadGraphics, WorldSurface
 
+    from ..highway_version import check_version
     from .highway_backend import build_road
 
+    check_version("animate --renderer highway-env")
     require(log, ("t", "x", "y", "psi"), "the highway-env renderer")
     if len(log) == 0:
         raise ValueError("the log has no rows: nothing to animate")

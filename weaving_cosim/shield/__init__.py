@@ -6,8 +6,9 @@ speeds as config keys; importing this package registers it.
 Needs highway-env (``import weaving_cosim.shield`` imports it).
 """
 
+from ..highway_version import SUPPORTED_VERSIONS
 from .slow_highway import ENV_ID, SlowHighwayEnv, register
-from .support import SUPPORTED_ENVS, SUPPORTED_VERSIONS, check_env, speed_range
+from .support import SUPPORTED_ENVS, check_env, speed_range
 from .wrapper import SafetyShield, ShieldSettings, size_margin
 
 register()

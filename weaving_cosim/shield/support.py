@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-SUPPORTED_VERSIONS = ("1.12",)
-"""highway-env minor versions whose internals (``Road.step``, ``ActionType.act``, ``Vehicle``) the shield uses."""
+from ..highway_version import check_version
+
 SUPPORTED_ENVS = ("weaving-cosim/slow-highway-v0", "highway-v0", "highway-fast-v0")
 """Environment ids the shield runs on (highway-v0 and highway-fast-v0 place the ego at 25 m/s and the
 traffic near their 30 m/s speed limit, outside every shipped value function: use the first, a
@@ -19,13 +19,6 @@ HIGHWAY_V0_SPEEDS = (25.0, 30.0)
 """highway-v0's fixed ego speed and lane speed limit [m/s] (not config keys there)."""
 UX_AXIS, VH_AXIS = 3, 5
 """Axes of Ux and v_H in x_rel = (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)."""
-
-
-def check_version(version: str) -> None:
-    """ValueError unless highway-env ``version`` is one of ``SUPPORTED_VERSIONS``."""
-    if ".".join(str(version).split(".")[:2]) not in SUPPORTED_VERSIONS:
-        raise ValueError(f"SafetyShield supports highway-env {', '.join(v + '.x' for v in SUPPORTED_VERSIONS)}; "
-                         f"found highway-env {version}")
 
 
 def grid_box(value_function) -> np.ndarray:
@@ -57,9 +50,7 @@ def env_id(env) -> str | None:
 def check_env(env, value_function) -> tuple[float, float]:
     """ValueError naming what is supported unless ``env`` is a supported highway-env environment configured
     to speeds inside the value function's range; returns that range (lo, hi) [m/s]."""
-    import highway_env
-
-    check_version(highway_env.__version__)
+    check_version("SafetyShield")
     eid = env_id(env)
     if eid not in SUPPORTED_ENVS:
         raise ValueError(f"SafetyShield supports the environment ids {', '.join(SUPPORTED_ENVS)}; got {eid!r}")
