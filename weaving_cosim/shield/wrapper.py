@@ -3,7 +3,8 @@ the paper's safety controller) under any agent of a supported highway-env enviro
 
 On ``reset`` the wrapper replaces the env's ego by a ``ego.ShieldedVehicle`` (same pose and speed, X1 box);
 from then on the agent's action (meta-action or continuous) becomes the reference the MPC tracks
-(``reference``) and the HJI rows keep V(x_rel) above ``eps`` against every vehicle nearby.  ``info`` of each
+(``reference``) and the HJI rows keep V(x_rel) above ``eps`` against the ``max_pairs`` vehicles nearby of
+smallest V (``ShieldSettings``).  ``info`` of each
 step carries, besides the env's own keys:
 
 - ``shield_V``: min V over the pairs and the control steps of this env step (+inf: none on the grid;
