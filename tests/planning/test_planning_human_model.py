@@ -45,6 +45,26 @@ def test_tree_shared_rollout_equals_independent_rollouts():
         assert np.array_equal(one[:, 0], full[:, c])
 
 
+@pytest.mark.parametrize("human0", [(2.0, LANE, 8.0, 0.0), (-7.0, LANE, 9.5, -0.2), (9.0, 1.2, 7.0, -0.4)])
+def test_tree_shared_scores_equal_independent_scores(human0):
+    """The scoring tree reuses steps across candidates (shared plies, and look-ahead-only steps whose
+    command is unchanged): bit-for-bit what each candidate scored on its own gives, proximity and
+    collisions included."""
+    p = HumanModelParams(anticipation=0.3)
+    w = RewardWeights()
+    samples = draw_samples(np.random.default_rng(4), p.prior_array(), 8, 15, p)
+    _, acc, yt = candidate_commands(LIB, (1.0, 0.0), (0.0, LANE))
+    full_robot = rollout(LIB, (0.0, 0.0, 8.0, 0.0, 0.0), acc, yt)
+    cross = np.full(full_robot.s.shape, 2.0)
+    full = score_interaction(p, samples, human0, full_robot, cross, (LANE, 0.0), LANE, L, W, 0.1, TREE, w)
+    assert full[1].any() and not full[1].all()  # some outcomes collide: the test sees the collision flag
+    for c in np.random.default_rng(5).integers(0, 4096, 60):
+        one_robot = rollout(LIB, (0.0, 0.0, 8.0, 0.0, 0.0), acc[c:c + 1], yt[c:c + 1])
+        one = score_interaction(p, samples, human0, one_robot, cross[c:c + 1], (LANE, 0.0), LANE, L, W, 0.1,
+                                (1, 4, 3), w)
+        assert np.array_equal(one[0][:, 0], full[0][:, c]) and np.array_equal(one[1][:, 0], full[1][:, c])
+
+
 def test_keep_intent_without_noise_holds_speed_and_lane():
     # human ahead of every robot candidate: nothing to follow, no gap logic for KEEP
     out = sample_human(HumanModelParams(), quiet(KEEP), (30.0, LANE, 9.0, 0.0), library_rollout(), (LANE, 0.0),

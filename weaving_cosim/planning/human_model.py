@@ -146,37 +146,47 @@ def human_advance(s, y, v, vy, a, vy_cmd, dt, tau):
 
 @njit(cache=True, fastmath=True)
 def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, lane_width, length, width, p,
-                 dt, wv, disc, branching, n_plies, first_step, store, out):
+                 dt, wv, disc, branching, n_plies, first_step, robot_first, store, out):
     """Every sample j against every candidate c, sharing work along the action tree: candidates are
-    lexicographic, so c and c - 1 agree on their first L plies, and steps k < first_step[L] (whose
-    human and robot states depend on those plies only) are reused from candidate c - 1.
+    lexicographic, so c and c - 1 agree on their first L plies; steps k < first_step[L] (whose human and
+    robot states depend on those plies only) are reused from candidate c - 1, and so is a step k with
+    k + 1 < robot_first[L] (it sees the new plies only through the look-ahead s_look) whose command comes
+    out equal to c - 1's: same state, same command, same robot state after it, so the same result.
 
     Returns the discounted interaction reward and the collided flag (S, C); fills ``out`` (S, C, T + 1, 4)
     with the human states when ``store``."""
     n_s, (n_c, t1) = intents.shape[0], rs.shape
     reward = np.zeros((n_s, n_c))
     hit_any = np.zeros((n_s, n_c), dtype=np.bool_)
+    sig_a, sig_vy, tau = p[H_SIGMA_A], p[H_SIGMA_VY], p[H_TAU_Y]
     for j in range(n_s):
         buf = np.empty((t1, 4))
+        cmd = np.empty((t1, 2))
         cum = np.zeros(t1)
         cum_hit = np.zeros(t1, dtype=np.bool_)
         buf[0, 0], buf[0, 1], buf[0, 2], buf[0, 3] = h0[0], h0[1], h0[2], h0[3]
+        intent, scale_a, scale_gap = intents[j], scales[j, 0], scales[j, 1]
         for c in range(n_c):
-            if c == 0:
-                k0 = 0
-            else:
+            k0, rf = 0, 0
+            if c > 0:
                 z, q = 0, c
                 while q % branching == 0 and z < n_plies:
                     z += 1
                     q //= branching
-                k0 = first_step[n_plies - 1 - z]
+                k0, rf = first_step[n_plies - 1 - z], robot_first[n_plies - 1 - z]
             s, y, v, vy = buf[k0, 0], buf[k0, 1], buf[k0, 2], buf[k0, 3]
+            reuse = True
             for k in range(k0, t1 - 1):
                 kl = min(k + n_look, t1 - 1)
-                a, vy_cmd = intent_command(intents[j], s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl],
-                                           lanes[0], lanes[1], lane_width, length, p, scales[j, 0], scales[j, 1])
-                s, y, v, vy = human_advance(s, y, v, vy, a + p[H_SIGMA_A] * noise[j, k, 0],
-                                            vy_cmd + p[H_SIGMA_VY] * noise[j, k, 1], dt, p[H_TAU_Y])
+                a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl],
+                                           lanes[0], lanes[1], lane_width, length, p, scale_a, scale_gap)
+                if reuse and k + 1 < rf and a == cmd[k, 0] and vy_cmd == cmd[k, 1]:
+                    s, y, v, vy = buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3]
+                    continue
+                reuse = False
+                cmd[k, 0], cmd[k, 1] = a, vy_cmd
+                s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0], vy_cmd + sig_vy * noise[j, k, 1],
+                                            dt, tau)
                 buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3] = s, y, v, vy
                 r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1], cross[c, k + 1], length,
                                         width, wv)
@@ -189,14 +199,18 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, l
     return reward, hit_any
 
 
-def first_steps(steps_per_ply: int, n_plies: int, n_steps: int, n_look: int) -> np.ndarray:
-    """first_step[L] (L = 0 .. n_plies): the first step k whose result depends on more than the first L
-    chosen plies (n_steps if none).  Robot state i depends on max(0, floor((i - 1) / steps_per_ply))
-    chosen plies (segment 0 is the committed ply); step k reads robot states k + 1 and k + n_look."""
+def first_steps(steps_per_ply: int, n_plies: int, n_steps: int, n_look: int) -> tuple[np.ndarray, np.ndarray]:
+    """(first_step, robot_first), each indexed by L = 0 .. n_plies: the first step k whose result depends
+    on more than the first L chosen plies, and the first robot state i that does (n_steps, n_steps + 1 if
+    none).  Robot state i depends on max(0, floor((i - 1) / steps_per_ply)) chosen plies (segment 0 is the
+    committed ply); step k reads robot states k, k + 1 and k + n_look."""
     def plies_of(i):
         return min(max(0, (i - 1) // steps_per_ply), n_plies)
     dep = np.maximum.accumulate([max(plies_of(k + 1), plies_of(min(k + n_look, n_steps))) for k in range(n_steps)])
-    return np.array([int(np.searchsorted(dep, L, side="right")) for L in range(n_plies + 1)], dtype=np.int64)
+    states = [plies_of(i) for i in range(n_steps + 1)]
+    first = [int(np.searchsorted(dep, L, side="right")) for L in range(n_plies + 1)]
+    robot = [int(np.searchsorted(states, L, side="right")) for L in range(n_plies + 1)]
+    return np.array(first, dtype=np.int64), np.array(robot, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -237,12 +251,12 @@ def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, 
     if samples.noise.shape[1] < t1 - 1:
         raise ValueError(f"samples hold {samples.noise.shape[1]} noise steps, the rollout needs {t1 - 1}")
     n_look = int(round(params.anticipation / dt))
-    first = first_steps(steps_per_ply, n_plies, t1 - 1, n_look)
+    first, robot_first = first_steps(steps_per_ply, n_plies, t1 - 1, n_look)
     out = np.empty((samples.intents.size, n_c, t1, 4) if store else (1, 1, 1, 4))
     reward, hit = _tree_kernel(samples.intents, samples.scales, samples.noise, h0, robot.s, robot.y, robot.v,
                                np.ascontiguousarray(cross, dtype=float), n_look, np.asarray(lanes, dtype=float), float(lane_width), float(length),
                                float(width), params.packed(), float(dt), np.asarray(wv, dtype=float),
-                               np.asarray(disc, dtype=float), branching, n_plies, first, store, out)
+                               np.asarray(disc, dtype=float), branching, n_plies, first, robot_first, store, out)
     return reward, hit, out
 
 
