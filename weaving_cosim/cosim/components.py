@@ -142,10 +142,12 @@ def planner_settings(scenario):
 
 
 def make_planner(scenario, road):
-    """The interaction-aware planner (``weaving_cosim.planning``) for ``robot.planner = 'interaction'``."""
+    """The interaction-aware planner (``weaving_cosim.planning``) for ``robot.planner = 'interaction'``; the
+    scenario's humans are its designated humans, the other observed vehicles traffic."""
     from ..planning import InteractionPlanner
 
-    return InteractionPlanner(planner_settings(scenario), road=road, goal_lane=scenario.robot.goal_lane)
+    return InteractionPlanner(planner_settings(scenario), road=road, goal_lane=scenario.robot.goal_lane,
+                              designated=[h.id for h in scenario.humans])
 
 
 def worst_case_policy(value_function):

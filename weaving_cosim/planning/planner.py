@@ -22,7 +22,8 @@ from .actions import ActionLibrary, candidate_commands, rollout
 from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
 from .intent_filter import filter_posterior, transition_log_likelihoods
-from .reward import RewardWeights, crossover_weight, obstacle_reward, robot_reward
+from .reward import RewardWeights, candidate_reward, crossover_weight
+from .traffic import constant_velocity, select_cars
 from ..road import WeavingRoad, as_road
 
 log = logging.getLogger(__name__)
@@ -45,8 +46,12 @@ class PlannerSettings:
     """Humans further than this along the road [m] are ignored."""
     lateral_range: float = 1.6
     """Humans further than this many lane widths laterally are ignored."""
-    max_obstacles: int = 4
-    """Nearest further humans (beyond the interacting one) kept as obstacles at constant speed in their lane."""
+    max_sampled: int = 2
+    """Cars the intent model samples (designated humans first, then conflicting cars; ``traffic``); the
+    other cars in range get the constant-velocity prediction."""
+    conflict_distance: float = 20.0
+    """A car in a candidate lane conflicts when its centre comes this close [m] along the road within the
+    horizon, at constant speeds (``traffic.conflicts``)."""
     min_transitions: int = 3
     """Observed transitions needed before the intent posterior replaces the prior."""
     max_gap: float = 1.0
@@ -60,9 +65,10 @@ class PlannerSettings:
             raise ValueError(f"PlannerSettings.n_samples must be an int >= 1, got {self.n_samples!r}")
         if not isinstance(self.min_transitions, int) or self.min_transitions < 1:
             raise ValueError(f"PlannerSettings.min_transitions must be an int >= 1, got {self.min_transitions!r}")
-        if not isinstance(self.max_obstacles, int) or self.max_obstacles < 0:
-            raise ValueError(f"PlannerSettings.max_obstacles must be an int >= 0, got {self.max_obstacles!r}")
-        for name in ("horizon", "interaction_range", "lateral_range", "max_gap", "length", "width"):
+        if not isinstance(self.max_sampled, int) or self.max_sampled < 1:
+            raise ValueError(f"PlannerSettings.max_sampled must be an int >= 1, got {self.max_sampled!r}")
+        for name in ("horizon", "interaction_range", "lateral_range", "conflict_distance", "max_gap", "length",
+                     "width"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PlannerSettings.{name} must be > 0, got {v!r}")
@@ -91,11 +97,14 @@ class PlanInfo:
     """Chosen plies as (acceleration [m/s^2], lateral target y [m]), after the committed one."""
     committed: tuple[float, float]
     interacting: Hashable | None
-    """Key of the human modelled interactively (None: none in range)."""
+    """Key of the first sampled car, the one the crossover bonus is about (None: no car in range)."""
     intent_posterior: dict[str, float]
     intent_source: str
-    """'filter', 'prior' (history too short) or 'none' (no human in range)."""
+    """Of the interacting car: 'filter', 'prior' (history too short) or 'none' (no car in range)."""
+    sampled: tuple
+    """Keys of the cars the intent model sampled (the interacting one first)."""
     obstacles: tuple
+    """Keys of the cars in range given the constant-velocity prediction."""
     ignored: tuple
     value: float
     """Hindsight value of the chosen first ply."""
@@ -140,14 +149,17 @@ class InteractionPlanner:
     whenever ``due(t)``; ``last_info`` describes the latest decision.
     """
 
-    def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None) -> None:
+    def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None,
+                 designated: Sequence[Hashable] | None = None) -> None:
         """``road`` (optional) is used when ``plan``/``observe`` get none; ``goal_lane`` overrides
-        ``settings.goal_lane``."""
+        ``settings.goal_lane``; ``designated``: keys of the scenario's humans among the observed cars
+        (the others are traffic, sampled only when they conflict; ``traffic``), None: every car is one."""
         self.settings = PlannerSettings() if settings is None else settings
         if not isinstance(self.settings, PlannerSettings):
             raise ValueError(f"settings must be a PlannerSettings, got {type(self.settings).__name__}")
         self._road = None if road is None else as_road(road)
         self._goal_override = goal_lane
+        self._designated = None if designated is None else frozenset(designated)
         if goal_lane is not None and self._road is not None:
             self._road.check_lane(goal_lane, "goal_lane")
         self._rng = np.random.default_rng(self.settings.seed)
@@ -249,47 +261,27 @@ class InteractionPlanner:
         self.observe(t, robot, humans, road, keys)
         notes: list[str] = []
         r0 = robot_road_state(robot)
-        goal_y = road.lane_y[self._goal_lane]
-        own = road.lane_at(r0[1])
-        other = road.neighbour_toward(own, self._goal_lane if own != self._goal_lane else self._start_lane)
-        if other == own:
-            other = road.neighbour_toward(own, int(np.argsort(np.abs(np.asarray(road.lane_y) - r0[1]))[1]))
-        targets = (road.lane_y[own], road.lane_y[other])
-        committed = self._committed if self._committed is not None else (0.0, road.lane_y[own])
+        targets = self._targets(road, r0[1])
+        committed = self._committed if self._committed is not None else (0.0, targets[0])
         seq, accel, ytgt = candidate_commands(lib, committed, targets)
         traj = rollout(lib, r0, accel, ytgt)
-        returns = robot_reward(st.reward, traj, road, goal_y, targets[0], lib.dt, committed[0])[None, :]
-        collided = np.zeros((1, seq.shape[0]), dtype=bool)
-
-        near, ignored = self._select_humans(r0, humans, keys, road)
-        posterior, source, interacting = {}, "none", None
-        if near:
-            interacting, hs = near[0]
-            tr = self._tracks[interacting]
-            if tr.n_transitions >= st.min_transitions:
-                post, source = tr.posterior, "filter"
-            else:
-                post, source = st.human.prior_array(), "prior"
-                notes.append(f"human {interacting!r}: {tr.n_transitions} observed transition(s) < "
-                             f"{st.min_transitions}; intent prior used")
-                log.info(notes[-1])
-            posterior = dict(zip(INTENTS, (float(x) for x in post)))
-            samples = draw_samples(self._rng, post, st.n_samples, lib.n_steps, st.human)
-            lanes = (road.lane_y[road.lane_at(hs[1])], tr.goal_y)
-            cross = crossover_weight(st.reward, traj, road)
-            inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
-                                           st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply),
-                                           st.reward)
-            returns = returns + inter
-            collided = hit
-        for key, hs in near[1:1 + st.max_obstacles]:
-            k = np.arange(lib.n_steps + 1) * lib.dt
-            r_obs, hit_obs = obstacle_reward(st.reward, traj, hs[0] + hs[2] * k, np.full(k.size, hs[1]),
-                                             st.length, st.width)
-            returns = returns + r_obs[None, :]
-            collided = collided | hit_obs[None, :]
-        if ignored:
-            notes.append(f"ignored (out of range): {ignored!r}")
+        states = np.array([human_road_state(h) for h in humans]).reshape(-1, 4)
+        cars = select_cars(r0, states, keys, self._designated, road, targets, st)
+        tracks = constant_velocity(np.array([hs for _, hs in cars.predicted]), lib.n_steps, lib.dt,
+                                   (min(road.lane_y), max(road.lane_y)))
+        tree = (lib.n_actions, lib.n_plies, lib.steps_per_ply)
+        base, hit_cars = candidate_reward(st.reward, traj, road, road.lane_y[self._goal_lane], targets[0], lib.dt,
+                                          committed[0], tracks, st.length, st.width, tree)
+        returns, collided = base[None, :], hit_cars[None, :]
+        posterior, source = {}, "none"
+        for n, (key, hs) in enumerate(cars.sampled):
+            post, src = self._intent(key, notes)
+            if n == 0:
+                posterior, source = dict(zip(INTENTS, (float(x) for x in post))), src
+            inter, hit = self._score_sampled(key, hs, post, traj, road, first=n == 0)
+            returns, collided = returns + inter, collided | hit
+        if cars.ignored:
+            notes.append(f"ignored (out of range): {cars.ignored!r}")
 
         choice = hindsight_choice(returns, lib.n_actions, lib.n_plies, collided)
         plies = tuple((lib.action(a)[0], targets[lib.action(a)[1]]) for a in choice.actions)
@@ -303,23 +295,39 @@ class InteractionPlanner:
         self._last_plan_t = t
         self.trajectory = nominal
         self.last_info = PlanInfo(
-            t=t, actions=plies, committed=committed, interacting=interacting, intent_posterior=posterior,
-            intent_source=source, obstacles=tuple(k for k, _ in near[1:1 + st.max_obstacles]),
-            ignored=tuple(ignored), value=float(choice.values[choice.actions[0]]), n_excluded=choice.n_excluded,
+            t=t, actions=plies, committed=committed, interacting=cars.sampled[0][0] if cars.sampled else None,
+            intent_posterior=posterior, intent_source=source, sampled=tuple(k for k, _ in cars.sampled),
+            obstacles=tuple(k for k, _ in cars.predicted), ignored=tuple(cars.ignored),
+            value=float(choice.values[choice.actions[0]]), n_excluded=choice.n_excluded,
             p_collision=float(collided[:, choice.candidate].mean()), compute_time=time.perf_counter() - t0,
             notes=tuple(notes))
         return nominal
 
-    def _select_humans(self, r0, humans, keys, road):
-        """Humans in range sorted by distance (nearest first, the interacting one) and the ignored keys."""
-        st = self.settings
-        near, ignored = [], []
-        for key, h in zip(keys, humans):
-            hs = human_road_state(h)
-            ds, dy = hs[0] - r0[0], hs[1] - r0[1]
-            if abs(ds) > st.interaction_range or abs(dy) > st.lateral_range * road.lane_width:
-                ignored.append(key)
-            else:
-                near.append((math.hypot(ds, 2.0 * dy), key, hs))
-        near.sort(key=lambda e: e[0])
-        return [(k, hs) for _, k, hs in near], ignored
+    def _targets(self, road: WeavingRoad, y: float) -> tuple[float, float]:
+        """Lateral targets (own lane y, other lane y): the other lane is the neighbour toward the goal (or,
+        in the goal lane, toward the start lane; else the nearest other lane)."""
+        own = road.lane_at(y)
+        other = road.neighbour_toward(own, self._goal_lane if own != self._goal_lane else self._start_lane)
+        if other == own:
+            other = road.neighbour_toward(own, int(np.argsort(np.abs(np.asarray(road.lane_y) - y))[1]))
+        return road.lane_y[own], road.lane_y[other]
+
+    def _intent(self, key, notes: list) -> tuple[np.ndarray, str]:
+        """Intent posterior of the tracked car ``key`` and its source ('filter' or 'prior')."""
+        st, tr = self.settings, self._tracks[key]
+        if tr.n_transitions >= st.min_transitions:
+            return tr.posterior, "filter"
+        notes.append(f"human {key!r}: {tr.n_transitions} observed transition(s) < {st.min_transitions}; "
+                     f"intent prior used")
+        log.info(notes[-1])
+        return st.human.prior_array(), "prior"
+
+    def _score_sampled(self, key, hs, post, traj, road: WeavingRoad, first: bool):
+        """Interaction reward and collided flags (S, C) of the sampled car ``key`` at road state ``hs``: its
+        own draw of samples; the crossover bonus only for the ``first`` (interacting) car."""
+        st, lib = self.settings, self.settings.actions
+        samples = draw_samples(self._rng, post, st.n_samples, lib.n_steps, st.human)
+        lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
+        cross = crossover_weight(st.reward, traj, road) if first else np.zeros(traj.s.shape)
+        return score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length, st.width,
+                                 lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)

@@ -83,20 +83,6 @@ def urgency(w: RewardWeights, road: WeavingRoad, s: np.ndarray) -> np.ndarray:
     return 1.0 + w.urgency_gain * frac ** 2
 
 
-def robot_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, goal_y: float, lane_y: float, dt: float,
-                 a_prev: float) -> np.ndarray:
-    """Discounted sum of the robot-only terms per candidate, (C,); ``lane_y`` is the centre of the robot's
-    lane at planning time, ``a_prev`` [m/s^2] the acceleration applied just before the plan (first jerk)."""
-    s, y, v, ay, a = traj.s[:, 1:], traj.y[:, 1:], traj.v[:, 1:], traj.ay[:, 1:], traj.a
-    off = (y - goal_y) / road.lane_width
-    outside = (s < road.weave_start_x) | (s > road.weave_end_x)
-    jerk = np.diff(a, axis=1, prepend=a_prev) / dt
-    r = (-w.w_lane * urgency(w, road, s) * off ** 2 - w.w_outside * outside * ((y - lane_y) / road.lane_width) ** 2
-         - w.w_speed * (np.maximum(v - w.v_max, 0.0) ** 2 + np.maximum(w.v_min - v, 0.0) ** 2)
-         - w.w_accel * (a ** 2 + ay ** 2) - w.w_jerk * jerk ** 2)
-    return r @ discounts(w, r.shape[1])
-
-
 def crossover_weight(w: RewardWeights, traj: RobotRollout, road: WeavingRoad) -> np.ndarray:
     """w_crossover u(s) per candidate and state (C, T + 1)."""
     return np.ascontiguousarray(w.w_crossover * urgency(w, road, traj.s))
@@ -118,27 +104,102 @@ def interaction_step(ds, dy, v_robot, cross_w, length, width, wv):
     return r, hit
 
 
+def _robot_vector(w: RewardWeights, road: WeavingRoad, goal_y: float, lane_y: float, dt: float,
+                  a_prev: float) -> np.ndarray:
+    return np.array([w.w_lane, w.urgency_gain, w.w_outside, w.w_speed, w.v_min, w.v_max, w.w_accel, w.w_jerk,
+                     road.weave_start_x, road.weave_end_x, road.lane_width, goal_y, lane_y, dt, a_prev])
+
+
 @njit(cache=True)
-def _obstacle_kernel(s, y, v, obs_s, obs_y, length, width, wv, disc):
-    c, t = s.shape[0], s.shape[1] - 1
-    out = np.zeros(c)
-    hit_any = np.zeros(c, dtype=np.bool_)
-    for i in range(c):
-        for k in range(t):
-            r, hit = interaction_step(obs_s[k + 1] - s[i, k + 1], obs_y[k + 1] - y[i, k + 1], v[i, k + 1],
-                                      0.0, length, width, wv)
-            out[i] += disc[k] * r
-            hit_any[i] |= hit
+def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
+    """near[m, i]: car m at state i may be within the proximity or overlap of some candidate.  Elsewhere
+    every candidate has q >= 40 in ``interaction_step`` (q bounded below from the candidates' extremes of
+    s, y and v, with a margin far above rounding): reward exactly 0, no overlap."""
+    n_c, t1 = s.shape
+    near = np.zeros((obs_s.shape[0], t1), dtype=np.bool_)
+    for i in range(1, t1):
+        s_lo, s_hi, y_lo, y_hi, v_hi = s[0, i], s[0, i], y[0, i], y[0, i], v[0, i]
+        for c in range(1, n_c):
+            s_lo, s_hi = min(s_lo, s[c, i]), max(s_hi, s[c, i])
+            y_lo, y_hi, v_hi = min(y_lo, y[c, i]), max(y_hi, y[c, i]), max(v_hi, v[c, i])
+        sigma_s = max(wv[2], wv[3] * v_hi)
+        for m in range(obs_s.shape[0]):
+            ds = max(obs_s[m, i] - s_hi, s_lo - obs_s[m, i], 0.0)
+            dy = max(obs_y[m, i] - y_hi, y_lo - obs_y[m, i], 0.0)
+            gs, gy = max(ds - length, 0.0), max(dy - width, 0.0)
+            near[m, i] = (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2 < 40.0 + 1e-6
+    return near
+
+
+@njit(cache=True, fastmath=True)
+def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, length, width, wv, disc, branching, n_plies,
+                      robot_first):
+    """Robot-only terms plus every near car's proximity and overlap, per candidate; with ``n_plies`` > 0
+    the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
+    is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L])."""
+    n_c, t1 = s.shape
+    (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
+    out = np.empty(n_c)
+    hit_any = np.zeros(n_c, dtype=np.bool_)
+    cum = np.zeros(t1)
+    cum_hit = np.zeros(t1, dtype=np.bool_)
+    for c in range(n_c):
+        k0 = 0
+        if c > 0 and n_plies > 0:
+            z, q = 0, c
+            while q % branching == 0 and z < n_plies:
+                z += 1
+                q //= branching
+            k0 = robot_first[n_plies - 1 - z] - 1
+        for k in range(k0, t1 - 1):
+            i = k + 1
+            frac = min(max((s[c, i] - ws) / (we - ws), 0.0), 1.0)
+            off = (y[c, i] - goal_y) / lw
+            r = -w_lane * (1.0 + gain * frac * frac) * off * off
+            if s[c, i] < ws or s[c, i] > we:
+                r -= w_out * ((y[c, i] - lane_y) / lw) ** 2
+            r -= w_speed * (max(v[c, i] - v_max, 0.0) ** 2 + max(v_min - v[c, i], 0.0) ** 2)
+            jerk = (a[c, k] - (a[c, k - 1] if k > 0 else a_prev)) / dt
+            r -= w_acc * (a[c, k] ** 2 + ay[c, i] ** 2) + w_jerk * jerk * jerk
+            h = False
+            for m in range(obs_s.shape[0]):
+                if near[m, i]:
+                    r_m, h_m = interaction_step(obs_s[m, i] - s[c, i], obs_y[m, i] - y[c, i], v[c, i], 0.0, length,
+                                                width, wv)
+                    r += r_m
+                    h = h or h_m
+            cum[i] = cum[k] + disc[k] * r
+            cum_hit[i] = cum_hit[k] or h
+        out[c] = cum[t1 - 1]
+        hit_any[c] = cum_hit[t1 - 1]
     return out, hit_any
 
 
-def obstacle_reward(w: RewardWeights, traj: RobotRollout, obs_s: np.ndarray, obs_y: np.ndarray,
-                    length: float, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Discounted proximity/collision reward and any-collision flag per candidate (C,) against one
-    deterministic obstacle trajectory ``obs_s``, ``obs_y`` (T + 1,) [m] (a car at constant velocity)."""
-    obs_s = np.ascontiguousarray(obs_s, dtype=float)
-    obs_y = np.ascontiguousarray(obs_y, dtype=float)
-    if obs_s.shape != (traj.s.shape[1],) or obs_y.shape != obs_s.shape:
-        raise ValueError(f"obstacle trajectory must have shape ({traj.s.shape[1]},), got {obs_s.shape}, {obs_y.shape}")
-    return _obstacle_kernel(traj.s, traj.y, traj.v, obs_s, obs_y, float(length), float(width),
-                            w.interaction_vector(length), discounts(w, traj.s.shape[1] - 1))
+def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, goal_y: float, lane_y: float,
+                     dt: float, a_prev: float, cars: np.ndarray | None = None, length: float = 0.0,
+                     width: float = 0.0, tree: tuple[int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Discounted robot-only terms plus the proximity/collision terms against deterministic car tracks,
+    per candidate: (reward (C,), collides with a car (C,)).
+
+    ``lane_y`` is the centre of the robot's lane at planning time, ``a_prev`` [m/s^2] the acceleration
+    applied just before the plan (first jerk); ``cars`` (M, T + 1, 2) the (s, y) [m] of M predicted cars
+    (``traffic.constant_velocity``), boxes ``length`` x ``width``.  ``tree`` = (actions per ply, plies,
+    steps per ply) when the candidates are ``ActionLibrary.sequences()`` (work shared along the tree).
+    Cars a step's candidates all pass at q >= 40 are skipped (their terms are exactly 0), so the cost
+    grows with the cars near the robot only."""
+    n_c, t1 = traj.s.shape
+    cars = np.zeros((0, t1, 2)) if cars is None else np.asarray(cars, dtype=float)
+    if cars.ndim != 3 or cars.shape[1:] != (t1, 2) or not np.isfinite(cars).all():
+        raise ValueError(f"cars must be finite (M, {t1}, 2) tracks of (s, y), got shape {cars.shape}")
+    if len(cars) and not (length > 0 and width > 0):
+        raise ValueError(f"car length and width must be > 0, got {length!r}, {width!r}")
+    branching, n_plies, steps_per_ply = (1, 0, 1) if tree is None else tree
+    if tree is not None and branching ** n_plies != n_c:
+        raise ValueError(f"tree {branching} ** {n_plies} does not match {n_c} robot candidates")
+    robot_first = np.array([(L + 1) * steps_per_ply + 1 for L in range(n_plies)] + [t1], dtype=np.int64)
+    wv = w.interaction_vector(length)
+    obs_s, obs_y = np.ascontiguousarray(cars[:, :, 0]), np.ascontiguousarray(cars[:, :, 1])
+    near = _step_bounds(traj.s, traj.y, traj.v, obs_s, obs_y, float(length), float(width), wv)
+    return _candidate_kernel(traj.s, traj.y, traj.v, traj.ay, np.ascontiguousarray(traj.a),
+                             _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, float(length),
+                             float(width), wv, discounts(w, t1 - 1), branching, n_plies, robot_first)
