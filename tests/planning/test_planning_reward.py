@@ -59,7 +59,7 @@ def test_interaction_step_formula_and_overlap(ds, dy):
 def test_crossover_weight_uses_urgency():
     w = RewardWeights(w_crossover=2.0, urgency_gain=4.0)
     tr = rollout(ActionLibrary(), (50.0, 0.0, 10.0, 0.0, 0.0), np.zeros((2, 15)), np.zeros((2, 15)))
-    assert np.allclose(crossover_weight(w, tr, ROAD), 2.0 * urgency(w, ROAD, tr.s))
+    assert np.array_equal(crossover_weight(w, tr, ROAD), 2.0 * urgency(w, ROAD, tr.s))
 
 
 def test_car_track_flags_the_colliding_candidate():

@@ -110,13 +110,14 @@ class RobotRollout:
 
 
 @njit(cache=True)
-def _rollout_kernel(state0, accel, y_target, ad, bd, dt, s, y, v, vy, ay):
+def _rollout_kernel(state0, accel, y_target, ad, bd, dt, s, y, v, vy, ay, a):
     c, t = accel.shape
     for i in range(c):
         s[i, 0], v[i, 0], y[i, 0], vy[i, 0], ay[i, 0] = state0[0], state0[2], state0[1], state0[3], state0[4]
         for k in range(t):
             v[i, k + 1] = max(v[i, k] + accel[i, k] * dt, 0.0)
             s[i, k + 1] = s[i, k] + 0.5 * (v[i, k] + v[i, k + 1]) * dt
+            a[i, k] = (v[i, k + 1] - v[i, k]) / dt
             z0, z1, z2 = y[i, k], vy[i, k], ay[i, k]
             g = y_target[i, k]
             y[i, k + 1] = ad[0, 0] * z0 + ad[0, 1] * z1 + ad[0, 2] * z2 + bd[0] * g
@@ -140,8 +141,9 @@ def rollout(lib: ActionLibrary, state0, accel: np.ndarray, y_target: np.ndarray)
     c, t = accel.shape
     ad, bd = lateral_transition(lib.lateral_bandwidth, lib.dt)
     s, y, v, vy, ay = (np.empty((c, t + 1)) for _ in range(5))
-    _rollout_kernel(state0, accel, y_target, ad, bd, lib.dt, s, y, v, vy, ay)
-    return RobotRollout(s=s, y=y, v=v, vy=vy, ay=ay, a=np.diff(v, axis=1) / lib.dt, y_target=y_target)
+    a = np.empty((c, t))
+    _rollout_kernel(state0, accel, y_target, ad, bd, lib.dt, s, y, v, vy, ay, a)
+    return RobotRollout(s=s, y=y, v=v, vy=vy, ay=ay, a=a, y_target=y_target)
 
 
 def candidate_commands(lib: ActionLibrary, committed: tuple[float, float], targets: tuple[float, float],
@@ -153,11 +155,22 @@ def candidate_commands(lib: ActionLibrary, committed: tuple[float, float], targe
     sequences (default: all of ``lib.sequences()``).  Returns (seq, accel (C, T), y_target (C, T)).
     """
     seq = lib.sequences() if seq is None else np.asarray(seq, dtype=np.int64).reshape(-1, lib.n_plies)
-    acc = np.asarray(lib.accelerations)[seq // 2]
-    tgt = np.asarray(targets, dtype=float)[seq % 2]
     k = lib.steps_per_ply
-    c = seq.shape[0]
-    accel = np.concatenate([np.full((c, k), committed[0]), np.repeat(acc, k, axis=1), np.zeros((c, extra_steps))], 1)
-    ytgt = np.concatenate([np.full((c, k), committed[1]), np.repeat(tgt, k, axis=1),
-                           np.repeat(tgt[:, -1:], extra_steps, axis=1)], 1)
+    accel = np.empty((seq.shape[0], k * (1 + lib.n_plies) + extra_steps))
+    ytgt = np.empty(accel.shape)
+    _fill_commands(seq, np.asarray(lib.accelerations), float(committed[0]), float(committed[1]),
+                   np.asarray(targets, dtype=float), k, extra_steps, accel, ytgt)
     return seq, accel, ytgt
+
+
+@njit(cache=True)
+def _fill_commands(seq, accelerations, a0, y0, targets, k, extra, accel, ytgt):
+    """accel, ytgt (C, T): the committed (a0, y0) for ``k`` steps, then each ply's action for ``k`` steps,
+    then ``extra`` steps of a = 0 and the last target."""
+    for i in range(seq.shape[0]):
+        accel[i, :k], ytgt[i, :k] = a0, y0
+        g = y0
+        for p in range(seq.shape[1]):
+            a, g = accelerations[seq[i, p] // 2], targets[seq[i, p] % 2]
+            accel[i, k * (p + 1):k * (p + 2)], ytgt[i, k * (p + 1):k * (p + 2)] = a, g
+        accel[i, k * (seq.shape[1] + 1):], ytgt[i, k * (seq.shape[1] + 1):] = 0.0, g

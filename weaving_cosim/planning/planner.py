@@ -49,6 +49,9 @@ class PlannerSettings:
     max_sampled: int = 2
     """Cars the intent model samples (designated humans first, then conflicting cars; ``traffic``); the
     other cars in range get the constant-velocity prediction."""
+    traffic_samples: int = 4
+    """Distinct samples of a sampled car that is not a designated human (SUMO traffic): joint sample j takes
+    its sample j mod traffic_samples, at traffic_samples / n_samples of a human's scoring cost."""
     conflict_distance: float = 20.0
     """A car in a candidate lane conflicts when its centre comes this close [m] along the road within the
     horizon, at constant speeds (``traffic.conflicts``)."""
@@ -65,6 +68,8 @@ class PlannerSettings:
             raise ValueError(f"PlannerSettings.n_samples must be an int >= 1, got {self.n_samples!r}")
         if not isinstance(self.min_transitions, int) or self.min_transitions < 1:
             raise ValueError(f"PlannerSettings.min_transitions must be an int >= 1, got {self.min_transitions!r}")
+        if not isinstance(self.traffic_samples, int) or self.traffic_samples < 1:
+            raise ValueError(f"PlannerSettings.traffic_samples must be an int >= 1, got {self.traffic_samples!r}")
         if not isinstance(self.max_sampled, int) or self.max_sampled < 1:
             raise ValueError(f"PlannerSettings.max_sampled must be an int >= 1, got {self.max_sampled!r}")
         for name in ("horizon", "interaction_range", "lateral_range", "conflict_distance", "max_gap", "length",
@@ -324,10 +329,15 @@ class InteractionPlanner:
 
     def _score_sampled(self, key, hs, post, traj, road: WeavingRoad, first: bool):
         """Interaction reward and collided flags (S, C) of the sampled car ``key`` at road state ``hs``: its
-        own draw of samples; the crossover bonus only for the ``first`` (interacting) car."""
+        own draw of samples (``traffic_samples`` of them, repeated, for a car that is not a designated
+        human); the crossover bonus only for the ``first`` (interacting) car."""
         st, lib = self.settings, self.settings.actions
-        samples = draw_samples(self._rng, post, st.n_samples, lib.n_steps, st.human)
+        human = self._designated is None or key in self._designated
+        n = st.n_samples if human else min(st.traffic_samples, st.n_samples)
+        samples = draw_samples(self._rng, post, n, lib.n_steps, st.human)
         lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
         cross = crossover_weight(st.reward, traj, road) if first else np.zeros(traj.s.shape)
-        return score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length, st.width,
-                                 lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
+        inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
+                                       st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
+        rows = np.arange(st.n_samples) % n
+        return (inter, hit) if n == st.n_samples else (inter[rows], hit[rows])

@@ -84,8 +84,19 @@ def urgency(w: RewardWeights, road: WeavingRoad, s: np.ndarray) -> np.ndarray:
 
 
 def crossover_weight(w: RewardWeights, traj: RobotRollout, road: WeavingRoad) -> np.ndarray:
-    """w_crossover u(s) per candidate and state (C, T + 1)."""
-    return np.ascontiguousarray(w.w_crossover * urgency(w, road, traj.s))
+    """w_crossover u(s) per candidate and state (C, T + 1) (compiled ``urgency``, the same operations)."""
+    out = np.empty(traj.s.shape)
+    _crossover_kernel(traj.s, float(road.weave_start_x), float(road.weave_end_x - road.weave_start_x),
+                      float(w.urgency_gain), float(w.w_crossover), out)
+    return out
+
+
+@njit(cache=True)
+def _crossover_kernel(s, start, span, gain, weight, out):
+    for i in range(s.shape[0]):
+        for k in range(s.shape[1]):
+            frac = min(max((s[i, k] - start) / span, 0.0), 1.0)
+            out[i, k] = weight * (1.0 + gain * (frac * frac))
 
 
 @njit(cache=True)
@@ -134,11 +145,14 @@ def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
 @njit(cache=True, fastmath=True)
 def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, length, width, wv, disc, branching, n_plies,
                       robot_first):
-    """Robot-only terms plus every near car's proximity and overlap, per candidate; with ``n_plies`` > 0
+    """Robot-only terms plus every near car's proximity and overlap (pairs beyond q = 40 on one axis
+    skipped), per candidate; with ``n_plies`` > 0
     the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
     is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L])."""
     n_c, t1 = s.shape
     (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
+    reach = math.sqrt(40.0) * (1.0 + 1e-9)  # beyond reach * sigma on either axis q >= 40: terms exactly 0
+    cut_y = width + reach * wv[4]
     out = np.empty(n_c)
     hit_any = np.zeros(n_c, dtype=np.bool_)
     cum = np.zeros(t1)
@@ -162,8 +176,9 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, length, width, wv,
             jerk = (a[c, k] - (a[c, k - 1] if k > 0 else a_prev)) / dt
             r -= w_acc * (a[c, k] ** 2 + ay[c, i] ** 2) + w_jerk * jerk * jerk
             h = False
+            cut_s = length + reach * max(wv[2], wv[3] * v[c, i])
             for m in range(obs_s.shape[0]):
-                if near[m, i]:
+                if near[m, i] and abs(obs_s[m, i] - s[c, i]) < cut_s and abs(obs_y[m, i] - y[c, i]) < cut_y:
                     r_m, h_m = interaction_step(obs_s[m, i] - s[c, i], obs_y[m, i] - y[c, i], v[c, i], 0.0, length,
                                                 width, wv)
                     r += r_m
