@@ -149,9 +149,10 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, l
                  dt, wv, disc, branching, n_plies, first_step, robot_first, store, out):
     """Every sample j against every candidate c, sharing work along the action tree: candidates are
     lexicographic, so c and c - 1 agree on their first L plies; steps k < first_step[L] (whose human and
-    robot states depend on those plies only) are reused from candidate c - 1, and so is a step k with
-    k + 1 < robot_first[L] (it sees the new plies only through the look-ahead s_look) whose command comes
-    out equal to c - 1's: same state, same command, same robot state after it, so the same result.
+    robot states depend on those plies only) are reused from candidate c - 1.  From there on, while each
+    step's command comes out equal to c - 1's, the human states are c - 1's too (same state, same command,
+    same noise); such a step is reused whole while k + 1 < robot_first[L] (the new plies reach it only
+    through the look-ahead s_look), and only rescored against the new robot state after that.
 
     Returns the discounted interaction reward and the collided flag (S, C); fills ``out`` (S, C, T + 1, 4)
     with the human states when ``store``."""
@@ -175,19 +176,21 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, l
                     q //= branching
                 k0, rf = first_step[n_plies - 1 - z], robot_first[n_plies - 1 - z]
             s, y, v, vy = buf[k0, 0], buf[k0, 1], buf[k0, 2], buf[k0, 3]
-            reuse = True
+            reuse = c > 0
             for k in range(k0, t1 - 1):
                 kl = min(k + n_look, t1 - 1)
                 a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl],
                                            lanes[0], lanes[1], lane_width, length, p, scale_a, scale_gap)
-                if reuse and k + 1 < rf and a == cmd[k, 0] and vy_cmd == cmd[k, 1]:
+                if reuse and a == cmd[k, 0] and vy_cmd == cmd[k, 1]:
                     s, y, v, vy = buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3]
-                    continue
-                reuse = False
-                cmd[k, 0], cmd[k, 1] = a, vy_cmd
-                s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0], vy_cmd + sig_vy * noise[j, k, 1],
-                                            dt, tau)
-                buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3] = s, y, v, vy
+                    if k + 1 < rf:
+                        continue
+                else:
+                    reuse = False
+                    cmd[k, 0], cmd[k, 1] = a, vy_cmd
+                    s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0],
+                                                vy_cmd + sig_vy * noise[j, k, 1], dt, tau)
+                    buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3] = s, y, v, vy
                 r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1], cross[c, k + 1], length,
                                         width, wv)
                 cum[k + 1] = cum[k] + disc[k] * r

@@ -1,0 +1,75 @@
+"""Replanning time of the InteractionPlanner with traffic in range, pinned to one core: a designated
+human beside the robot plus ``--cars`` traffic cars in three lanes within 50 m (all in the planner's
+range), everyone moving on with noise between replans; the same run with the human alone for
+comparison.  Wall time and thread CPU time (the latter is what a loaded machine distorts least).
+
+    .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 19 39] [--cpu 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np
+
+
+def scene(rng, t, n_cars):
+    """Robot in the middle lane at 8 m/s, the human beside it in the left lane, ``n_cars`` traffic cars
+    spread over +-50 m in the three lanes at 7-10 m/s (positions drift with the noise)."""
+    robot = [8.0 * t, 3.7 + 0.3 * rng.standard_normal(), 0.0, 8.0, 0.0, 0.0]
+    human = [8.0 * t + 4.0 * rng.standard_normal(), 7.4, 0.0, 8.0 + 0.5 * rng.standard_normal()]
+    slots = np.linspace(-50.0, 50.0, n_cars) if n_cars else np.empty(0)
+    cars = [[8.0 * t + x + rng.standard_normal(), 3.7 * (i % 3), 0.0, 8.5 + rng.uniform(-1.5, 1.5)]
+            for i, x in enumerate(slots) if abs(x) > 6.0 or i % 3 != 1]  # no car on top of the robot
+    return robot, [human] + cars, ["human"] + [f"car{i}" for i in range(len(cars))]
+
+
+def time_replans(n, n_cars, seed=0):
+    from weaving_cosim.planning import InteractionPlanner, PlannerSettings
+    from weaving_cosim.road import WeavingRoad
+
+    road = WeavingRoad((0.0, 3.7, 7.4), 3.7, 0.0, 1e6)
+    planner = InteractionPlanner(PlannerSettings(goal_lane=2), designated=["human"])
+    rng = np.random.default_rng(seed)
+    wall, cpu, sampled, predicted, in_range = [], [], [], [], []
+    for k in range(n + 5):
+        robot, cars, ids = scene(rng, 0.3 * k, n_cars)
+        w0, c0 = time.perf_counter(), time.thread_time()
+        planner.plan(0.3 * k, robot, cars, road, ids)
+        w1, c1 = time.perf_counter(), time.thread_time()
+        if k >= 5:  # after compilation / cache load
+            info = planner.last_info
+            wall.append(w1 - w0)
+            cpu.append(c1 - c0)
+            sampled.append(len(info.sampled))
+            predicted.append(len(info.obstacles))
+            in_range.append(len(info.sampled) + len(info.obstacles))
+    return np.array(wall) * 1e3, np.array(cpu) * 1e3, sampled, predicted, in_range
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=200, help="replans to time per case")
+    ap.add_argument("--cars", type=int, nargs="+", default=[19, 39], help="traffic cars around the robot")
+    ap.add_argument("--cpu", type=int, default=0, help="core to pin the process to (-1: no pinning)")
+    args = ap.parse_args()
+    if args.cpu >= 0:
+        os.sched_setaffinity(0, {args.cpu})
+    print(f"InteractionPlanner.plan, 4096 candidates, {args.n} replans per case, load average "
+          f"{os.getloadavg()[0]:.1f} at the start")
+    for n_cars in [0] + list(args.cars):
+        wall, cpu, sampled, predicted, in_range = time_replans(args.n, n_cars)
+        print(f"  human + {n_cars:2d} traffic cars ({np.median(in_range):.0f} in range, {max(sampled)} sampled, "
+              f"median {np.median(predicted):.0f} predicted):")
+        for name, v in (("wall", wall), ("thread CPU", cpu)):
+            print(f"    {name:<10s} median {np.median(v):6.2f} ms   p90 {np.percentile(v, 90):6.2f} ms   "
+                  f"p99 {np.percentile(v, 99):6.2f} ms")
+    print(f"  load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
