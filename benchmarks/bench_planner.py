@@ -23,7 +23,7 @@ def main() -> None:
     from weaving_cosim.planning.actions import candidate_commands, rollout
     from weaving_cosim.planning.hindsight import hindsight_choice
     from weaving_cosim.planning.human_model import draw_samples, score_interaction
-    from weaving_cosim.planning.reward import crossover_weight, robot_reward
+    from weaving_cosim.planning.reward import candidate_reward, crossover_weight
 
     road = WeavingRoad((0.0, 3.7), 3.7, 0.0, 1e6)
     settings = PlannerSettings(n_samples=args.samples)
@@ -45,7 +45,8 @@ def main() -> None:
         tic = time.perf_counter()
         _, acc, yt = candidate_commands(lib, (0.0, 0.0), (0.0, 3.7))
         traj = rollout(lib, (0.0, 0.0, 8.0, 0.0, 0.0), acc, yt)
-        rr = robot_reward(st.reward, traj, road, 3.7, 0.0, lib.dt, 0.0)
+        rr, _ = candidate_reward(st.reward, traj, road, 3.7, 0.0, lib.dt, 0.0,
+                                 tree=(lib.n_actions, lib.n_plies, lib.steps_per_ply))
         t1 = time.perf_counter()
         samples = draw_samples(rng, st.human.prior_array(), args.samples, lib.n_steps, st.human)
         inter, hit = score_interaction(st.human, samples, (0.0, 3.7, 8.0, 0.0), traj, crossover_weight(st.reward, traj, road),

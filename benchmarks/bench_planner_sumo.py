@@ -62,7 +62,8 @@ def main() -> None:
         if args.value_function:
             d["value_function"]["path"] = args.value_function
         scenario = scenario_from_dict(d, base.source)
-        planner = InteractionPlanner(settings, road=road, goal_lane=scenario.robot.goal_lane)
+        planner = InteractionPlanner(settings, road=road, goal_lane=scenario.robot.goal_lane,
+                                     designated=[h.id for h in scenario.humans])
         s = run_scenario(scenario, planner=planner).summary
         ok = s["weave_completed"] and not s["collided"] and not s["sumo_collision"] and not s["off_road"]
         rows.append(dict(seed=seed, success=bool(ok), **{k: s.get(k) for k in (

@@ -3,7 +3,7 @@ human beside the robot plus ``--cars`` traffic cars in three lanes within 50 m (
 range), everyone moving on with noise between replans; the same run with the human alone for
 comparison.  Wall time and thread CPU time (the latter is what a loaded machine distorts least).
 
-    .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 19 39] [--cpu 0]
+    .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 20 40] [--max-sampled 2] [--cpu 0]
 """
 
 from __future__ import annotations
@@ -28,12 +28,14 @@ def scene(rng, t, n_cars):
     return robot, [human] + cars, ["human"] + [f"car{i}" for i in range(len(cars))]
 
 
-def time_replans(n, n_cars, seed=0):
+def time_replans(n, n_cars, max_sampled, seed=0):
     from weaving_cosim.planning import InteractionPlanner, PlannerSettings
     from weaving_cosim.road import WeavingRoad
 
     road = WeavingRoad((0.0, 3.7, 7.4), 3.7, 0.0, 1e6)
-    planner = InteractionPlanner(PlannerSettings(goal_lane=2), designated=["human"])
+    settings = PlannerSettings(goal_lane=2) if max_sampled is None else PlannerSettings(goal_lane=2,
+                                                                                         max_sampled=max_sampled)
+    planner = InteractionPlanner(settings, designated=["human"])
     rng = np.random.default_rng(seed)
     wall, cpu, sampled, predicted, in_range = [], [], [], [], []
     for k in range(n + 5):
@@ -54,7 +56,8 @@ def time_replans(n, n_cars, seed=0):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=200, help="replans to time per case")
-    ap.add_argument("--cars", type=int, nargs="+", default=[19, 39], help="traffic cars around the robot")
+    ap.add_argument("--cars", type=int, nargs="+", default=[20, 40], help="traffic cars around the robot")
+    ap.add_argument("--max-sampled", type=int, default=None, help="PlannerSettings.max_sampled (default: its default)")
     ap.add_argument("--cpu", type=int, default=0, help="core to pin the process to (-1: no pinning)")
     args = ap.parse_args()
     if args.cpu >= 0:
@@ -62,7 +65,7 @@ def main() -> None:
     print(f"InteractionPlanner.plan, 4096 candidates, {args.n} replans per case, load average "
           f"{os.getloadavg()[0]:.1f} at the start")
     for n_cars in [0] + list(args.cars):
-        wall, cpu, sampled, predicted, in_range = time_replans(args.n, n_cars)
+        wall, cpu, sampled, predicted, in_range = time_replans(args.n, n_cars, args.max_sampled)
         print(f"  human + {n_cars:2d} traffic cars ({np.median(in_range):.0f} in range, {max(sampled)} sampled, "
               f"median {np.median(predicted):.0f} predicted):")
         for name, v in (("wall", wall), ("thread CPU", cpu)):
