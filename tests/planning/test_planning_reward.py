@@ -112,9 +112,10 @@ def test_tree_shared_candidate_pass_equals_numpy_evaluation():
     np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-9)
     # the far cars (80 m ahead, three lanes over) are skipped at every step, the near ones are not
     wv = w.interaction_vector(L)
-    near = _step_bounds(tr.s, tr.y, tr.v, np.ascontiguousarray(cars[:, :, 0]), np.ascontiguousarray(cars[:, :, 1]),
-                        L, W, wv)
-    assert near[:3].any(axis=1).all() and not near[3:].any()
+    near, n_near = _step_bounds(tr.s, tr.y, tr.v, np.ascontiguousarray(cars[:, :, 0]),
+                                np.ascontiguousarray(cars[:, :, 1]), L, W, wv)
+    listed = {int(m) for i in range(16) for m in near[i, :n_near[i]]}
+    assert listed == {0, 1, 2}
 
 
 def test_no_lane_change_outside_the_section():

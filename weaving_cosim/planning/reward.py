@@ -123,11 +123,13 @@ def _robot_vector(w: RewardWeights, road: WeavingRoad, goal_y: float, lane_y: fl
 
 @njit(cache=True)
 def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
-    """near[m, i]: car m at state i may be within the proximity or overlap of some candidate.  Elsewhere
+    """(near, n_near): near[i, :n_near[i]] lists the cars that at state i may be within the proximity or
+    overlap of some candidate.  Elsewhere
     every candidate has q >= 40 in ``interaction_step`` (q bounded below from the candidates' extremes of
     s, y and v, with a margin far above rounding): reward exactly 0, no overlap."""
     n_c, t1 = s.shape
-    near = np.zeros((obs_s.shape[0], t1), dtype=np.bool_)
+    near = np.zeros((t1, obs_s.shape[0]), dtype=np.int64)
+    n_near = np.zeros(t1, dtype=np.int64)
     for i in range(1, t1):
         s_lo, s_hi, y_lo, y_hi, v_hi = s[0, i], s[0, i], y[0, i], y[0, i], v[0, i]
         for c in range(1, n_c):
@@ -138,16 +140,17 @@ def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
             ds = max(obs_s[m, i] - s_hi, s_lo - obs_s[m, i], 0.0)
             dy = max(obs_y[m, i] - y_hi, y_lo - obs_y[m, i], 0.0)
             gs, gy = max(ds - length, 0.0), max(dy - width, 0.0)
-            near[m, i] = (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2 < 40.0 + 1e-6
-    return near
+            if (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2 < 40.0 + 1e-6:
+                near[i, n_near[i]] = m
+                n_near[i] += 1
+    return near, n_near
 
 
 @njit(cache=True, fastmath=True)
-def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, length, width, wv, disc, branching, n_plies,
-                      robot_first):
+def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
+                      n_plies, robot_first):
     """Robot-only terms plus every near car's proximity and overlap (pairs beyond q = 40 on one axis
-    skipped), per candidate; with ``n_plies`` > 0
-    the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
+    skipped), per candidate; with ``n_plies`` > 0 the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
     is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L])."""
     n_c, t1 = s.shape
     (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
@@ -177,8 +180,9 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, length, width, wv,
             r -= w_acc * (a[c, k] ** 2 + ay[c, i] ** 2) + w_jerk * jerk * jerk
             h = False
             cut_s = length + reach * max(wv[2], wv[3] * v[c, i])
-            for m in range(obs_s.shape[0]):
-                if near[m, i] and abs(obs_s[m, i] - s[c, i]) < cut_s and abs(obs_y[m, i] - y[c, i]) < cut_y:
+            for n in range(n_near[i]):
+                m = near[i, n]
+                if abs(obs_s[m, i] - s[c, i]) < cut_s and abs(obs_y[m, i] - y[c, i]) < cut_y:
                     r_m, h_m = interaction_step(obs_s[m, i] - s[c, i], obs_y[m, i] - y[c, i], v[c, i], 0.0, length,
                                                 width, wv)
                     r += r_m
@@ -214,7 +218,8 @@ def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, go
     robot_first = np.array([(L + 1) * steps_per_ply + 1 for L in range(n_plies)] + [t1], dtype=np.int64)
     wv = w.interaction_vector(length)
     obs_s, obs_y = np.ascontiguousarray(cars[:, :, 0]), np.ascontiguousarray(cars[:, :, 1])
-    near = _step_bounds(traj.s, traj.y, traj.v, obs_s, obs_y, float(length), float(width), wv)
+    near, n_near = _step_bounds(traj.s, traj.y, traj.v, obs_s, obs_y, float(length), float(width), wv)
     return _candidate_kernel(traj.s, traj.y, traj.v, traj.ay, np.ascontiguousarray(traj.a),
-                             _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, float(length),
+                             _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, n_near,
+                             float(length),
                              float(width), wv, discounts(w, t1 - 1), branching, n_plies, robot_first)
