@@ -3,8 +3,8 @@
 ``InteractionPlanner(settings).plan(t, robot_state, human_states, road) -> NominalTrajectory``:
 an intent-mixture human model with Bayesian intent filtering and plan-dependent reactions
 (``human_model``, ``intent_filter``), the 4096-sequence action library (``actions``), the section-5
-reward (``reward``), hindsight optimisation (``hindsight``) and calibration from co-simulation logs
-(``fit``).
+reward (``reward``), hindsight optimisation (``hindsight``), the split of the traffic into sampled and
+constant-velocity cars (``traffic``) and calibration from co-simulation logs (``fit``).
 """
 
 from .actions import ActionLibrary

@@ -4,6 +4,8 @@ optimisation, replanned every ply (0.3 s) from the current state with the commit
 Coordinates: the weaving section runs along +x, so road coordinates are s = x, lateral y (see
 ``weaving_cosim.road.WeavingRoad``).  Robot state is global (x, y, psi, Ux, Uy, r); humans are global (x, y, psi, v).
 A human's history is keyed by ``human_ids[i]`` when given, else by its position i in the sequence.
+Every observed car is a human to the planner; which ones it samples and which it only predicts at
+constant velocity is ``traffic.select_cars`` (the constructor's ``designated`` names the scenario's humans).
 """
 
 from __future__ import annotations
