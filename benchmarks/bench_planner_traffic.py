@@ -1,9 +1,9 @@
 """Replanning time of the InteractionPlanner with traffic in range, pinned to one core: a designated
 human beside the robot plus ``--cars`` traffic cars in three lanes within 50 m (all in the planner's
-range), everyone moving on with noise between replans; the same run with the human alone for
-comparison.  Wall time and thread CPU time (the latter is what a loaded machine distorts least).
+range), everyone moving on with noise between replans; the human alone for comparison; the cases take
+turns replan by replan in one run.  Wall time and thread CPU time (the latter is what a loaded machine distorts least).
 
-    .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 20 40] [--max-sampled 2] [--cpu 0]
+    .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 20 40] [--max-sampled 2 1] [--cpu 0]
 """
 
 from __future__ import annotations
@@ -28,49 +28,51 @@ def scene(rng, t, n_cars):
     return robot, [human] + cars, ["human"] + [f"car{i}" for i in range(len(cars))]
 
 
-def time_replans(n, n_cars, max_sampled, seed=0):
+def time_replans(n, cases, seed=0):
+    """Per case (traffic cars, max_sampled): wall and thread CPU [ms] of ``n`` replans, sampled and
+    predicted counts; the cases take turns replan by replan, so machine load falls on them alike."""
     from weaving_cosim.planning import InteractionPlanner, PlannerSettings
     from weaving_cosim.road import WeavingRoad
 
     road = WeavingRoad((0.0, 3.7, 7.4), 3.7, 0.0, 1e6)
-    settings = PlannerSettings(goal_lane=2) if max_sampled is None else PlannerSettings(goal_lane=2,
-                                                                                         max_sampled=max_sampled)
-    planner = InteractionPlanner(settings, designated=["human"])
-    rng = np.random.default_rng(seed)
-    wall, cpu, sampled, predicted, in_range = [], [], [], [], []
+    planners = [InteractionPlanner(PlannerSettings(goal_lane=2, max_sampled=m), designated=["human"])
+                for _, m in cases]
+    rngs = [np.random.default_rng(seed) for _ in cases]
+    out = [dict(wall=[], cpu=[], sampled=[], predicted=[]) for _ in cases]
     for k in range(n + 5):
-        robot, cars, ids = scene(rng, 0.3 * k, n_cars)
-        w0, c0 = time.perf_counter(), time.thread_time()
-        planner.plan(0.3 * k, robot, cars, road, ids)
-        w1, c1 = time.perf_counter(), time.thread_time()
-        if k >= 5:  # after compilation / cache load
-            info = planner.last_info
-            wall.append(w1 - w0)
-            cpu.append(c1 - c0)
-            sampled.append(len(info.sampled))
-            predicted.append(len(info.obstacles))
-            in_range.append(len(info.sampled) + len(info.obstacles))
-    return np.array(wall) * 1e3, np.array(cpu) * 1e3, sampled, predicted, in_range
+        for (n_cars, _), planner, rng, res in zip(cases, planners, rngs, out):
+            robot, cars, ids = scene(rng, 0.3 * k, n_cars)
+            w0, c0 = time.perf_counter(), time.thread_time()
+            planner.plan(0.3 * k, robot, cars, road, ids)
+            w1, c1 = time.perf_counter(), time.thread_time()
+            if k >= 5:  # after compilation / cache load
+                res["wall"].append(1e3 * (w1 - w0))
+                res["cpu"].append(1e3 * (c1 - c0))
+                res["sampled"].append(len(planner.last_info.sampled))
+                res["predicted"].append(len(planner.last_info.obstacles))
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=200, help="replans to time per case")
     ap.add_argument("--cars", type=int, nargs="+", default=[20, 40], help="traffic cars around the robot")
-    ap.add_argument("--max-sampled", type=int, default=None, help="PlannerSettings.max_sampled (default: its default)")
+    ap.add_argument("--max-sampled", type=int, nargs="+", default=[2], help="PlannerSettings.max_sampled per case")
     ap.add_argument("--cpu", type=int, default=0, help="core to pin the process to (-1: no pinning)")
     args = ap.parse_args()
     if args.cpu >= 0:
         os.sched_setaffinity(0, {args.cpu})
     print(f"InteractionPlanner.plan, 4096 candidates, {args.n} replans per case, load average "
           f"{os.getloadavg()[0]:.1f} at the start")
-    for n_cars in [0] + list(args.cars):
-        wall, cpu, sampled, predicted, in_range = time_replans(args.n, n_cars, args.max_sampled)
-        print(f"  human + {n_cars:2d} traffic cars ({np.median(in_range):.0f} in range, {max(sampled)} sampled, "
-              f"median {np.median(predicted):.0f} predicted):")
-        for name, v in (("wall", wall), ("thread CPU", cpu)):
-            print(f"    {name:<10s} median {np.median(v):6.2f} ms   p90 {np.percentile(v, 90):6.2f} ms   "
-                  f"p99 {np.percentile(v, 99):6.2f} ms")
+    cases = [(c, m) for m in args.max_sampled for c in [0] + list(args.cars)]
+    for (n_cars, m), res in zip(cases, time_replans(args.n, cases)):
+        in_range = np.array(res["sampled"]) + np.array(res["predicted"])
+        print(f"  human + {n_cars:2d} traffic cars ({np.median(in_range):.0f} in range, max_sampled {m}: "
+              f"{max(res['sampled'])} sampled, median {np.median(res['predicted']):.0f} predicted):")
+        for name in ("wall", "cpu"):
+            v = np.array(res[name])
+            print(f"    {'wall' if name == 'wall' else 'thread CPU':<10s} median {np.median(v):6.2f} ms   "
+                  f"p90 {np.percentile(v, 90):6.2f} ms   p99 {np.percentile(v, 99):6.2f} ms")
     print(f"  load average {os.getloadavg()[0]:.1f} at the end")
 
 
