@@ -13,20 +13,22 @@ vehicle game's V and the 8-D slew game's (``slew_game``, gradient entry 7 = dV/d
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Protocol, runtime_checkable
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from ..geometry import box_signed_distance
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
 from . import off_grid
+from .interpolation import INTERPOLATIONS, interp_kernel, overstatement_kernel
 from .grid import Grid
 
 OUT_OF_GRID = off_grid.POLICIES
+TUBE_AXES = ("x_rel", "y_rel", "psi_rel")
+"""The leading axes of a vehicle game's grid: V0 is the box distance at (x_rel, y_rel, psi_rel)."""
 
 
 @dataclass(frozen=True)
@@ -58,73 +60,19 @@ class ValueFunctionLike(Protocol):
     def evaluate(self, x_rel) -> ValueQuery: ...
 
 
-@njit(cache=True, inline="always")
-def _slope(values, off, j, size, stride, h, periodic):
-    """dV/dx along one axis at the node of flat index ``off`` (index ``j`` of ``size`` on that axis): central
-    difference, one-sided on a non-periodic face (``numpy.gradient(edge_order=1)``'s float32 result)."""
-    if periodic:
-        up = off + stride if j + 1 < size else off - j * stride
-        down = off - stride if j > 0 else off + (size - 1) * stride
-        return np.float32(np.float32(values[up] - values[down]) / (2.0 * h))
-    if j == 0:
-        return np.float32(np.float32(values[off + stride] - values[off]) / h)
-    if j == size - 1:
-        return np.float32(np.float32(values[off] - values[off - stride]) / h)
-    return np.float32(np.float32(values[off + stride] - values[off - stride]) / (2.0 * h))
-
-
-@njit(cache=True)
-def _interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
-    """V and grad V at each row of ``x``: the multilinear interpolant of V and of the nodal slopes
-    (``_slope``, computed at the cell's 2^n corners on the fly, so no gradient table is stored)."""
-    n = shape.shape[0]
-    i0 = np.empty(n, dtype=np.int64)
-    jc = np.empty(n, dtype=np.int64)
-    frac = np.empty(n)
-    for q in range(x.shape[0]):
-        ok = True
-        for d in range(n):
-            s = (x[q, d] - lo[d]) / spacing[d]
-            if periodic[d]:
-                s = s - shape[d] * math.floor(s / shape[d])
-                k = min(int(math.floor(s)), shape[d] - 1)
-            else:
-                if s < -1e-9 or s > shape[d] - 1 + 1e-9:
-                    ok = False
-                s = min(max(s, 0.0), shape[d] - 1.0)
-                k = min(int(math.floor(s)), shape[d] - 2)
-            i0[d] = k
-            frac[d] = s - k
-        inside[q] = ok
-        if not ok and not clamp:
-            out[q, 0] = math.inf
-            for c in range(1, n + 1):
-                out[q, c] = 0.0
-            continue
-        for c in range(n + 1):
-            out[q, c] = 0.0
-        for corner in range(1 << n):
-            w = 1.0
-            off = 0
-            for d in range(n):
-                j = i0[d] + ((corner >> d) & 1)
-                if j == shape[d]:  # periodic wrap
-                    j = 0
-                jc[d] = j
-                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
-                off += j * strides[d]
-            if w != 0.0:
-                out[q, 0] += w * values[off]
-                for d in range(n):
-                    out[q, d + 1] += w * _slope(values, off, jc[d], shape[d], strides[d], spacing[d], periodic[d])
-
-
 @dataclass(frozen=True, eq=False)
 class ValueFunction:
     """V on a grid with the model it was solved for; ``evaluate(x (..., ndim)) -> ValueQuery``.
 
     ``params``, ``human_limits`` and ``steer_terms`` describe the vehicle game (None for other dynamics),
     so a controller can linearise the same model the value function was computed with.
+
+    ``interpolation``: ``"multilinear"`` (the default) or ``"conservative"``: the multilinear V less the
+    chord's estimated overstatement (``interpolation.overstatement_kernel``), and for a vehicle game (``params``
+    given, axes x_rel, y_rel, psi_rel first) no more than the exact terminal value V0(x) (the box distance:
+    V <= V0 holds for the tube at every state, so V0 bounds the interpolant where the tube is active).  The
+    gradient is the multilinear one in both modes: the HJI rows are the same, the conservative V only brings
+    them on (V <= eps) earlier.
     """
 
     grid: Grid
@@ -135,6 +83,7 @@ class ValueFunction:
     out_of_grid: str = "conservative"
     metadata: dict = field(default_factory=dict, compare=False)
     source: Path | None = None
+    interpolation: str = "multilinear"
 
     def __post_init__(self) -> None:
         if not isinstance(self.grid, Grid):
@@ -146,6 +95,8 @@ class ValueFunction:
             raise ValueError("values must be finite (found NaN or inf)")
         if self.out_of_grid not in OUT_OF_GRID:
             raise ValueError(f"out_of_grid must be one of {OUT_OF_GRID}, got {self.out_of_grid!r}")
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
         values.setflags(write=False)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "_geometry", (np.asarray(self.grid.shape, dtype=np.int64),
@@ -155,7 +106,7 @@ class ValueFunction:
     @classmethod
     def load(cls, path, out_of_grid: str = "conservative", *, ndim: int | None = None, grid: Grid | None = None,
              params: VehicleParams | None = None, human_limits: HumanLimits | None = None,
-             steer_terms: bool | None = None) -> "ValueFunction":
+             steer_terms: bool | None = None, interpolation: str = "multilinear") -> "ValueFunction":
         """Read and verify a cache file (``verify_value_file``).  ``ndim`` (the state dimension the caller
         evaluates V at) and any of ``grid``, ``params``, ``human_limits``, ``steer_terms`` given must match
         the file, else ValueError naming the file and listing what differs."""
@@ -173,20 +124,29 @@ class ValueFunction:
         if diffs:
             raise ValueError(f"value-function file {path} does not match the requested model: " + "; ".join(diffs))
         return cls(model.grid, values, model.params, model.human_limits, model.steer_terms, out_of_grid, meta,
-                   Path(path))
+                   Path(path), interpolation)
 
     def with_out_of_grid(self, policy: str) -> "ValueFunction":
         """The same value function with another out-of-grid policy (shares the arrays)."""
         if policy not in OUT_OF_GRID:
             raise ValueError(f"out_of_grid must be one of {OUT_OF_GRID}, got {policy!r}")
+        return self._with("out_of_grid", policy)
+
+    def with_interpolation(self, mode: str) -> "ValueFunction":
+        """The same value function with another ``interpolation`` mode (shares the arrays)."""
+        if mode not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {mode!r}")
+        return self._with("interpolation", mode)
+
+    def _with(self, name: str, value) -> "ValueFunction":
         new = object.__new__(type(self))
-        for name, value in self.__dict__.items():
-            object.__setattr__(new, name, value)
-        object.__setattr__(new, "out_of_grid", policy)
+        for key, item in self.__dict__.items():
+            object.__setattr__(new, key, item)
+        object.__setattr__(new, name, value)
         return new
 
     def evaluate(self, x) -> ValueQuery:
-        """V and grad V at states ``x`` (..., ndim) by multilinear interpolation."""
+        """V and grad V at states ``x`` (..., ndim) by the ``interpolation`` mode (class doc)."""
         x = np.asarray(x, dtype=np.float64)
         n = self.grid.ndim
         if x.ndim == 0 or x.shape[-1] != n:
@@ -197,8 +157,10 @@ class ValueFunction:
         flat = np.ascontiguousarray(x.reshape(-1, n))
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
-        _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
+        interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
         value, grad = out[:, 0], out[:, 1:]
+        if self.interpolation == "conservative":
+            value = self._conservative(flat, value)
         if inside.all():
             status = np.full(flat.shape[0], off_grid.IN_GRID, dtype=np.int8)
         else:
@@ -207,6 +169,26 @@ class ValueFunction:
             if self.out_of_grid == "conservative":
                 value = off_grid.conservative_values(value, grad, status, beyond, slopes)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
+
+    def _conservative(self, flat: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """The multilinear ``value`` less the estimated overstatement, then at most V0 (finite rows only: a
+        +inf of the ``"inf"`` policy stays)."""
+        excess = np.empty(flat.shape[0])
+        overstatement_kernel(self.values.reshape(-1), *self._geometry, flat, excess)
+        value = value - excess
+        boxes = self._tube_boxes()
+        if boxes is not None:
+            finite = np.isfinite(value)
+            value[finite] = np.minimum(value[finite], box_signed_distance(flat[finite, :3], *boxes))
+        return value
+
+    def _tube_boxes(self) -> tuple[float, float, float, float] | None:
+        """(robot length, width, human length, width) of a vehicle game's terminal value V0 (the human's from
+        the file's ``dynamics.human_size``, else the robot's), None for other dynamics."""
+        if self.params is None or self.grid.names[:3] != TUBE_AXES:
+            return None
+        size = self.metadata.get("dynamics", {}).get("human_size") or (self.params.length, self.params.width)
+        return (self.params.length, self.params.width, float(size[0]), float(size[1]))
 
     def _off_grid_model(self) -> tuple[np.ndarray, np.ndarray]:
         """(``off_grid.axis_slopes``, ``off_grid.trust_margins``), computed on first use."""

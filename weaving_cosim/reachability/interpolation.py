@@ -1,0 +1,148 @@
+"""Interpolation kernels of ``ValueFunction``: multilinear V and grad V, and the conservative correction.
+
+``interp_kernel``: V and grad V by multilinear interpolation (the gradient from nodal slopes computed at
+the cell's corners on the fly, ``_slope``).  Between nodes the multilinear interpolant overstates a function
+where it is convex along the cell (it is the chord): the box distance V0 and the value V built from it have
+convex kinks (corner-to-corner poses, the switch of the separating axis), and the chord across a kink
+reads V too high (measured in BENCHMARKS.md, "HJI interpolation error").
+
+``overstatement_kernel`` estimates that overstatement from the neighbouring nodes, axis by axis.  Along
+axis d, with nodes i-1, i, i+1, i+2, node values v_-1 .. v_2 and the fraction t in [0, 1] of the cell
+[i, i+1], a function convex over the four nodes lies above both secant lines extended into the cell,
+
+    l_L(t) = v_0 + t (v_0 - v_-1),     l_R(t) = v_1 - (1 - t) (v_2 - v_1),
+
+(a convex function's slope on the cell is at least the left secant's and at most the right secant's), so
+
+    e_d = max(0, chord(t) - max(l_L, l_R)),     chord(t) = v_0 + t (v_1 - v_0),
+
+bounds the chord's overstatement there, and is 0 where the nodes are concave (the chord then lies below).
+A missing neighbour (a non-periodic face) drops its line; with neither, e_d = 0.  The estimate of the cell
+is sum_d of e_d on the cell's edges along d, weighted multilinearly over the other axes; it is 0 at the
+nodes, so ``V - e`` is continuous.  It is an estimate, not a bound: a kink crossing the cell diagonally
+(between edges, e.g. where the separating axis of the boxes switches) shows on no edge; the vehicle value
+functions bound that part by V <= V0 (``ValueFunction``'s ``"conservative"`` interpolation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+INTERPOLATIONS = ("multilinear", "conservative")
+"""``ValueFunction.interpolation`` modes (the first is the default)."""
+
+
+@njit(cache=True, inline="always")
+def _slope(values, off, j, size, stride, h, periodic):
+    """dV/dx along one axis at the node of flat index ``off`` (index ``j`` of ``size`` on that axis): central
+    difference, one-sided on a non-periodic face (``numpy.gradient(edge_order=1)``'s float32 result)."""
+    if periodic:
+        up = off + stride if j + 1 < size else off - j * stride
+        down = off - stride if j > 0 else off + (size - 1) * stride
+        return np.float32(np.float32(values[up] - values[down]) / (2.0 * h))
+    if j == 0:
+        return np.float32(np.float32(values[off + stride] - values[off]) / h)
+    if j == size - 1:
+        return np.float32(np.float32(values[off] - values[off - stride]) / h)
+    return np.float32(np.float32(values[off + stride] - values[off - stride]) / (2.0 * h))
+
+
+@njit(cache=True, inline="always")
+def _locate(xq, shape, lo, spacing, periodic, i0, frac):
+    """Cell index ``i0`` and fraction ``frac`` of the point ``xq`` (clamped into the box on non-periodic
+    axes, wrapped on periodic ones); returns whether the point lay inside the box."""
+    ok = True
+    for d in range(shape.shape[0]):
+        s = (xq[d] - lo[d]) / spacing[d]
+        if periodic[d]:
+            s = s - shape[d] * math.floor(s / shape[d])
+            k = min(int(math.floor(s)), shape[d] - 1)
+        else:
+            if s < -1e-9 or s > shape[d] - 1 + 1e-9:
+                ok = False
+            s = min(max(s, 0.0), shape[d] - 1.0)
+            k = min(int(math.floor(s)), shape[d] - 2)
+        i0[d] = k
+        frac[d] = s - k
+    return ok
+
+
+@njit(cache=True)
+def interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
+    """V and grad V at each row of ``x``: the multilinear interpolant of V and of the nodal slopes
+    (``_slope``, computed at the cell's 2^n corners on the fly, so no gradient table is stored)."""
+    n = shape.shape[0]
+    i0 = np.empty(n, dtype=np.int64)
+    jc = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    for q in range(x.shape[0]):
+        ok = _locate(x[q], shape, lo, spacing, periodic, i0, frac)
+        inside[q] = ok
+        if not ok and not clamp:
+            out[q, 0] = math.inf
+            for c in range(1, n + 1):
+                out[q, c] = 0.0
+            continue
+        for c in range(n + 1):
+            out[q, c] = 0.0
+        for corner in range(1 << n):
+            w = 1.0
+            off = 0
+            for d in range(n):
+                j = i0[d] + ((corner >> d) & 1)
+                if j == shape[d]:  # periodic wrap
+                    j = 0
+                jc[d] = j
+                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
+                off += j * strides[d]
+            if w != 0.0:
+                out[q, 0] += w * values[off]
+                for d in range(n):
+                    out[q, d + 1] += w * _slope(values, off, jc[d], shape[d], strides[d], spacing[d], periodic[d])
+
+
+@njit(cache=True, inline="always")
+def _edge_excess(values, off, j, size, stride, periodic, t):
+    """e_d of the module doc on the edge from the node at flat index ``off`` (index ``j`` on axis d) to the
+    next node along d, at fraction ``t``."""
+    up = off + stride if j + 1 < size else off - j * stride  # j + 1 < size unless periodic (wrap)
+    v0, v1 = values[off], values[up]
+    chord = v0 + t * (v1 - v0)
+    low = -math.inf
+    if j > 0 or periodic:
+        low = v0 + t * (v0 - values[off - stride if j > 0 else off + (size - 1) * stride])
+    if j + 2 < size or periodic:
+        j1 = j + 1 if j + 1 < size else 0
+        v2 = values[up + stride if j1 + 1 < size else up - j1 * stride]
+        low = max(low, v1 - (1.0 - t) * (v2 - v1))
+    return max(0.0, chord - low)
+
+
+@njit(cache=True)
+def overstatement_kernel(values, shape, lo, spacing, periodic, strides, x, out):
+    """The chord's estimated overstatement (module doc) at each row of ``x`` (clamped into the box)."""
+    n = shape.shape[0]
+    i0 = np.empty(n, dtype=np.int64)
+    frac = np.empty(n)
+    for q in range(x.shape[0]):
+        _locate(x[q], shape, lo, spacing, periodic, i0, frac)
+        total = 0.0
+        for corner in range(1 << n):
+            w = 1.0
+            off = 0
+            for d in range(n):
+                j = i0[d] + ((corner >> d) & 1)
+                if j == shape[d]:  # periodic wrap
+                    j = 0
+                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
+                off += j * strides[d]
+            for d in range(n):
+                if (corner >> d) & 1 or frac[d] == 0.0 or frac[d] == 1.0:
+                    continue  # each edge along d once, from its lower corner; e_d = 0 at a node
+                w_other = w / (1.0 - frac[d])
+                if w_other != 0.0:
+                    total += w_other * _edge_excess(values, off, i0[d], shape[d], strides[d], periodic[d], frac[d])
+        out[q] = total
