@@ -1,0 +1,115 @@
+"""Interpolation error of a value function between its nodes, measured against a refined solve.
+
+A *refined pair* is two grids over the same box, the fine one with the coarse spacing divided by an integer
+on some axes (the refined axes) and the same nodes on the others, solved for the same game and horizon.
+At the fine nodes that are not coarse nodes, the coarse value function's interpolant is compared with the
+fine solve's nodal value: ``interpolant - fine`` > 0 is an overstatement (the sign that matters: a state
+read safer than it is).  The difference holds the interpolation error and the coarse grid's own
+discretisation error at those points; ``compare`` also reports the difference at the shared nodes (the
+discretisation part alone).
+
+Regions (``REGIONS``), from the fine value and the coarse cell of the point on the refined axes:
+``boundary``: |V| < 1 m in a cell away from the box faces; ``faces``: a cell on a face of a refined axis;
+``interior``: |V| >= 1 m away from the faces.  ``eps_needed`` is the largest interpolated value at a point
+whose fine value is <= 0: with eps at least that, no such point reads V > eps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .value_function import ValueFunction
+
+REGIONS = ("boundary", "faces", "interior")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Fine nodes off the coarse grid: their states, fine values, region codes, and per interpolation mode
+    ``interpolant - fine``; ``shared`` is ``coarse - fine`` at the nodes the grids share."""
+
+    states: np.ndarray
+    fine: np.ndarray
+    region: np.ndarray
+    """(k,) index into ``REGIONS``."""
+    error: dict
+    """mode -> (k,) interpolated minus fine value [m]."""
+    shared: np.ndarray
+
+
+def refinement(coarse, fine) -> np.ndarray:
+    """Per axis the integer k with fine spacing = coarse spacing / k (1 on the axes not refined); ValueError
+    if the grids do not form a refined pair."""
+    if coarse.lo != fine.lo or coarse.hi != fine.hi or coarse.periodic != fine.periodic:
+        raise ValueError(f"a refined pair needs the same box: {coarse.to_dict()} vs {fine.to_dict()}")
+    k = (np.asarray(fine.shape) - 1) / (np.asarray(coarse.shape) - 1)
+    if any(coarse.periodic) or not np.allclose(k, np.round(k)) or (k < 1).any():
+        raise ValueError(f"fine shape {fine.shape} does not refine {coarse.shape} by integer factors per axis")
+    return np.round(k).astype(int)
+
+
+def compare(coarse: ValueFunction, fine: ValueFunction, modes=("multilinear", "conservative"), n: int | None = None,
+            seed: int = 0) -> Comparison:
+    """The comparison of the module doc at ``n`` random fine nodes off the coarse grid (all if None)."""
+    k = refinement(coarse.grid, fine.grid)
+    shape = fine.grid.shape
+    on_coarse = np.ones(shape, dtype=bool)
+    for i in range(len(shape)):
+        on_coarse &= (np.arange(shape[i]) % k[i] == 0).reshape((-1,) + (1,) * (len(shape) - 1 - i))
+    off = np.flatnonzero(~on_coarse)
+    if n is not None and n < off.size:
+        off = np.sort(np.random.default_rng(seed).choice(off, n, replace=False))
+    idx = np.stack(np.unravel_index(off, shape), axis=-1)
+    states = np.asarray(fine.grid.lo) + idx * fine.grid.spacing
+    values = fine.values.reshape(-1)[off].astype(float)
+    error = errors_at(coarse, states, values, modes)
+    shared = coarse.values.reshape(-1).astype(float) - fine.values[on_coarse].astype(float)
+    return Comparison(states, values, region_codes(coarse.grid, k, idx, values), error, shared)
+
+
+def errors_at(vf: ValueFunction, states: np.ndarray, values: np.ndarray, modes=("multilinear", "conservative")) -> dict:
+    """mode -> ``vf``'s interpolant at ``states`` minus the reference ``values`` (the box's faces clamped)."""
+    return {m: vf.with_interpolation(m).with_out_of_grid("clamp").value(states) - values for m in modes}
+
+
+def region_codes(coarse, k: np.ndarray, fine_idx: np.ndarray, fine_values: np.ndarray) -> np.ndarray:
+    """``REGIONS`` index per fine node (indices ``fine_idx``)."""
+    cell = fine_idx // k
+    refined = k > 1
+    last = np.asarray(coarse.shape) - 2
+    at_face = ((cell == 0) | (cell >= last))[:, refined].any(axis=1)
+    return np.where(at_face, 1, np.where(np.abs(fine_values) < 1.0, 0, 2))
+
+
+def stats(error: np.ndarray, fine: np.ndarray, interpolated: np.ndarray | None = None) -> dict:
+    """n, median / p99 / max of ``error`` [m] (interpolant - fine), fraction overstated by > 0.05 m, and
+    ``eps_needed`` (module doc; ``interpolated`` = fine + error)."""
+    if error.size == 0:
+        return {"n": 0}
+    interpolated = fine + error if interpolated is None else interpolated
+    unsafe = fine <= 0.0
+    return {"n": int(error.size), "median": float(np.median(error)), "p99": float(np.percentile(error, 99)),
+            "max": float(error.max()), "min": float(error.min()), "over_0.05": float(np.mean(error > 0.05)),
+            "eps_needed": float(interpolated[unsafe].max()) if unsafe.any() else None}
+
+
+def by_region(error: dict, fine: np.ndarray, region: np.ndarray) -> dict:
+    """mode -> region (and ``all``) -> ``stats``."""
+    out = {}
+    for mode, err in error.items():
+        out[mode] = {"all": stats(err, fine)}
+        for i, name in enumerate(REGIONS):
+            m = region == i
+            out[mode][name] = stats(err[m], fine[m])
+    return out
+
+
+def report(comparison: Comparison) -> dict:
+    """``by_region`` of the comparison, plus ``shared`` (coarse - fine at the shared nodes)."""
+    out = by_region(comparison.error, comparison.fine, comparison.region)
+    s = comparison.shared
+    out["shared"] = {"n": int(s.size), "median": float(np.median(s)), "p99": float(np.percentile(s, 99)),
+                     "max": float(s.max()), "min": float(s.min())}
+    return out
