@@ -1,0 +1,112 @@
+"""ValueFunction's ``"conservative"`` interpolation (``reachability.interpolation``) against functions with a
+known interpolation error, and the V <= V0 bound on the solver-built coarse value function."""
+
+import numpy as np
+import pytest
+
+from weaving_cosim.reachability import Grid, ValueFunction, terminal_value
+from weaving_cosim.reachability.interp_error import compare, refinement, report
+
+GRID = Grid((-2.0, 0.0, -1.0), (2.0, 3.0, 1.0), (9, 7, 5), names=("a", "b", "c"))
+CONVEX = (lambda a: np.maximum(0.3 * a, 1.1 * a - 0.37), lambda b: (b - 1.3) ** 2, lambda c: np.abs(c - 0.21))
+"""Convex in each axis, kinks inside cells (a = 0.4625, c = 0.21) and a smooth bowl (b)."""
+
+
+def separable(funcs, x):
+    return sum(f(x[..., i]) for i, f in enumerate(funcs))
+
+
+def pair(funcs, grid=GRID):
+    vf = ValueFunction(grid, separable(funcs, grid.states()), params=None, human_limits=None)
+    return vf, vf.with_interpolation("conservative")
+
+
+def points(n=4000, seed=0):
+    return np.random.default_rng(seed).uniform(GRID.lo, GRID.hi, (n, 3))
+
+
+def test_a_convex_kink_inside_a_cell_is_recovered_exactly():
+    """1-D, f = max(0, x - 0.5): the secant lines from both neighbours meet at the kink, so the conservative
+    value is f on the kink's cell (the chord overstates it by up to 0.25); linear cells are unchanged."""
+    grid = Grid((-2.0,), (2.0,), (5,))
+    f = lambda x: np.maximum(0.0, x - 0.5)  # noqa: E731
+    vf = ValueFunction(grid, f(grid.axis(0)), params=None, human_limits=None)
+    x = np.linspace(-2.0, 1.0, 61)[:, None]
+    assert (vf.value(x) - f(x[:, 0])).max() == pytest.approx(0.25)
+    np.testing.assert_allclose(vf.with_interpolation("conservative").value(x), f(x[:, 0]), atol=1e-6)
+
+
+def test_never_above_a_separable_convex_function():
+    """For f = sum_d g_d(x_d), g_d convex, the multilinear interpolant is the sum of the 1-D chords and the
+    estimate the sum of their e_d (the constant offsets of the other axes cancel), so the conservative
+    value is sum_d max(l_L, l_R) <= f everywhere, faces (one line) included.  The price on smooth convexity:
+    mid-cell the lines lie 3 h^2 f''/8 below f (the chord h^2 f''/8 above): 0.19 m for the bowl (h = 0.5)."""
+    plain, cons = pair(CONVEX)
+    x = points()
+    exact = separable(CONVEX, x)
+    assert (plain.value(x) - exact).max() > 0.1
+    assert (cons.value(x) - exact).max() <= 1e-5
+    assert np.median(exact - cons.value(x)) < 0.2  # and not far below it
+
+
+def test_concave_nodes_and_gradient_are_left_as_they_are():
+    """Concave along every axis: the chord is already below f and the estimate is 0.  At the nodes the
+    estimate vanishes for any data (V - e continuous).  The gradient is the multilinear one in both modes."""
+    plain, cons = pair(tuple(lambda v, f=f: -f(v) for f in CONVEX))
+    x = points()
+    np.testing.assert_allclose(cons.value(x), plain.value(x), atol=1e-5)  # float32 node values
+    rough = ValueFunction(GRID, np.random.default_rng(1).normal(size=GRID.shape), params=None, human_limits=None)
+    nodes = GRID.states().reshape(-1, 3)
+    np.testing.assert_allclose(rough.with_interpolation("conservative").value(nodes), rough.values.reshape(-1),
+                               atol=1e-6)
+    q, qc = rough.evaluate(x), rough.with_interpolation("conservative").evaluate(x)
+    np.testing.assert_array_equal(q.gradient, qc.gradient)
+    assert (qc.value <= q.value + 1e-12).all() and (qc.value < q.value - 1e-3).any()
+
+
+def test_interpolation_mode_is_validated_and_loaded(coarse):
+    path, vf = coarse
+    with pytest.raises(ValueError, match="interpolation must be one of"):
+        ValueFunction(GRID, np.zeros(GRID.shape), interpolation="cubic")
+    with pytest.raises(ValueError, match="interpolation must be one of"):
+        vf.with_interpolation("cubic")
+    loaded = ValueFunction.load(path, interpolation="conservative")
+    assert loaded.interpolation == "conservative" and vf.interpolation == "multilinear"
+    assert vf.with_interpolation("conservative").values is vf.values
+
+
+def test_vehicle_value_function_is_bounded_by_the_terminal_value(coarse):
+    """The tube has V <= V0 at every state, so the conservative value is at most the exact box distance
+    (the multilinear one is not: it overstates V0 near its kinks), and at most the multilinear value;
+    off the grid the policies act as before (+inf beyond x/y stays +inf)."""
+    _, vf = coarse
+    cons = vf.with_interpolation("conservative")
+    lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
+    x = lo + (hi - lo) * np.random.default_rng(2).random((20_000, 7))
+    v0 = terminal_value(x)
+    plain, q = vf.value(x), cons.evaluate(x)
+    assert (plain - v0).max() > 0.2
+    assert (q.value <= v0 + 1e-6).all() and (q.value <= plain + 1e-9).all()
+    far = np.array([[20.0, 0.0, 0.0, 8.0, 0.0, 8.0, 0.0], [0.0, 3.0, 0.0, 8.0, 0.0, 0.5, 0.0]])
+    out = cons.evaluate(far)
+    assert out.value[0] == np.inf and np.isfinite(out.value[1]) and out.value[1] <= vf.value(far)[1]
+    assert cons.with_out_of_grid("inf").value(far)[1] == np.inf
+
+
+def test_refined_pair_comparison_on_an_analytic_function():
+    """``interp_error.compare`` on a pair sampled from the separable convex function: the fine nodes are
+    exact, so the errors are the interpolants' own (multilinear > 0.1 somewhere, conservative <= 0), the
+    shared nodes agree, and the regions split the points."""
+    fine_grid = Grid(GRID.lo, GRID.hi, (17, 7, 9), names=GRID.names)
+    assert refinement(GRID, fine_grid).tolist() == [2, 1, 2]
+    with pytest.raises(ValueError, match="does not refine"):
+        refinement(GRID, Grid(GRID.lo, GRID.hi, (12, 7, 9)))
+    coarse, _ = pair(CONVEX)
+    fine, _ = pair(CONVEX, fine_grid)
+    c = compare(coarse, fine)
+    assert c.states.shape == (17 * 7 * 9 - 9 * 7 * 5, 3)
+    np.testing.assert_allclose(c.fine, separable(CONVEX, c.states), atol=1e-5)
+    r = report(c)
+    assert r["multilinear"]["all"]["max"] > 0.1 and r["conservative"]["all"]["max"] <= 1e-5
+    assert abs(r["shared"]["max"]) <= 1e-6
+    assert sum(r["multilinear"][k]["n"] for k in ("boundary", "faces", "interior")) == c.states.shape[0]
