@@ -3,11 +3,11 @@
     .venv/bin/python benchmarks/bench_hji_interp_error.py [--n 400000] [--cache-dir DIR] [--paper FILE]
 
 1. ``pair``: the vehicle game solved to ``--horizon`` (3 s) on the paper's x_rel, y_rel, psi_rel spacing
-   (13 x 13 x 9) and on half that spacing (25 x 25 x 17), both with 5 nodes on Ux, Uy, v_H, r (the fine
-   solve costs about 10 minutes of both cores; cached in ``--cache-dir``): the coarse interpolant minus the
+   (13 x 13 x 9) and on half that spacing (25 x 25 x 17), both with 3 nodes on Ux, Uy, v_H, r (so that
+   the fine solve stays at a few minutes on a loaded 2-core machine; cached in ``--cache-dir``): the coarse interpolant minus the
    fine value at ``--n`` fine nodes off the coarse grid, per region and interpolation mode
    (``reachability.interp_error``), and coarse minus fine at the shared nodes (discretisation alone).
-2. ``paper``: the paper grid's V (``--paper``, 9 nodes on the other axes, 5 s horizon) at the same points
+2. ``paper``: the paper grid's V (``--paper``, 9 nodes on the other axes, to 5 s) at the same points
    against the same fine solve (so also the other axes' resolution and the horizon differ).
 3. ``terminal``: the paper grid's interpolant of the terminal value V0 against the exact box distance at
    ``--n`` uniform random states with |psi_rel| <= 0.5 (where V = V0, the tube active, this is V's own
@@ -27,7 +27,7 @@ from weaving_cosim.reachability.build import vehicle_grid
 from weaving_cosim.reachability.interp_error import REGIONS, by_region, compare, errors_at, report
 from weaving_cosim.reachability.solver import SolverSettings
 
-PAIR = ((13, 13, 9, 5, 5, 5, 5), (25, 25, 17, 5, 5, 5, 5))
+PAIR = ((13, 13, 9, 3, 3, 3, 3), (25, 25, 17, 3, 3, 3, 3))
 
 
 def rounded(obj, digits=3):

@@ -8,6 +8,12 @@ read safer than it is).  The difference holds the interpolation error and the co
 discretisation error at those points; ``compare`` also reports the difference at the shared nodes (the
 discretisation part alone).
 
+Without a refined solve, ``play`` samples the game itself: from each state the robot's optimal input and
+the human's worst-case input of V's gradient (the grid's own saddle point), held for ``dt``, RK4 on the
+relative dynamics of the solve (no steer terms, both speeds saturated at the box's speed faces as the
+game's Neumann faces have it); the smallest box distance over the horizon is what that play realises.  A
+state that the interpolant reads above eps but whose play ends in contact is a state eps does not cover.
+
 Regions (``REGIONS``), from the fine value and the coarse cell of the point on the refined axes:
 ``boundary``: |V| < 1 m in a cell away from the box faces; ``faces``: a cell on a face of a refined axis;
 ``interior``: |V| >= 1 m away from the faces.  ``eps_needed`` is the largest interpolated value at a point
@@ -20,6 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..vehicles.integrate import rk4
+from .game import optimal_robot_input, worst_case_human_input
+from .relative_dynamics import relative_dynamics, terminal_value
 from .value_function import ValueFunction
 
 REGIONS = ("boundary", "faces", "interior")
@@ -113,3 +122,27 @@ def report(comparison: Comparison) -> dict:
     out["shared"] = {"n": int(s.size), "median": float(np.median(s)), "p99": float(np.percentile(s, 99)),
                      "max": float(s.max()), "min": float(s.min())}
     return out
+
+
+def play(vf: ValueFunction, x0: np.ndarray, horizon: float, dt: float = 0.01) -> np.ndarray:
+    """Smallest box distance over ``horizon`` [s] of the grid's saddle-point play from each state of ``x0``
+    (k, 7) (module doc); states leaving the position extent stop counting (the cars are far apart)."""
+    grid = vf.grid
+    strategies = vf.with_interpolation("multilinear").with_out_of_grid("clamp")
+    speed = [grid.names.index(a) for a in ("ux", "v_h")]
+    x = np.array(x0, dtype=float)
+    low = terminal_value(x)
+    live = np.ones(len(x), dtype=bool)
+    for _ in range(int(round(horizon / dt))):
+        q = strategies.evaluate(x[live])
+        u_r = optimal_robot_input(q.gradient, x[live], vf.params, vf.human_limits, steer_terms=vf.steer_terms)
+        u_h = worst_case_human_input(q.gradient, x[live], vf.human_limits)
+        nxt = rk4(lambda s: relative_dynamics(s, u_r, u_h, vf.params, steer_terms=vf.steer_terms), x[live], dt)
+        for i in speed:
+            nxt[:, i] = np.clip(nxt[:, i], grid.lo[i], grid.hi[i])
+        x[live] = nxt
+        low[live] = np.minimum(low[live], terminal_value(nxt))
+        live &= ((x[:, :2] >= np.asarray(grid.lo[:2])) & (x[:, :2] <= np.asarray(grid.hi[:2]))).all(axis=1)
+        if not live.any():
+            break
+    return low
