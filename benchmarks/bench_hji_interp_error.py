@@ -6,7 +6,8 @@
    (13 x 13 x 9) and on half that spacing (25 x 25 x 17), both with 3 nodes on Ux, Uy, v_H, r (so that
    the fine solve stays at a few minutes on a loaded 2-core machine; cached in ``--cache-dir``): the coarse interpolant minus the
    fine value at ``--n`` fine nodes off the coarse grid, per region and interpolation mode
-   (``reachability.interp_error``), and coarse minus fine at the shared nodes (discretisation alone).
+   (``reachability.interp_error``): of the coarse solve (``total``) and of the interpolation alone (the fine
+   values at the coarse nodes interpolated), and coarse minus fine at the shared nodes (discretisation alone).
 2. ``paper``: the paper grid's V (``--paper``, 9 nodes on the other axes, to 5 s) at the same points
    against the same fine solve (so also the other axes' resolution and the horizon differ).
 3. ``terminal``: the paper grid's interpolant of the terminal value V0 against the exact box distance at

@@ -107,6 +107,8 @@ def test_refined_pair_comparison_on_an_analytic_function():
     assert c.states.shape == (17 * 7 * 9 - 9 * 7 * 5, 3)
     np.testing.assert_allclose(c.fine, separable(CONVEX, c.states), atol=1e-5)
     r = report(c)
-    assert r["multilinear"]["all"]["max"] > 0.1 and r["conservative"]["all"]["max"] <= 1e-5
-    assert abs(r["shared"]["max"]) <= 1e-6
-    assert sum(r["multilinear"][k]["n"] for k in ("boundary", "faces", "interior")) == c.states.shape[0]
+    for part in ("total", "interpolation"):  # the same here: the coarse nodes are exact
+        assert r[part]["multilinear"]["all"]["max"] > 0.1 and r[part]["conservative"]["all"]["max"] <= 1e-5
+    assert abs(r["shared"]["all"]["max"]) <= 1e-6
+    per = r["total"]["multilinear"]
+    assert sum(per[k]["n"] for k in ("boundary", "faces", "interior")) == c.states.shape[0]

@@ -124,6 +124,10 @@ def test_robot_table_is_conservative_and_accurate():
     assert table.certified and (table.gap > 0).all()
 
 
+CONSERVATIVE_EPS = 0.05
+"""eps with the conservative interpolation in the closed-loop check (the paper's value)."""
+
+
 def near_boundary_starts(vf, band, n=20, seed=0):
     """The first ``n`` of uniform random states around a car-following pose with ``band[0] < V < band[1]``."""
     lo, hi = np.array([-8, -4, -0.3, 5, -0.3, 5, -0.2]), np.array([8, 4, 0.3, 10, 0.3, 10, 0.2])
@@ -189,6 +193,22 @@ def test_closed_loop_on_the_fine_grids(preset):
     assert len(starts) == 20
     assert opt_hits.sum() == 0 and np.median(opt_drop) <= 0.01 and np.mean(opt_drop <= 0.05) >= 0.8
     assert passive_hits.sum() >= 10 and np.median(passive_drop) > 1.0
+
+
+@pytest.mark.slow
+def test_closed_loop_from_low_values_with_the_conservative_interpolation():
+    """Paper grid, 20 starts with EPS < V < 0.6 (the range eps = 0.4 left out): read by the multilinear
+    interpolant, 4 of 20 collide under the optimal control (measured; they read 0.10-0.38 while the
+    boxes are 0.04 m apart or overlap, or the grid's V itself is high); read by the ``"conservative"``
+    interpolation (``reachability.interpolation``) those starts fall below EPS and none of the 20 it
+    picks collides (measured 0/20).  The gradient, and so the control, is the same in both modes."""
+    vf = ValueFunction.load(build_value_function("paper", progress=False))
+    cons = vf.with_interpolation("conservative")
+    plain_starts, cons_starts = (near_boundary_starts(v, (CONSERVATIVE_EPS, 0.6)) for v in (vf, cons))
+    _, plain_hits = closed_loop(vf, plain_starts, optimal)
+    _, cons_hits = closed_loop(cons, cons_starts, optimal)
+    assert len(plain_starts) == len(cons_starts) == 20
+    assert plain_hits.sum() >= 2 and cons_hits.sum() == 0
 
 
 def test_cache_hit_mismatch_and_corruption(coarse, tmp_path, monkeypatch):

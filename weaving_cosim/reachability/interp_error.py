@@ -6,7 +6,8 @@ At the fine nodes that are not coarse nodes, the coarse value function's interpo
 fine solve's nodal value: ``interpolant - fine`` > 0 is an overstatement (the sign that matters: a state
 read safer than it is).  The difference holds the interpolation error and the coarse grid's own
 discretisation error at those points; ``compare`` also reports the difference at the shared nodes (the
-discretisation part alone).
+discretisation part alone) and, to separate the two, the interpolation error alone: the fine solve's own
+values at the coarse nodes, interpolated on the coarse grid, against the fine values between them.
 
 Without a refined solve, ``play`` samples the game itself: from each state the robot's optimal input and
 the human's worst-case input of V's gradient (the grid's own saddle point), held for ``dt``, RK4 on the
@@ -32,6 +33,8 @@ from .relative_dynamics import relative_dynamics, terminal_value
 from .value_function import ValueFunction
 
 REGIONS = ("boundary", "faces", "interior")
+EPS_LEVELS = (0.05, 0.1, 0.2, 0.4)
+"""eps values at which ``stats`` counts the points with V <= 0 read above eps."""
 
 
 @dataclass(frozen=True)
@@ -44,8 +47,12 @@ class Comparison:
     region: np.ndarray
     """(k,) index into ``REGIONS``."""
     error: dict
-    """mode -> (k,) interpolated minus fine value [m]."""
-    shared: np.ndarray
+    """mode -> (k,) the coarse solve's interpolant minus the fine value [m]."""
+    interpolation: dict
+    """mode -> (k,) the interpolant of the fine solve's values at the coarse nodes minus the fine value: the
+    interpolation error of the coarse spacing alone (no discretisation error of the coarse solve)."""
+    shared: tuple
+    """(coarse - fine, region codes, fine values) at the nodes the grids share."""
 
 
 def refinement(coarse, fine) -> np.ndarray:
@@ -74,8 +81,14 @@ def compare(coarse: ValueFunction, fine: ValueFunction, modes=("multilinear", "c
     states = np.asarray(fine.grid.lo) + idx * fine.grid.spacing
     values = fine.values.reshape(-1)[off].astype(float)
     error = errors_at(coarse, states, values, modes)
-    shared = coarse.values.reshape(-1).astype(float) - fine.values[on_coarse].astype(float)
-    return Comparison(states, values, region_codes(coarse.grid, k, idx, values), error, shared)
+    sub = ValueFunction(coarse.grid, fine.values[tuple(slice(None, None, j) for j in k)], coarse.params,
+                        coarse.human_limits, coarse.steer_terms, metadata=coarse.metadata)
+    pure = errors_at(sub, states, values, modes)
+    on = np.flatnonzero(on_coarse)
+    shared_fine = fine.values.reshape(-1)[on].astype(float)
+    shared = (coarse.values.reshape(-1).astype(float) - shared_fine,
+              region_codes(coarse.grid, k, np.stack(np.unravel_index(on, shape), axis=-1), shared_fine), shared_fine)
+    return Comparison(states, values, region_codes(coarse.grid, k, idx, values), error, pure, shared)
 
 
 def errors_at(vf: ValueFunction, states: np.ndarray, values: np.ndarray, modes=("multilinear", "conservative")) -> dict:
@@ -93,15 +106,17 @@ def region_codes(coarse, k: np.ndarray, fine_idx: np.ndarray, fine_values: np.nd
 
 
 def stats(error: np.ndarray, fine: np.ndarray, interpolated: np.ndarray | None = None) -> dict:
-    """n, median / p99 / max of ``error`` [m] (interpolant - fine), fraction overstated by > 0.05 m, and
-    ``eps_needed`` (module doc; ``interpolated`` = fine + error)."""
+    """n, median / p99 / max of ``error`` [m] (interpolant - fine), fraction overstated by > 0.05 m,
+    ``eps_needed`` (module doc; ``interpolated`` = fine + error) and, of the n_unsafe points with fine V <= 0,
+    how many read above each of ``EPS_LEVELS``."""
     if error.size == 0:
         return {"n": 0}
     interpolated = fine + error if interpolated is None else interpolated
     unsafe = fine <= 0.0
     return {"n": int(error.size), "median": float(np.median(error)), "p99": float(np.percentile(error, 99)),
             "max": float(error.max()), "min": float(error.min()), "over_0.05": float(np.mean(error > 0.05)),
-            "eps_needed": float(interpolated[unsafe].max()) if unsafe.any() else None}
+            "eps_needed": float(interpolated[unsafe].max()) if unsafe.any() else None, "n_unsafe": int(unsafe.sum()),
+            "unsafe_read_above": {str(e): int((interpolated[unsafe] > e).sum()) for e in EPS_LEVELS}}
 
 
 def by_region(error: dict, fine: np.ndarray, region: np.ndarray) -> dict:
@@ -116,11 +131,12 @@ def by_region(error: dict, fine: np.ndarray, region: np.ndarray) -> dict:
 
 
 def report(comparison: Comparison) -> dict:
-    """``by_region`` of the comparison, plus ``shared`` (coarse - fine at the shared nodes)."""
-    out = by_region(comparison.error, comparison.fine, comparison.region)
-    s = comparison.shared
-    out["shared"] = {"n": int(s.size), "median": float(np.median(s)), "p99": float(np.percentile(s, 99)),
-                     "max": float(s.max()), "min": float(s.min())}
+    """``by_region`` of the comparison (``total``: the coarse solve; ``interpolation``: alone), and
+    ``shared`` (coarse - fine at the shared nodes), by region."""
+    out = {"total": by_region(comparison.error, comparison.fine, comparison.region),
+           "interpolation": by_region(comparison.interpolation, comparison.fine, comparison.region)}
+    diff, region, fine = comparison.shared
+    out["shared"] = by_region({"coarse": diff}, fine, region)["coarse"]
     return out
 
 
