@@ -94,3 +94,15 @@ def test_load_errors(tmp_path):
     bad.write_text('duration = 5.0\n[sumo]\nnetwork = "merge"\n[robot]\nedge = "in_right"\nlane = -1\n')
     with pytest.raises(ValueError, match=f"{bad}: key 'robot.lane' must be an integer in \\[0, 16\\], got -1"):
         load_scenario(bad)
+
+
+def test_interpolation_key():
+    """``value_function.interpolation``: multilinear by default, conservative on request, else a clear error."""
+    assert scenario_from_dict(copy.deepcopy(BASE)).value_function.interpolation == "multilinear"
+    d = copy.deepcopy(BASE)
+    d["value_function"] = {"path": "x.npz", "interpolation": "conservative"}
+    assert scenario_from_dict(d).value_function.interpolation == "conservative"
+    d["value_function"]["interpolation"] = "cubic"
+    with pytest.raises(ValueError, match=r"s.toml: key 'value_function.interpolation' must be one of "
+                                         r"'multilinear', 'conservative', got 'cubic'"):
+        scenario_from_dict(d, "s.toml")

@@ -32,6 +32,7 @@ Example::
     path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'analytic' | a cache file
     eps = 0.05                     # m
     out_of_grid = "conservative"   # conservative | inf | clamp (reachability.off_grid)
+    interpolation = "multilinear"  # multilinear | conservative (reachability.interpolation)
     [robot.mpc]                    # any MPCSettings field but period (= control_dt) and eps
     w_hji = 500.0
     [[humans]]
@@ -53,6 +54,7 @@ from typing import Any
 
 from .cosim.components import CONTROLLERS
 from .cosim.humans import BEHAVIOURS
+from .reachability.interpolation import INTERPOLATIONS
 from .reachability.off_grid import POLICIES as OUT_OF_GRID
 from .runlog.schema import human_id_problem
 from .spec import (REQUIRED, Bool, Num, Str, StrList, dataclass_specs, parse_table, settings_from_table,
@@ -93,6 +95,7 @@ SCHEMA: dict[str, Any] = {
         "path": Str(""),
         "eps": Num(0.05, 0.0, 10.0, "m"),
         "out_of_grid": Str("conservative", OUT_OF_GRID),
+        "interpolation": Str("multilinear", INTERPOLATIONS),
     },
     "perception": {
         "noise_std": Num(0.0, 0.0, 10.0, "m"),
@@ -153,6 +156,10 @@ class ValueFunctionConfig:
     out_of_grid: str
     """Out-of-grid policy of a grid value function (``reachability.off_grid``: conservative | inf | clamp;
     the analytic stand-in has its own closed-form extension and ignores it)."""
+    interpolation: str = "multilinear"
+    """Interpolation of a grid value function between its nodes (``ValueFunction.interpolation``:
+    multilinear | conservative; BENCHMARKS.md "HJI interpolation error" for the eps each needs; the
+    analytic stand-in is exact and ignores it)."""
 
 
 @dataclass(frozen=True)

@@ -199,15 +199,16 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame | None = None
 
 def load_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                         settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "conservative",
-                        progress: bool = True) -> ValueFunction:
+                        progress: bool = True, interpolation: str = "multilinear") -> ValueFunction:
     """``open_value_function(build_value_function(...), game)``."""
     _, grid, settings = resolve(preset_or_grid, settings)
     game = game_for(grid, game)
     return open_value_function(build_value_function(preset_or_grid, game, settings, cache_dir, progress), game,
-                               out_of_grid)
+                               out_of_grid, interpolation)
 
 
-def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str = "conservative") -> ValueFunction:
+def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str = "conservative",
+                        interpolation: str = "multilinear") -> ValueFunction:
     """``ValueFunction.load(path)`` checked against ``game`` (default ``VehicleGame()``): a 7-D file where the
     8-D ``SlewGame`` is expected, or the reverse, raises ValueError naming the file and both dimensions;
     then the model (``params``, ``human_limits``, ``steer_terms``) must match the file's."""
@@ -215,4 +216,5 @@ def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str 
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
     return ValueFunction.load(path, out_of_grid, ndim=game.ndim, params=game.params,
-                              human_limits=game.human_limits, steer_terms=game.steer_terms)
+                              human_limits=game.human_limits, steer_terms=game.steer_terms,
+                              interpolation=interpolation)
