@@ -31,6 +31,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..geometry import box_signed_distance_scalar
+
 INTERPOLATIONS = ("multilinear", "conservative")
 """``ValueFunction.interpolation`` modes (the first is the default)."""
 
@@ -146,3 +148,13 @@ def overstatement_kernel(values, shape, lo, spacing, periodic, strides, x, out):
                 if w_other != 0.0:
                     total += w_other * _edge_excess(values, off, i0[d], shape[d], strides[d], periodic[d], frac[d])
         out[q] = total
+
+
+@njit(cache=True)
+def terminal_cap_kernel(value, x, length_a, width_a, length_b, width_b):
+    """value[q] = min(value[q], V0(x[q])) for finite values, V0 the box distance at (x_rel, y_rel, psi_rel)
+    (``geometry.box_signed_distance_scalar``; serial: a query is one to a few states)."""
+    for q in range(x.shape[0]):
+        if math.isfinite(value[q]):
+            v0 = box_signed_distance_scalar(x[q, 0], x[q, 1], x[q, 2], length_a, width_a, length_b, width_b)
+            value[q] = min(value[q], v0)

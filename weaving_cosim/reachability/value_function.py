@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import box_signed_distance
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
 from . import off_grid
-from .interpolation import INTERPOLATIONS, interp_kernel, overstatement_kernel
+from .interpolation import INTERPOLATIONS, interp_kernel, overstatement_kernel, terminal_cap_kernel
 from .grid import Grid
 
 OUT_OF_GRID = off_grid.POLICIES
@@ -178,8 +177,7 @@ class ValueFunction:
         value = value - excess
         boxes = self._tube_boxes()
         if boxes is not None:
-            finite = np.isfinite(value)
-            value[finite] = np.minimum(value[finite], box_signed_distance(flat[finite, :3], *boxes))
+            terminal_cap_kernel(value, flat, *boxes)
         return value
 
     def _tube_boxes(self) -> tuple[float, float, float, float] | None:
