@@ -1,4 +1,6 @@
-"""Cached value function for online use: V(x) and grad V(x) by multilinear interpolation.
+"""Cached value function for online use: V(x) and grad V(x) by multilinear interpolation (kernels in
+``interpolation``; its ``"conservative"`` mode lowers V by the chord's estimated overstatement, and for the
+vehicle games caps it at the terminal value V0).
 
 The gradient is taken from the grid: central differences of V at the nodes (one-sided at non-periodic
 faces), computed at the query cell's corners on the fly (no gradient table: loading the paper grid's V is
