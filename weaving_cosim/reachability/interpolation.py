@@ -72,6 +72,22 @@ def _locate(xq, shape, lo, spacing, periodic, i0, frac):
     return ok
 
 
+@njit(cache=True, inline="always")
+def _corner(corner, i0, frac, shape, strides, jc):
+    """(multilinear weight, flat offset) of the cell's corner number ``corner`` (bit d set: the upper node
+    along axis d); its node indices into ``jc``."""
+    w = 1.0
+    off = 0
+    for d in range(shape.shape[0]):
+        j = i0[d] + ((corner >> d) & 1)
+        if j == shape[d]:  # periodic wrap
+            j = 0
+        jc[d] = j
+        w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
+        off += j * strides[d]
+    return w, off
+
+
 @njit(cache=True)
 def interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out, inside):
     """V and grad V at each row of ``x``: the multilinear interpolant of V and of the nodal slopes
@@ -91,15 +107,7 @@ def interp_kernel(values, shape, lo, spacing, periodic, strides, x, clamp, out, 
         for c in range(n + 1):
             out[q, c] = 0.0
         for corner in range(1 << n):
-            w = 1.0
-            off = 0
-            for d in range(n):
-                j = i0[d] + ((corner >> d) & 1)
-                if j == shape[d]:  # periodic wrap
-                    j = 0
-                jc[d] = j
-                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
-                off += j * strides[d]
+            w, off = _corner(corner, i0, frac, shape, strides, jc)
             if w != 0.0:
                 out[q, 0] += w * values[off]
                 for d in range(n):
@@ -128,19 +136,13 @@ def overstatement_kernel(values, shape, lo, spacing, periodic, strides, x, out):
     """The chord's estimated overstatement (module doc) at each row of ``x`` (clamped into the box)."""
     n = shape.shape[0]
     i0 = np.empty(n, dtype=np.int64)
+    jc = np.empty(n, dtype=np.int64)
     frac = np.empty(n)
     for q in range(x.shape[0]):
         _locate(x[q], shape, lo, spacing, periodic, i0, frac)
         total = 0.0
         for corner in range(1 << n):
-            w = 1.0
-            off = 0
-            for d in range(n):
-                j = i0[d] + ((corner >> d) & 1)
-                if j == shape[d]:  # periodic wrap
-                    j = 0
-                w *= frac[d] if (corner >> d) & 1 else 1.0 - frac[d]
-                off += j * strides[d]
+            w, off = _corner(corner, i0, frac, shape, strides, jc)
             for d in range(n):
                 if (corner >> d) & 1 or frac[d] == 0.0 or frac[d] == 1.0:
                     continue  # each edge along d once, from its lower corner; e_d = 0 at a node
