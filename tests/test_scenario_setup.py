@@ -98,3 +98,17 @@ def test_the_run_ends_at_the_end_of_the_road():
     assert res.summary["ended"] == "end_of_road" and res.summary["sim_time"] < 50.0
     end = res.log.iloc[-1]
     assert end["x"] > 300.0
+
+
+def test_interpolation_key_reaches_the_value_function(coarse):
+    """``value_function.interpolation`` sets the loaded grid value function's mode (file and 'auto:' paths)."""
+    from weaving_cosim.cosim.components import make_value_function
+
+    path, _ = coarse
+    for mode in ("multilinear", "conservative"):
+        d = {"duration": 1.0, "sumo": {"network": "merge"},
+             "robot": {"edge": "in_right", "lane": 0, "position": 250.0, "speed": 8.0, "goal_lane": 1},
+             "value_function": {"path": str(path), "interpolation": mode}, "humans": []}
+        assert make_value_function(scenario_from_dict(d, "s.toml")).interpolation == mode
+        d["value_function"]["path"] = "auto:coarse"
+        assert make_value_function(scenario_from_dict(d, "s.toml"), cache_dir=path.parent).interpolation == mode

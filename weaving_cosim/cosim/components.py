@@ -113,13 +113,15 @@ def make_value_function(scenario, cache_dir=None):
                                 f"unknown HJI grid preset {preset!r}")
                              + f" (choose 'auto' or one of {', '.join('auto:' + p for p in usable)})")
         return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir),
-                                   out_of_grid=scenario.value_function.out_of_grid)
+                                   out_of_grid=scenario.value_function.out_of_grid,
+                                   interpolation=scenario.value_function.interpolation)
     from ..reachability.value_function import ValueFunction
 
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
-    return ValueFunction.load(file, scenario.value_function.out_of_grid, ndim=STATE_DIM)
+    return ValueFunction.load(file, scenario.value_function.out_of_grid, ndim=STATE_DIM,
+                              interpolation=scenario.value_function.interpolation)
 
 
 def mpc_settings(scenario):
