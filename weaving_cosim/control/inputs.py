@@ -3,7 +3,9 @@ function, and the optimal avoidance input (``reachability.game.optimal_robot_inp
 
 Humans whose V may be used (``reachability.off_grid.usable``: in the grid, or clamped with its
 conservative correction) are judged by V <= eps; an ``UNVERIFIED`` human is never judged safe: the safe
-controllers apply ``unverified_avoidance`` against it."""
+controllers apply ``unverified_avoidance`` against it.  A "human" is any vehicle paired with the robot (a
+designated human or SUMO traffic, ``reachability.pairs``): rows (x, y, psi, v) or (x, y, psi, v, length,
+width) for a box other than the one V was solved for."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 
 from ..reachability.game import optimal_robot_input
 from ..reachability.off_grid import UNVERIFIED, usable
-from ..reachability.relative_dynamics import relative_state
+from ..reachability.pairs import evaluate_pairs
 
 
 def as_robot(robot_state) -> np.ndarray:
@@ -37,20 +39,23 @@ def as_humans(humans) -> np.ndarray:
         return np.zeros((0, 4))
     if h.ndim == 1:
         h = h[None, :]
-    if h.ndim != 2 or h.shape[1] != 4:
-        raise ValueError(f"humans must have shape (k, 4) of (x, y, psi, v), got {h.shape}")
+    if h.ndim != 2 or h.shape[1] not in (4, 6):
+        raise ValueError(f"humans must have shape (k, 4) of (x, y, psi, v) or (k, 6) with (length, width), "
+                         f"got {h.shape}")
     if not np.isfinite(h).all():
         bad = int(np.flatnonzero(~np.isfinite(h).all(axis=1))[0])
         raise ValueError(f"human {bad} state must be finite, got {h[bad].tolist()}")
+    if h.shape[1] == 6 and (h[:, 4:] <= 0).any():
+        raise ValueError(f"human box length and width must be > 0 m, got {h[:, 4:].tolist()}")
     return h
 
 
 def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
-    """(x_rel (k, 7), query) of every human against the robot; (None, None) without a value function or humans."""
+    """(x_rel (k, 7), query) of every human against the robot in one call (``reachability.pairs``, with the
+    size correction for rows that give a box); (None, None) without a value function or humans."""
     if value_function is None or humans.shape[0] == 0:
         return None, None
-    x_rel = relative_state(robot, humans)
-    return x_rel, value_function.evaluate(x_rel)
+    return evaluate_pairs(value_function, robot, humans[:, :4], humans[:, 4:6] if humans.shape[1] == 6 else None)
 
 
 def critical_mask(values, status, eps: float) -> np.ndarray:

@@ -115,7 +115,7 @@ class _HighwayRun(_Run):
                 proxy.pin(*ag.state)
         self.world.road.act()
         self.world.road.step(self.setup.scenario.sumo.step_length)
-        self.pending, self.traffic, self.traffic_ids = self.world.read(self.robot, self.dt_c)
+        self.receive(self.world.read(self.robot, self.dt_c), self.dt_c)
         (ex, ey), (dx, dy) = self.route_end
         if (self.robot[0] - ex) * dx + (self.robot[1] - ey) * dy > 0.0:
             self.ended = "end_of_road"

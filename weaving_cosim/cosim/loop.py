@@ -4,6 +4,11 @@ advances the robot (X1 bicycle, RK4) and the plugin-driven humans (unicycle) at 
 and steps SUMO.  Surrounding traffic is read by a context subscription around the robot and extrapolated at
 constant speed and heading between SUMO steps for the per-controller-step collision check.
 
+Every vehicle in the context range is a pair for the safety layer (``reachability.pairs``): the controller
+gets the designated humans first, then the traffic, as rows (x, y, psi, v, length, width) of what the robot
+perceives (``perception``: Kalman estimates of noisy positions, the same model for humans and traffic, or the
+truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_humans``).
+
 One controller step is: read the world (perceive), plan (every SUMO step, when due), control, check, log,
 advance; after the last of a SUMO step the poses go to SUMO and SUMO steps (``_Run``).  The log's columns
 and the summary keys are those of ``weaving_cosim.runlog``.  The run ends at the duration, when the robot
@@ -20,9 +25,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..control.inputs import critical_mask
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.off_grid import LABELS
-from ..reachability.relative_dynamics import relative_state
+from ..reachability.pairs import evaluate_pairs
 from ..road import WeavingRoad
 from ..runlog import rows as logrows
 from ..runlog.io import write_run
@@ -32,6 +38,7 @@ from ..vehicles.params import X1
 from ..vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
 from .collision import off_road, signed_distances
 from .humans import clip_human
+from .perception import TrafficFilters
 from .setup import RunSetup, prepare
 from .sumo_io import ROBOT_ID, World, add_vehicle, clear_starts, close_sumo, place, start_sumo
 
@@ -98,16 +105,32 @@ class _Run:
         self.p_packed, self.dt_c = X1.packed(), setup.scenario.robot.control_dt
         self.agent_ids = [a.cfg.id for a in self.agents]
         self.t_origin = conn.simulation.getTime()
-        self.pending, self.traffic, self.traffic_ids = world.read(self.robot, 0.0)
+        pc = setup.scenario.perception
+        self.traffic_kf = (TrafficFilters(pc.noise_std, pc.process_noise, np.random.default_rng([setup.scenario.seed, 1]))
+                           if pc.noise_std > 0 else None)
+        self.agent_sizes = np.array([[a.length, a.width] for a in self.agents]).reshape(-1, 2)
+        self.eps = getattr(getattr(self.controller, "settings", None), "eps", setup.scenario.value_function.eps)
+        self.receive(world.read(self.robot, 0.0), 0.0)
         self.route_end = setup.netmap.route_end(setup.robot_route)
         self.rows: list[dict] = []
         self.timer, self.max_sumo, self.ended = _Timer(), 0, "duration"
         self._t_buf, self._ref_buf = np.empty(1), np.empty((1, 8))
 
+    def receive(self, reading, predict_dt: float) -> bool:
+        """Take a world reading (``World.read``; the traffic's measurements go to its filters); False if None
+        (the robot has left)."""
+        if reading is None:
+            return False
+        self.pending, self.traffic, self.traffic_ids = reading
+        if self.traffic_kf is not None:
+            self.traffic_kf.update(self.traffic, self.traffic_ids, predict_dt)
+        return True
+
     # ------------------------------------------------------------------ the steps of one controller step
     def perceive(self, k: int, tau: float):
         """True human states at ``tau`` into the SUMO step (SUMO-driven ones extrapolated) and what the robot
-        sees (Kalman estimate, predicted between measurements)."""
+        sees (Kalman estimate, predicted between measurements); the same for the traffic, into
+        ``pairs_true`` / ``pairs_seen`` (n, 6) = x, y, psi, v, length, width, the humans first."""
         humans_true, seen = [], []
         for ag in self.agents:
             s = ag.state
@@ -121,11 +144,22 @@ class _Run:
                 if k > 0:
                     ag.kf.predict(self.dt_c)
                 seen.append(ag.kf.estimate())
+        traffic = self.traffic[:, [0, 1, 2, 5, 3, 4]].copy()
+        traffic[:, 0] += tau * traffic[:, 3] * np.cos(traffic[:, 2])
+        traffic[:, 1] += tau * traffic[:, 3] * np.sin(traffic[:, 2])
+        traffic_seen = traffic
+        if self.traffic_kf is not None:
+            if k > 0:
+                self.traffic_kf.predict(self.dt_c)
+            traffic_seen = np.hstack([self.traffic_kf.estimates(self.traffic_ids), traffic[:, 4:]])
+        sizes = self.agent_sizes
+        self.pairs_true = np.vstack([np.hstack([np.reshape(humans_true, (-1, 4)), sizes]), traffic])
+        self.pairs_seen = np.vstack([np.hstack([np.reshape(seen, (-1, 4)), sizes]), traffic_seen])
         return humans_true, seen
 
     def plan(self, t: float, seen) -> None:
         """The planner observes the humans and the traffic in range (x, y, psi, v) and replans when due."""
-        observed = seen + [(float(c[0]), float(c[1]), float(c[2]), float(c[5])) for c in self.traffic]
+        observed = seen + [tuple(float(v) for v in c[:4]) for c in self.pairs_seen[len(seen):]]
         observed_ids = list(self.agent_ids) + list(self.traffic_ids)
         if self.planner.due(t):
             self.reference = self.planner.plan(t, self.robot.copy(), observed, self.road, observed_ids)
@@ -133,15 +167,35 @@ class _Run:
         else:
             self.planner.observe(t, self.robot.copy(), observed, self.road, observed_ids)
 
-    def check(self, tau: float, humans_true) -> np.ndarray:
-        """Signed box distances to the humans, then to the traffic extrapolated to ``tau``."""
-        others = [np.array([s[0], s[1], s[2], ag.length, ag.width]) for ag, s in zip(self.agents, humans_true)]
-        if len(self.traffic):
-            trav = self.traffic[:, :5].copy()
-            trav[:, 0] += tau * self.traffic[:, 5] * np.cos(self.traffic[:, 2])
-            trav[:, 1] += tau * self.traffic[:, 5] * np.sin(self.traffic[:, 2])
-            others.append(trav)
-        return signed_distances(self.robot[:3], X1.length, X1.width, np.vstack(others) if others else np.empty((0, 5)))
+    def check(self) -> np.ndarray:
+        """Signed box distances to the humans, then to the traffic (``pairs_true``: extrapolated to tau)."""
+        return signed_distances(self.robot[:3], X1.length, X1.width, self.pairs_true[:, [0, 1, 2, 4, 5]])
+
+    def true_values(self, info):
+        """(V, status) (n,) of every pair at its true relative state: the controller's own where it saw the
+        truth (no perception noise), else one ``evaluate_pairs`` call; (None, None) without a value function."""
+        vf, n = self.setup.value_function, len(self.pairs_true)
+        if vf is None or n == 0:
+            return None, None
+        values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
+        if self.traffic_kf is None and values is not None and status is not None and np.shape(values) == (n,):
+            return np.asarray(values, dtype=float), np.asarray(status)
+        q = evaluate_pairs(vf, self.robot, self.pairs_true[:, :4], self.pairs_true[:, 4:])[1]
+        return np.asarray(q.value, dtype=float), np.asarray(q.status)
+
+    def binding(self, info) -> tuple[int, int, int]:
+        """(index of the binding pair or -1, pairs with HJI rows, critical pairs) from the controller's
+        ``info``: the binding pair has the least usable V at or below eps as the controller saw it."""
+        values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
+        constrained = getattr(info, "constrained", None)
+        n_active = int(np.sum(constrained)) if constrained is not None else 0
+        if values is None or status is None or np.shape(values) != (len(self.pairs_seen),):
+            return -1, n_active, 0
+        crit = critical_mask(values, status, self.eps)
+        if not crit.any():
+            return -1, n_active, 0
+        idx = np.flatnonzero(crit)
+        return int(idx[np.argmin(np.asarray(values)[idx])]), n_active, int(crit.sum())
 
     def log(self, k: int, t: float, u, info, control_time: float, dists, humans_true, seen) -> None:
         """Append the log row of this step (``runlog.rows``)."""
@@ -149,23 +203,18 @@ class _Run:
         self.reference.sample_into(self._t_buf, self._ref_buf)
         ref = self._ref_buf[0, [I_X, I_Y, I_HEADING, I_V]]
         row = logrows.robot_columns(t, self.t_origin + t, self.robot, u[0], u[1], ref)
-        values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
-        if values is None or status is None or np.shape(values) != (len(self.agents),):
-            values = None
-        vf = self.setup.value_function
+        values, status = self.true_values(info)
         for j, (ag, s, sn) in enumerate(zip(self.agents, humans_true, seen)):
-            if vf is None:
-                v, code = math.nan, None
-            elif ag.kf is None and values is not None:  # the controller saw the true state
-                v, code = float(values[j]), int(status[j])
-            else:
-                q = vf.evaluate(relative_state(self.robot, s))
-                v, code = float(q.value), int(q.status)
-            row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v, "" if code is None else LABELS[code]))
-        row.update(logrows.info_columns(info, self.agent_ids))
-        row.update(logrows.check_columns(control_time, dists, self.agent_ids + self.traffic_ids,
+            v, label = (math.nan, "") if values is None else (float(values[j]), LABELS[int(status[j])])
+            row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v, label))
+        row.update(logrows.info_columns(info, self.agent_ids, len(self.pairs_seen)))
+        ids = self.agent_ids + self.traffic_ids
+        row.update(logrows.check_columns(control_time, dists, ids,
                                          off_road(self.setup.netmap.area, self.robot[:3], X1.length, X1.width),
-                                         len(self.traffic_ids) + len(self.agents), self.pending if k == 0 else None))
+                                         len(ids), self.pending if k == 0 else None))
+        b, n_active, n_critical = self.binding(info)
+        row.update(logrows.pair_columns(ids, values, status, b, getattr(info, "values", None), n_active, n_critical,
+                                        dists[len(self.agents):], self.traffic_ids))
         self.rows.append(row)
 
     def advance(self, t: float, delta: float, fx: float) -> None:
@@ -185,11 +234,11 @@ class _Run:
         if self.planner is not None and k == 0:
             self.plan(t, seen)
         tick = self.timer.add("plan", tick)
-        u, info = self.controller.step(self.robot.copy(), seen, t)
+        u, info = self.controller.step(self.robot.copy(), self.pairs_seen, t)
         control_time = time.perf_counter() - tick
         tick = self.timer.add("control", tick)
         u = X1.clip_input(float(u[0]), float(u[1]), self.robot[3])
-        dists = self.check(tau, humans_true)
+        dists = self.check()
         self.log(k, t, u, info, control_time, dists, humans_true, seen)
         tick = self.timer.add("checks", tick)
         self.advance(t, u[0], u[1])
@@ -203,11 +252,9 @@ class _Run:
             if ag.policy is not None:
                 place(self.conn, ag.cfg.id, ag.state[:3], ag.length, ag.state[3], plugin=True, keep_modes=True)
         self.conn.simulationStep()
-        reading = self.world.read(self.robot, self.dt_c)
-        if reading is None:
+        if not self.receive(self.world.read(self.robot, self.dt_c), self.dt_c):
             self.ended = "robot left the network"
         else:
-            self.pending, self.traffic, self.traffic_ids = reading
             self.max_sumo = max(self.max_sumo, self.conn.vehicle.getIDCount())
             (ex, ey), (dx, dy) = self.route_end
             if (self.robot[0] - ex) * dx + (self.robot[1] - ey) * dy > 0.0:

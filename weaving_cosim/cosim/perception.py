@@ -54,3 +54,37 @@ class PositionKalmanFilter:
         if v > 0.1:
             self._psi = math.atan2(vy, vx)
         return float(self.x[0]), float(self.x[1]), self._psi, v
+
+
+class TrafficFilters:
+    """The same perception model for the SUMO traffic in the context range: one ``PositionKalmanFilter`` per
+    car, started at its first noisy measurement (with the heading and speed SUMO reports), updated with a
+    noisy position after every SUMO step, dropped when the car leaves the range.  ``rng`` is the traffic's
+    own stream, so the humans' measurement noise does not depend on the traffic."""
+
+    def __init__(self, noise_std: float, process_noise: float, rng):
+        self.noise_std, self.process_noise, self.rng = noise_std, process_noise, rng
+        self.filters: dict[str, PositionKalmanFilter] = {}
+
+    def update(self, traffic: np.ndarray, ids: list[str], predict_dt: float) -> None:
+        """Measurements of ``traffic`` (n, 6) = x, y, psi, length, width, speed (``World.read``)."""
+        filters = {}
+        for row, vid in zip(traffic, ids):
+            z = row[:2] + self.rng.normal(0.0, self.noise_std, 2)
+            kf = self.filters.get(vid)
+            if kf is None:
+                kf = PositionKalmanFilter((z[0], z[1], row[2], row[5]), self.noise_std, self.process_noise)
+            else:
+                if predict_dt > 0:
+                    kf.predict(predict_dt)
+                kf.update(z)
+            filters[vid] = kf
+        self.filters = filters
+
+    def predict(self, dt: float) -> None:
+        for kf in self.filters.values():
+            kf.predict(dt)
+
+    def estimates(self, ids: list[str]) -> np.ndarray:
+        """(n, 4) estimated (x, y, psi, v) of the cars ``ids`` (those of the last ``update``)."""
+        return np.array([self.filters[vid].estimate() for vid in ids]).reshape(-1, 4)

@@ -198,6 +198,14 @@ class ValueFunction:
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
         _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
+        return self.query_from(flat, out, inside, lead)
+
+    def query_from(self, flat: np.ndarray, out: np.ndarray, inside: np.ndarray, lead: tuple | None = None) -> ValueQuery:
+        """The ``ValueQuery`` of states ``flat`` (k, ndim) from ``_interp_kernel``'s ``out`` (k, ndim + 1) and
+        ``inside`` (k,): the out-of-grid classification and policy applied (``reachability.pairs`` fills
+        them in its own compiled call)."""
+        lead = flat.shape[:-1] if lead is None else lead
+        n = self.grid.ndim
         value, grad = out[:, 0], out[:, 1:]
         if inside.all():
             status = np.full(flat.shape[0], off_grid.IN_GRID, dtype=np.int8)

@@ -16,9 +16,12 @@ def _field_names(cls) -> tuple[str, ...]:
     return tuple(f.name for f in fields(cls))
 
 
-def info_columns(info, human_ids: list[str]) -> dict:
+def info_columns(info, human_ids: list[str], n_pairs: int | None = None) -> dict:
     """Log columns from a controller's ``info`` (a dataclass such as ``control.StepInfo``, or a dict):
-    scalars -> ``ctrl_<name>``; per-human arrays -> ``<id>_ctrl_<name>``; short tuples -> ``ctrl_<name>_<k>``."""
+    scalars -> ``ctrl_<name>``; per-human arrays -> ``<id>_ctrl_<name>``; short tuples -> ``ctrl_<name>_<k>``.
+    ``n_pairs``: the controller saw that many pairs, the ``human_ids`` first; per-pair arrays give the
+    designated humans' columns (default: one entry per human)."""
+    n_pairs = len(human_ids) if n_pairs is None else n_pairs
     if info is None:
         return {}
     items = info.items() if isinstance(info, dict) else ((name, getattr(info, name)) for name in _field_names(type(info)))
@@ -26,8 +29,8 @@ def info_columns(info, human_ids: list[str]) -> dict:
     for key, val in items:
         if isinstance(val, (bool, int, float, str, np.generic)):
             out[f"{INFO_PREFIX}_{key}"] = val.item() if isinstance(val, np.generic) else val
-        elif isinstance(val, np.ndarray) and val.ndim == 1 and val.size == len(human_ids):
-            for hid, v in zip(human_ids, val.tolist()):
+        elif isinstance(val, np.ndarray) and val.ndim == 1 and val.size == n_pairs >= len(human_ids):
+            for hid, v in zip(human_ids, val[: len(human_ids)].tolist()):
                 out[human_column(hid, f"{INFO_PREFIX}_{key}")] = v
         elif isinstance(val, tuple) and len(val) <= 8 and all(isinstance(v, (int, float)) for v in val):
             for k, v in enumerate(val):
@@ -59,4 +62,25 @@ def check_columns(control_time: float, dists, ids: list[str], off_road: bool, n_
            "nearest": ids[j] if j >= 0 else "", "collided": bool(len(dists) and dists[j] < 0),
            "off_road": off_road, "n_vehicles": n_vehicles}
     out.update(sumo_status if sumo_status is not None else {"pose_error": math.nan, "sumo_collision": False})
+    return out
+
+
+def pair_columns(ids: list[str], values, status, binding: int, seen_values, n_active: int, n_critical: int,
+                 traffic_dists, traffic_ids: list[str]) -> dict:
+    """The ``pair_*`` columns (``schema.COLUMNS``): ``values``/``status`` (n,) at the true relative states of
+    the pairs ``ids`` (None without a value function), ``binding`` the binding pair's index (-1: none) into
+    the controller's ``seen_values``, and the distances to the traffic."""
+    from ..reachability.off_grid import CLAMPED, UNVERIFIED
+
+    out = {"pair_min_V": math.nan, "pair_min_id": "", "pair_binding": "", "pair_binding_V": math.nan,
+           "pair_active": int(n_active), "pair_critical": int(n_critical), "pair_clamped": 0, "pair_unverified": 0}
+    if values is not None and len(values):
+        j = int(np.argmin(values))
+        out.update(pair_min_V=float(values[j]), pair_min_id=ids[j], pair_clamped=int((status == CLAMPED).sum()),
+                   pair_unverified=int((status == UNVERIFIED).sum()))
+    if binding >= 0:
+        out.update(pair_binding=ids[binding], pair_binding_V=float(seen_values[binding]))
+    k = int(np.argmin(traffic_dists)) if len(traffic_dists) else -1
+    out.update(pair_traffic_dist=float(traffic_dists[k]) if k >= 0 else math.inf,
+               pair_traffic_id=traffic_ids[k] if k >= 0 else "")
     return out

@@ -44,6 +44,18 @@ COLUMNS: tuple[Column, ...] = (
     Column("n_vehicles", "", "vehicles in the context range"),
     Column("pose_error", "m", "robot box centre in SUMO minus the plugin's (NaN between SUMO steps)"),
     Column("sumo_collision", "", "SUMO reported a collision of the robot or a human in the step ending here"),
+    Column("pair_min_V", "m", "least V over all pairs (designated humans and traffic in the context range) at the "
+                              "true relative state, size-corrected (reachability.pairs); NaN without V or pairs"),
+    Column("pair_min_id", "", "id of that pair ('' if none)"),
+    Column("pair_binding", "", "id of the binding pair: least V among those whose usable V the controller saw at "
+                               "or below eps (the first HJI slot, the switching controller's target; '' if none)"),
+    Column("pair_binding_V", "m", "V of the binding pair as the controller saw it (NaN if none)"),
+    Column("pair_active", "", "pairs with HJI rows in the QP this step (control.StepInfo.constrained)"),
+    Column("pair_critical", "", "pairs the controller saw with a usable V at or below eps"),
+    Column("pair_clamped", "", "pairs whose true relative state was 'clamped' (reachability.off_grid)"),
+    Column("pair_unverified", "", "pairs whose true relative state was 'unverified'"),
+    Column("pair_traffic_dist", "m", "signed box distance to the nearest traffic vehicle (inf if none)"),
+    Column("pair_traffic_id", "", "id of that traffic vehicle ('' if none)"),
 )
 """Fixed columns, in log order (the controller's ``info_columns`` come after the per-human columns)."""
 

@@ -2,9 +2,12 @@
 
 Outcome: collided (a step with min_dist < 0), collision_time [s], collision_speed (robot speed
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
-(SUMO's own report), min_V (over humans and steps; None without a value function or while every pair was
-beyond the grid's position extent), min_distance [m], clamped_steps / unverified_steps (steps on which some
-human's true relative state was "clamped" / "unverified", ``<id>_grid``; ``reachability.off_grid``).
+(SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
+humans' ``<id>_V``; None without a value function or while every pair was beyond the grid's position extent),
+min_distance [m], clamped_steps / unverified_steps (steps on which some pair's true relative state was
+"clamped" / "unverified": ``<id>_grid`` of the humans, ``pair_clamped`` / ``pair_unverified`` of all pairs;
+``reachability.off_grid``), traffic_collisions (traffic vehicles the robot's box overlapped, counted once
+each, from ``pair_traffic_dist`` / ``pair_traffic_id``), min_distance_traffic [m].
 
 Safety statistics (deviation from the plan in the reference's frame at the same time):
 e_lat = -(x - x_ref) sin(h_ref) + (y - y_ref) cos(h_ref), e_lon = (x - x_ref) cos(h_ref) + (y - y_ref) sin(h_ref);
@@ -33,12 +36,14 @@ from .schema import human_column, human_ids, require
 
 AVOID_MODES = ("avoid", "fallback-avoid", "unverified-avoid")
 REQUIRED = ("t", "x", "y", "psi", "ux", "uy", "r", "delta", "ref_x", "ref_y", "ref_heading", "min_dist")
+PAIR_MIN_V = "pair_min_V"
 TIMED_PARTS = ("sumo", "plan", "control", "dynamics", "checks", "perception")
 
 
 def min_value(log: pd.DataFrame, ids=None) -> pd.Series:
-    """Per step: the smallest V over the humans (NaN without a value function)."""
-    cols = [human_column(h, "V") for h in (human_ids(log) if ids is None else ids)]
+    """Per step: the smallest V over the humans and, where logged, over all pairs (NaN without a value
+    function)."""
+    cols = [human_column(h, "V") for h in (human_ids(log) if ids is None else ids)] + [PAIR_MIN_V]
     cols = [c for c in cols if c in log.columns]
     if not cols:
         return pd.Series(np.nan, index=log.index)
@@ -46,9 +51,26 @@ def min_value(log: pd.DataFrame, ids=None) -> pd.Series:
 
 
 def grid_steps(log: pd.DataFrame, label: str, ids=None) -> int:
-    """Steps on which some human's ``<id>_grid`` is ``label``."""
+    """Steps on which some human's ``<id>_grid`` is ``label`` or, where logged, some pair's (``pair_<label>``)."""
     cols = [c for c in (human_column(h, "grid") for h in (human_ids(log) if ids is None else ids)) if c in log.columns]
-    return int((log[cols] == label).any(axis=1).sum()) if cols and len(log) else 0
+    if not len(log):
+        return 0
+    hit = (log[cols] == label).any(axis=1) if cols else pd.Series(False, index=log.index)
+    count = f"pair_{label}"
+    if count in log.columns:
+        hit |= log[count].fillna(0).astype(float) > 0
+    return int(hit.sum())
+
+
+def traffic_outcome(log: pd.DataFrame) -> dict:
+    """traffic_collisions and min_distance_traffic (module docstring; 0 / None where the log has no traffic
+    columns or no traffic came in range)."""
+    if "pair_traffic_dist" not in log.columns or not len(log):
+        return {"traffic_collisions": 0, "min_distance_traffic": None}
+    d = log["pair_traffic_dist"].to_numpy(dtype=float)
+    hit = log.loc[d < 0, "pair_traffic_id"]
+    return {"traffic_collisions": int(hit.nunique()),
+            "min_distance_traffic": float(d.min()) if np.isfinite(d).any() else None}
 
 
 def intervention(log: pd.DataFrame) -> pd.Series:
@@ -84,7 +106,8 @@ def outcome(log: pd.DataFrame, ids=None) -> dict:
             "sumo_collision": bool(log["sumo_collision"].any()) if "sumo_collision" in log and len(log) else False,
             "min_V": float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None,
             "min_distance": float(log["min_dist"].min()) if len(log) else None,
-            "clamped_steps": grid_steps(log, "clamped", ids), "unverified_steps": grid_steps(log, "unverified", ids)}
+            "clamped_steps": grid_steps(log, "clamped", ids), "unverified_steps": grid_steps(log, "unverified", ids),
+            **traffic_outcome(log)}
 
 
 def safety_statistics(log: pd.DataFrame, road, width: float, ids=None) -> dict:
