@@ -1,7 +1,7 @@
 """Scenario files: one co-simulation experiment as a TOML file, validated into a frozen ``Scenario``.
 
 The schema is a nested dict of plain values (tables ``sumo``, ``robot``, ``value_function``, ``perception``
-and an array of tables ``humans``); ``Scenario.to_dict()`` returns it with every default filled in and
+and arrays of tables ``humans`` and ``traffic``); ``Scenario.to_dict()`` returns it with every default filled in and
 ``scenario_from_dict(s.to_dict(), s.source) == s``.  Batch sweeps override dotted keys (``robot.speed``,
 ``humans.0.params.drift_time``) of that dict before validation.  Every validation error names the source
 file, the dotted key and what was expected.  Checks that need the built network (edges, lanes, a start on
@@ -42,6 +42,15 @@ Example::
     speed = 8.0
     behaviour = "careless"         # sumo | careless | aggressive | adversarial (registry: cosim.humans)
     params = { drift_time = 3.0, lateral_speed = 1.0 }
+    [[traffic]]                    # scripted SUMO traffic (cosim.scripted): SUMO drives it, the safety
+    id = "cutter"                  # layer sees it only through the context subscription
+    edge = "in_left"
+    lane = 0
+    position = 256.0
+    speed = 8.0
+    max_speed = 6.0                # m/s (0: the vehicle type's)
+    lane_change_time = 4.0         # s after the start: changeLane to lane_change_to (-1: never)
+    lane_change_to = 0             # lane index on the edge the car is on then
 """
 
 from __future__ import annotations
@@ -108,6 +117,18 @@ HUMAN_SCHEMA: dict[str, Any] = {
     "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
     "behaviour": Str("sumo", BEHAVIOURS),
     "route": StrList(),
+}
+
+TRAFFIC_SCHEMA: dict[str, Any] = {
+    "id": Str(REQUIRED),
+    "edge": Str(REQUIRED),
+    "lane": Num(REQUIRED, 0, 16, integer=True),
+    "position": Num(REQUIRED, 0.0, 1e5, "m"),
+    "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
+    "route": StrList(),
+    "max_speed": Num(0.0, 0.0, 15.0, "m/s (0: the vehicle type's)"),
+    "lane_change_time": Num(0.0, 0.0, 3600.0, "s"),
+    "lane_change_to": Num(-1, -1, 16, integer=True),
 }
 
 BEHAVIOUR_PARAMS: dict[str, dict[str, Any]] = {name: cls.params for name, cls in BEHAVIOURS.items()}
@@ -180,6 +201,22 @@ class HumanConfig:
 
 
 @dataclass(frozen=True)
+class TrafficConfig:
+    """A scripted traffic vehicle (``cosim.scripted``): an ordinary SUMO car of type ``car``."""
+
+    id: str
+    edge: str
+    lane: int
+    position: float
+    speed: float
+    route: tuple[str, ...]
+    max_speed: float
+    lane_change_time: float
+    lane_change_to: int
+    """-1: no scripted lane change."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One validated experiment (see the module docstring for the file format)."""
 
@@ -192,6 +229,7 @@ class Scenario:
     perception: PerceptionConfig
     humans: tuple[HumanConfig, ...]
     backend: str = "sumo"
+    traffic: tuple[TrafficConfig, ...] = ()
     source: str = field(default="<dict>", compare=False)
 
     @property
@@ -201,7 +239,7 @@ class Scenario:
 
     def to_dict(self) -> dict:
         """Nested dict of plain values (lists, not tuples); ``scenario_from_dict`` round-trips it."""
-        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("source", "humans")}
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("source", "humans", "traffic")}
         for key in ("sumo", "robot", "value_function", "perception"):
             d[key] = asdict(d[key])
         robot = d["robot"]
@@ -212,6 +250,8 @@ class Scenario:
             robot["mpc"] = mpc
         d["humans"] = [{**{k: v for k, v in asdict(h).items() if k != "params"},
                         "route": list(h.route), "params": dict(h.params)} for h in self.humans]
+        if self.traffic:
+            d["traffic"] = [{**asdict(c), "route": list(c.route)} for c in self.traffic]
         return d
 
 
@@ -258,10 +298,27 @@ def _parse_planner(value: Any, source: str) -> tuple[str, tuple]:
     return kind, tuple(sorted(values.items()))
 
 
-def _check_human_ids(humans, source: str) -> None:
+def _parse_traffic(raw: Any, source: str) -> tuple[TrafficConfig, ...]:
+    if not isinstance(raw, list):
+        raise ValueError(f"{source}: key 'traffic' must be an array of tables ([[traffic]]), got {raw!r}")
+    out = []
+    for i, d in enumerate(raw):
+        if not isinstance(d, dict):
+            raise ValueError(f"{source}: key 'traffic.{i}' must be a table, got {d!r}")
+        out.append(TrafficConfig(**parse_table(d, TRAFFIC_SCHEMA, source, f"traffic.{i}.")))
+    return tuple(out)
+
+
+def _check_human_ids(humans, source: str, traffic=()) -> None:
     ids = [h.id for h in humans]
     if len(set(ids)) != len(ids):
         raise ValueError(f"{source}: key 'humans.N.id' must be unique, got {ids}")
+    taken = set(ids) | {"robot"}
+    for i, c in enumerate(traffic):
+        if c.id in taken:
+            raise ValueError(f"{source}: key 'traffic.{i}.id' = {c.id!r} is already used (by the robot, a human or "
+                             "another traffic vehicle)")
+        taken.add(c.id)
     for i, hid in enumerate(ids):
         problem = human_id_problem(hid)
         if problem:
@@ -270,7 +327,8 @@ def _check_human_ids(humans, source: str) -> None:
 
 def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     """Validate the nested dict ``d`` (as read from a TOML file named ``source``) into a ``Scenario``."""
-    top = parse_table(d, {k: v for k, v in SCHEMA.items() if k != "robot"}, source, "", extra=("robot", "humans"))
+    top = parse_table(d, {k: v for k, v in SCHEMA.items() if k != "robot"}, source, "",
+                      extra=("robot", "humans", "traffic"))
     robot_raw = d.get("robot", {})
     if not isinstance(robot_raw, dict):
         raise ValueError(f"{source}: key 'robot' must be a table, got {robot_raw!r}")
@@ -282,7 +340,8 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     if not isinstance(humans_raw, list):
         raise ValueError(f"{source}: key 'humans' must be an array of tables ([[humans]]), got {humans_raw!r}")
     humans = tuple(_parse_human(h, source, i) for i, h in enumerate(humans_raw))
-    _check_human_ids(humans, source)
+    traffic = _parse_traffic(d.get("traffic", []), source)
+    _check_human_ids(humans, source, traffic)
     sumo = SumoConfig(**top["sumo"])
     robot = RobotConfig(**top["robot"], planner=planner, planner_settings=planner_settings, mpc=mpc)
     ratio = sumo.step_length / robot.control_dt
@@ -295,7 +354,7 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     return Scenario(name=top["name"] or Path(source).stem, duration=top["duration"], seed=top["seed"], sumo=sumo,
                     robot=robot, value_function=ValueFunctionConfig(**top["value_function"]),
                     perception=PerceptionConfig(**top["perception"]), humans=humans, backend=top["backend"],
-                    source=source)
+                    traffic=traffic, source=source)
 
 
 def read_toml(path: str | Path, what: str) -> dict:

@@ -129,6 +129,8 @@ def highway_run(setup) -> _HighwayRun:
     if sc.sumo.demand != "none":
         raise ValueError(f"{sc.source}: key 'sumo.demand' must be 'none' with backend = {BACKEND!r} (background "
                          f"traffic from demand files is not simulated there), got {sc.sumo.demand!r}")
+    if sc.traffic:
+        raise ValueError(f"{sc.source}: key 'traffic': scripted SUMO traffic needs backend = 'sumo'")
     road = build_road(setup.netmap, sc.seed)
     robot = PinnedVehicle(road, np.array(setup.robot_pose[:2]), setup.robot_pose[2], sc.robot.speed)
     road.vehicles.append(robot)

@@ -39,6 +39,7 @@ from ..vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
 from .collision import off_road, signed_distances
 from .humans import clip_human
 from .perception import TrafficFilters
+from .scripted import LaneChanges, insert_traffic
 from .setup import RunSetup, prepare
 from .sumo_io import ROBOT_ID, World, add_vehicle, clear_starts, close_sumo, place, start_sumo
 
@@ -78,16 +79,18 @@ def insert(conn, setup: RunSetup) -> World:
     sc, rc = setup.scenario.sumo, setup.scenario.robot
     if sc.warmup > 0:
         conn.simulation.step(conn.simulation.getTime() + sc.warmup)
-    clear_starts(conn, [setup.robot_pose[:2]] + [p[:2] for p in setup.human_poses])
+    clear_starts(conn, [setup.robot_pose[:2]] + [p[:2] for p in setup.human_poses + setup.traffic_poses])
     add_vehicle(conn, ROBOT_ID, setup.robot_route, "robot", rc.speed)
     place(conn, ROBOT_ID, setup.robot_pose, X1.length, rc.speed, plugin=True, hint=(rc.edge, rc.lane))
     for ag, route in zip(setup.agents, setup.human_routes):
         add_vehicle(conn, ag.cfg.id, route, "human", ag.cfg.speed)
         place(conn, ag.cfg.id, ag.state[:3], ag.length, ag.cfg.speed, plugin=ag.policy is not None,
               hint=(ag.cfg.edge, ag.cfg.lane))
+    insert_traffic(conn, setup)
     conn.simulationStep()
     present = set(conn.vehicle.getIDList())
-    missing = [v for v in [ROBOT_ID] + [a.cfg.id for a in setup.agents] if v not in present]
+    named = [ROBOT_ID] + [a.cfg.id for a in setup.agents] + [c.id for c in setup.scenario.traffic]
+    missing = [v for v in named if v not in present]
     if missing:
         raise ValueError(f"{setup.scenario.source}: SUMO could not insert {missing} at the start poses")
     rng = np.random.default_rng(setup.scenario.seed)
@@ -111,6 +114,7 @@ class _Run:
         self.agent_sizes = np.array([[a.length, a.width] for a in self.agents]).reshape(-1, 2)
         self.eps = getattr(getattr(self.controller, "settings", None), "eps", setup.scenario.value_function.eps)
         self.receive(world.read(self.robot, 0.0), 0.0)
+        self.lane_changes = LaneChanges(setup.scenario.traffic)
         self.route_end = setup.netmap.route_end(setup.robot_route)
         self.rows: list[dict] = []
         self.timer, self.max_sumo, self.ended = _Timer(), 0, "duration"
@@ -251,6 +255,7 @@ class _Run:
         for ag in self.agents:
             if ag.policy is not None:
                 place(self.conn, ag.cfg.id, ag.state[:3], ag.length, ag.state[3], plugin=True, keep_modes=True)
+        self.lane_changes.act(self.conn, self.conn.simulation.getTime() - self.t_origin)
         self.conn.simulationStep()
         if not self.receive(self.world.read(self.robot, self.dt_c), self.dt_c):
             self.ended = "robot left the network"

@@ -46,6 +46,8 @@ class RunSetup:
     planner: object
     value_function: object
     reference: object
+    traffic_poses: list[tuple[float, float, float]]
+    traffic_routes: list[list[str]]
 
     @property
     def road(self):
@@ -85,28 +87,37 @@ def _poses_and_routes(scenario: Scenario, netmap: NetworkMap):
     if not 0 <= rc.goal_lane < road.n_lanes:
         raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
                          f"(0..{road.n_lanes - 1}), got {rc.goal_lane}")
-    human_poses, human_routes = [], []
-    for i, h in enumerate(scenario.humans):
-        where = f"{src}: humans.{i} ({h.id})"
-        human_poses.append(netmap.lane_pose(h.edge, h.lane, h.position, where))
+    return robot_pose, netmap.default_route(rc.edge, rc.lane), *_starts(scenario.humans, "humans", src, netmap)
+
+
+def _starts(items, key: str, src: str, netmap: NetworkMap):
+    """(poses, routes) of the humans or scripted traffic ``items`` (scenario key ``key``), checked."""
+    poses, routes = [], []
+    for i, h in enumerate(items):
+        where = f"{src}: {key}.{i} ({h.id})"
+        poses.append(netmap.lane_pose(h.edge, h.lane, h.position, where))
         route = list(h.route) or netmap.default_route(h.edge, h.lane)
         if route[0] != h.edge:
-            raise ValueError(f"{where}: key 'humans.{i}.route' must start at its edge {h.edge!r}, got {route}")
+            raise ValueError(f"{where}: key '{key}.{i}.route' must start at its edge {h.edge!r}, got {route}")
         netmap.check_route(route, where)
-        human_routes.append(route)
-    return robot_pose, netmap.default_route(rc.edge, rc.lane), human_poses, human_routes
+        routes.append(route)
+    return poses, routes
 
 
-def check_start_overlap(scenario: Scenario, robot_pose, human_poses) -> None:
-    """ValueError naming both vehicles when two start boxes (X1 size) overlap."""
+def check_start_overlap(scenario: Scenario, robot_pose, human_poses, traffic_poses=()) -> None:
+    """ValueError naming both vehicles when two start boxes (X1 size, scripted traffic the ``car`` type's
+    ``traffic_size``) overlap."""
     from .collision import signed_distances
+    from .scripted import traffic_size
 
-    names = ["robot"] + [f"humans.{i} ({h.id})" for i, h in enumerate(scenario.humans)]
-    poses = [robot_pose] + list(human_poses)
+    names = (["robot"] + [f"humans.{i} ({h.id})" for i, h in enumerate(scenario.humans)]
+             + [f"traffic.{i} ({c.id})" for i, c in enumerate(scenario.traffic)])
+    poses = [robot_pose] + list(human_poses) + list(traffic_poses)
+    sizes = [(X1.length, X1.width)] * (1 + len(human_poses)) + [traffic_size()] * len(traffic_poses)
     for i in range(len(poses)):
         for j in range(i + 1, len(poses)):
-            other = np.array([[*poses[j], X1.length, X1.width]])
-            d = float(signed_distances(poses[i], X1.length, X1.width, other)[0])
+            other = np.array([[*poses[j], *sizes[j]]])
+            d = float(signed_distances(poses[i], *sizes[i], other)[0])
             if d < 0:
                 raise ValueError(f"{scenario.source}: the start poses of {names[i]} and {names[j]} overlap "
                                  f"(boxes {-d:.2f} m into each other): move one of them")
@@ -133,7 +144,8 @@ def prepare(scenario: Scenario, controller=None, planner=None, value_function=No
         raise ValueError(f"run_scenario: scenario must be a Scenario, got {type(scenario).__name__}")
     net_file, netmap, route_file = _network(scenario)
     robot_pose, robot_route, human_poses, human_routes = _poses_and_routes(scenario, netmap)
-    check_start_overlap(scenario, robot_pose, human_poses)
+    traffic_poses, traffic_routes = _starts(scenario.traffic, "traffic", scenario.source, netmap)
+    check_start_overlap(scenario, robot_pose, human_poses, traffic_poses)
     if value_function is None:
         value_function = make_value_function(scenario)
     if controller is None:
@@ -148,4 +160,4 @@ def prepare(scenario: Scenario, controller=None, planner=None, value_function=No
     options = SumoOptions(net_file, route_file, sc.step_length, sc.lateral_resolution, scenario.seed,
                           sc.gui if gui is None else gui)
     return RunSetup(scenario, netmap, options, robot_pose, robot_route, human_poses, human_routes, agents,
-                    controller, planner, value_function, reference)
+                    controller, planner, value_function, reference, traffic_poses, traffic_routes)
