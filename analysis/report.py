@@ -5,7 +5,9 @@ table, the paired comparison).  Figures: V over time of each controller on the s
 figure 5), a time-lapse of the robot's and the humans' paths with the lane geometry, an animation of that
 case per controller, and the distributions of min V and of the lateral deviation from the plan per
 controller.  Tables: per-group means with 95 % intervals (Wilson for rates, bootstrap otherwise), and the
-paired comparison of each controller against tracking-only MPC on identical (scenario, seed).
+paired comparison of each controller against tracking-only MPC on identical (scenario, seed), and the
+per-pair statistics (``pairs``: collisions and min V per pair, steps with two or more active pair
+constraints, which pair bound).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pandas as pd
 from weaving_cosim.batch.draws import DRAWN_PREFIX
 from weaving_cosim.vehicles import X1
 
+from .pairs import pairs_table, run_pairs
 from .safety import human_ids, min_value
 from .stats import aggregate, paired_comparison
 
@@ -229,8 +232,10 @@ def write_report(out_dir: str | Path) -> Path:
                                 [m for m in ("min_V", "min_distance", "mean_lateral_deviation",
                                              "intervention_fraction") if m in summary.columns], pair_on)
               if "tracking" in set(summary["controller"]) and summary["controller"].nunique() > 1 else pd.DataFrame())
+    by = ["controller", *group_columns(summary)]
+    pairs = pairs_table(run_pairs({c: store.read_log(c) for c in summary["case_id"]}, summary, by), by)
     tables = out / "tables"
-    for name, df in (("summary", summary), ("by_controller", by_controller), ("paired", paired)):
+    for name, df in (("summary", summary), ("by_controller", by_controller), ("paired", paired), ("pairs", pairs)):
         atomic_write_bytes(tables / f"{name}.csv", df.to_csv(index=False).encode())
 
     showcase = _showcase_case(summary)
@@ -270,6 +275,11 @@ def write_report(out_dir: str | Path) -> Path:
                            base64.b64decode(img))
     body += [f"<h3>{t}</h3><img src='data:image/png;base64,{img}'/>" for t, img in figures]
     body += _animations_html(logs, road, out)
+    body += ["<h2>Pairs</h2><p>Every car in range is a pair for the safety layer (the designated humans, and "
+             "the SUMO traffic lumped as one pair 'traffic'). Per controller and pair: runs, collisions (rate "
+             "with its Wilson 95 % interval), mean and worst min V, the fraction of steps it was the binding "
+             "pair, and the fraction of steps with two or more active pair constraints (active2_fraction).</p>",
+             _table_html(pairs) if not pairs.empty else "<p>These logs carry no pair columns.</p>"]
     body += ["<h2>All statistics by controller</h2>", _table_html(by_controller[cols])]
     body += ["<h2>All runs</h2>", _table_html(summary)]
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>weaving_cosim report</title><style>"

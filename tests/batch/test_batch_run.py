@@ -13,9 +13,11 @@ import pytest
 
 from analysis.report import write_report
 from weaving_cosim.batch import load_sweep, run_batch
+from weaving_cosim.batch.store import ResultStore
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 # Columns that depend on wall-clock time, not on (scenario, seed).
+HUMAN = "human"
 TIMING = ("real_time_factor", "wall_time", "time_", "control_time")
 
 
@@ -136,6 +138,15 @@ def test_report_has_tables_figures_and_the_paired_comparison(tmp_path, coarse):
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == [
         "distributions.png", "time_lapse.png", "v_over_time.png"]
     assert sorted(p.name for p in (out / "figures").glob("*.gif")) == ["animation_safe.gif", "animation_tracking.gif"]
+    # per-pair statistics: one row per controller and pair (the human, the traffic lumped), collisions
+    # recomputed from the logs' own box distances
+    pairs = pd.read_csv(out / "tables" / "pairs.csv")
+    assert "<h2>Pairs</h2>" in page and set(pairs["pair"]) == {HUMAN, "traffic"}
+    store = ResultStore(out)
+    for controller, group in result.summary.groupby("controller"):
+        hits = sum(bool((store.read_log(c)[f"{HUMAN}_dist"] < 0).any()) for c in group["case_id"])
+        row = pairs[(pairs["controller"] == controller) & (pairs["pair"] == HUMAN)].iloc[0]
+        assert row["n"] == 2 and row["collisions"] == hits
 
 
 def test_missing_value_function_fails_before_any_case_runs(tmp_path):
