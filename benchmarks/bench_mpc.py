@@ -2,6 +2,12 @@
 closed loop on the scripted swerve scenario, split by whether the HJI constraint was active.
 
     .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|coarse] [--repeats 3]
+    .venv/bin/python benchmarks/bench_mpc.py --pairs 1,2,4 [--traffic 10] [--vf coarse|paper]
+
+``--pairs``: the step with n = 1, 2, 4 active pair constraints (humans beside left, beside right, behind,
+ahead of the robot at its speed, each with a usable V below a wide eps = 8 m so that every one holds HJI
+rows on every step), plus ``--traffic`` cars beyond the grid's reach (evaluated in the same pairs call,
+V = +inf), 3 s closed loop per repeat, one ``SafeMPC`` (``max_humans`` = 4) throughout: the QP is sized once.
 
 ``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms
 of wall time (``StepInfo`` split) and of the calling thread's CPU time for the whole step (immune to
@@ -22,21 +28,75 @@ def swerve(t, humans, omega=0.3):
     return np.tile([w, 0.0], (humans.shape[0], 1))
 
 
+def value_function(name: str):
+    if name == "analytic":
+        from weaving_cosim.reachability.analytic import AnalyticValueFunction
+        return AnalyticValueFunction()
+    from weaving_cosim.reachability import load_value_function
+    return load_value_function(name)
+
+
+PAIR_OFFSETS = ((0.0, 3.7), (0.0, -3.7), (-9.0, 0.0), (10.0, 0.0))
+"""(x, y) [m] of the pairs around the robot, in the order they are added."""
+
+
+def pairs_benchmark(args) -> None:
+    """Median / p99 step time per number of active pair constraints (module docstring)."""
+    from dataclasses import replace
+
+    from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, simulate_closed_loop
+
+    vf = value_function(args.vf)
+    settings = replace(MPCSettings(), eps=8.0, max_humans=4)
+    far = [(30.0 + 12.0 * i, 3.7 * (i % 3 - 1), 0.0, args.speed) for i in range(args.traffic)]
+    print(f"SafeMPC.step with n active pair constraints, value function: {args.vf}, {args.traffic} far cars, "
+          f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'n':>3s}{'steps':>7s}{'active (median)':>17s}{'full step':>22s}{'safety part':>22s}"
+          f"{'OSQP solve':>22s}{'thread CPU':>22s}{'iterations':>12s}")
+    for n in (int(x) for x in args.pairs.split(",")):
+        humans = [(dx, dy, 0.0, args.speed) for dx, dy in PAIR_OFFSETS[:n]] + far
+        ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0 * args.repeats + 5.0), settings=settings)
+        simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=0.3)  # warm caches
+        infos, cpu = [], []
+        for _ in range(args.repeats):
+            ctrl.reset()
+            step = ctrl.step
+
+            def timed_step(*a, step=step):
+                c0 = time.thread_time_ns()
+                out = step(*a)
+                cpu.append((time.thread_time_ns() - c0) * 1e-6)
+                return out
+
+            ctrl.step = timed_step
+            infos += simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=3.0).infos
+            ctrl.step = step
+        active = np.array([int(i.constrained.sum()) for i in infos])
+        row = f"{n:3d}{len(infos):7d}{np.median(active):17.0f}"
+        for x in ([i.total_time for i in infos], [i.safety_time for i in infos], [i.solve_time for i in infos]):
+            x = np.asarray(x) * 1e3
+            row += f"{np.median(x):12.3f} / {np.percentile(x, 99):6.3f}"
+        row += f"{np.median(cpu):12.3f} / {np.percentile(cpu, 99):6.3f}"
+        it = np.array([i.iterations for i in infos])
+        print(row + f"{np.median(it):7.0f} / {np.percentile(it, 99):3.0f}   (ms: median / p99; active range "
+                    f"{active.min()}-{active.max()})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vf", choices=("analytic", "coarse"), default="analytic")
+    ap.add_argument("--vf", choices=("analytic", "coarse", "paper"), default="analytic")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--speed", type=float, default=8.0)
+    ap.add_argument("--pairs", default="", help="comma-separated numbers of active pair constraints")
+    ap.add_argument("--traffic", type=int, default=10, help="far cars beside the pairs (with --pairs)")
     args = ap.parse_args()
+    if args.pairs:
+        return pairs_benchmark(args)
 
     from weaving_cosim.control import NominalTrajectory, SafeMPC, simulate_closed_loop
     from weaving_cosim.reachability.analytic import AnalyticValueFunction
 
-    if args.vf == "coarse":
-        from weaving_cosim.reachability import load_value_function
-        vf = load_value_function("coarse")
-    else:
-        vf = AnalyticValueFunction()
+    vf = value_function(args.vf)
     warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0))  # compile / warm the numba caches
     simulate_closed_loop(warm, [0, 0, 0, args.speed, 0, 0], [[0, 3.7, 0, args.speed]], duration=0.5)
     infos, cpu = [], []
