@@ -41,7 +41,7 @@ PAIR_OFFSETS = ((0.0, 3.7), (0.0, -3.7), (-9.0, 0.0), (10.0, 0.0))
 
 
 def pairs_benchmark(args) -> None:
-    """Median / p99 step time per number of active pair constraints (module docstring)."""
+    """Median / p99 step time grouped by the number of pairs that held HJI rows on the step (module docstring)."""
     from dataclasses import replace
 
     from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, simulate_closed_loop
@@ -49,37 +49,38 @@ def pairs_benchmark(args) -> None:
     vf = value_function(args.vf)
     settings = replace(MPCSettings(), eps=8.0, max_humans=4)
     far = [(30.0 + 12.0 * i, 3.7 * (i % 3 - 1), 0.0, args.speed) for i in range(args.traffic)]
-    print(f"SafeMPC.step with n active pair constraints, value function: {args.vf}, {args.traffic} far cars, "
-          f"load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"{'n':>3s}{'steps':>7s}{'active (median)':>17s}{'full step':>22s}{'safety part':>22s}"
-          f"{'OSQP solve':>22s}{'thread CPU':>22s}{'iterations':>12s}")
+    infos, cpu = [], []
     for n in (int(x) for x in args.pairs.split(",")):
         humans = [(dx, dy, 0.0, args.speed) for dx, dy in PAIR_OFFSETS[:n]] + far
-        ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0 * args.repeats + 5.0), settings=settings)
+        ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 10.0), settings=settings)
         simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=0.3)  # warm caches
-        infos, cpu = [], []
+        step = ctrl.step
+
+        def timed_step(*a, step=step):
+            c0 = time.thread_time_ns()
+            out = step(*a)
+            cpu.append((time.thread_time_ns() - c0) * 1e-6)
+            return out
+
+        ctrl.step = timed_step
         for _ in range(args.repeats):
             ctrl.reset()
-            step = ctrl.step
-
-            def timed_step(*a, step=step):
-                c0 = time.thread_time_ns()
-                out = step(*a)
-                cpu.append((time.thread_time_ns() - c0) * 1e-6)
-                return out
-
-            ctrl.step = timed_step
             infos += simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=3.0).infos
-            ctrl.step = step
-        active = np.array([int(i.constrained.sum()) for i in infos])
-        row = f"{n:3d}{len(infos):7d}{np.median(active):17.0f}"
-        for x in ([i.total_time for i in infos], [i.safety_time for i in infos], [i.solve_time for i in infos]):
-            x = np.asarray(x) * 1e3
+    cpu = np.asarray(cpu)
+    active = np.array([int(i.constrained.sum()) for i in infos])
+    print(f"SafeMPC.step by active pair constraints, value function: {args.vf}, pairs {args.pairs} plus "
+          f"{args.traffic} far cars, {len(infos)} steps, load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'active':>7s}{'steps':>7s}{'full step':>22s}{'safety part':>22s}{'OSQP solve':>22s}{'thread CPU':>22s}"
+          f"{'iterations':>12s}   (ms: median / p99)")
+    for k in sorted(set(active.tolist())):
+        mask = active == k
+        row = f"{k:7d}{mask.sum():7d}"
+        for f in ("total_time", "safety_time", "solve_time"):
+            x = np.array([getattr(i, f) for i, m in zip(infos, mask) if m]) * 1e3
             row += f"{np.median(x):12.3f} / {np.percentile(x, 99):6.3f}"
-        row += f"{np.median(cpu):12.3f} / {np.percentile(cpu, 99):6.3f}"
-        it = np.array([i.iterations for i in infos])
-        print(row + f"{np.median(it):7.0f} / {np.percentile(it, 99):3.0f}   (ms: median / p99; active range "
-                    f"{active.min()}-{active.max()})")
+        row += f"{np.median(cpu[mask]):12.3f} / {np.percentile(cpu[mask], 99):6.3f}"
+        it = np.array([i.iterations for i, m in zip(infos, mask) if m])
+        print(row + f"{np.median(it):7.0f} / {np.percentile(it, 99):3.0f}")
 
 
 def main() -> None:
