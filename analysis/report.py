@@ -209,6 +209,12 @@ def _table_html(df: pd.DataFrame) -> str:
     return df.to_html(index=False, float_format=lambda v: f"{v:.3g}", na_rep="-", border=0, classes="t")
 
 
+def _pairs(store, summary: pd.DataFrame) -> pd.DataFrame:
+    """``pairs.pairs_table`` of every run, per controller and sweep factor."""
+    by = ["controller", *group_columns(summary)]
+    return pairs_table(run_pairs({c: store.read_log(c) for c in summary["case_id"]}, summary, by), by)
+
+
 def write_report(out_dir: str | Path) -> Path:
     """Write ``report.html``, ``tables/{summary,by_controller,paired}.csv`` and ``figures/*.png`` into the
     batch folder ``out_dir``; returns the report path."""
@@ -232,8 +238,7 @@ def write_report(out_dir: str | Path) -> Path:
                                 [m for m in ("min_V", "min_distance", "mean_lateral_deviation",
                                              "intervention_fraction") if m in summary.columns], pair_on)
               if "tracking" in set(summary["controller"]) and summary["controller"].nunique() > 1 else pd.DataFrame())
-    by = ["controller", *group_columns(summary)]
-    pairs = pairs_table(run_pairs({c: store.read_log(c) for c in summary["case_id"]}, summary, by), by)
+    pairs = _pairs(store, summary)
     tables = out / "tables"
     for name, df in (("summary", summary), ("by_controller", by_controller), ("paired", paired), ("pairs", pairs)):
         atomic_write_bytes(tables / f"{name}.csv", df.to_csv(index=False).encode())

@@ -36,6 +36,19 @@ def value_function(name: str):
     return load_value_function(name)
 
 
+def cpu_timed(ctrl, cpu: list) -> None:
+    """Wrap ``ctrl.step`` to append the calling thread's CPU time of each step [ms] to ``cpu``."""
+    step = ctrl.step
+
+    def timed_step(*a):
+        c0 = time.thread_time_ns()
+        out = step(*a)
+        cpu.append((time.thread_time_ns() - c0) * 1e-6)
+        return out
+
+    ctrl.step = timed_step
+
+
 PAIR_OFFSETS = ((0.0, 3.7), (0.0, -3.7), (-9.0, 0.0), (10.0, 0.0))
 """(x, y) [m] of the pairs around the robot, in the order they are added."""
 
@@ -54,15 +67,7 @@ def pairs_benchmark(args) -> None:
         humans = [(dx, dy, 0.0, args.speed) for dx, dy in PAIR_OFFSETS[:n]] + far
         ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 10.0), settings=settings)
         simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=0.3)  # warm caches
-        step = ctrl.step
-
-        def timed_step(*a, step=step):
-            c0 = time.thread_time_ns()
-            out = step(*a)
-            cpu.append((time.thread_time_ns() - c0) * 1e-6)
-            return out
-
-        ctrl.step = timed_step
+        cpu_timed(ctrl, cpu)
         for _ in range(args.repeats):
             ctrl.reset()
             infos += simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], humans, duration=3.0).infos
@@ -104,15 +109,7 @@ def main() -> None:
     start = time.perf_counter()
     for _ in range(args.repeats):
         ctrl = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 10.0))
-        step = ctrl.step
-
-        def timed_step(*a, step=step):
-            c0 = time.thread_time_ns()
-            out = step(*a)
-            cpu.append((time.thread_time_ns() - c0) * 1e-6)
-            return out
-
-        ctrl.step = timed_step
+        cpu_timed(ctrl, cpu)
         res = simulate_closed_loop(ctrl, [0, 0, 0, args.speed, 0, 0], [[0.0, 3.7, 0.0, args.speed]], duration=7.0,
                                    human_policy=swerve, progress=True)
         infos += res.infos

@@ -109,23 +109,20 @@ SCHEMA: dict[str, Any] = {
     },
 }
 
-HUMAN_SCHEMA: dict[str, Any] = {
+START_SCHEMA: dict[str, Any] = {
     "id": Str(REQUIRED),
     "edge": Str(REQUIRED),
     "lane": Num(REQUIRED, 0, 16, integer=True),
     "position": Num(REQUIRED, 0.0, 1e5, "m"),
     "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
-    "behaviour": Str("sumo", BEHAVIOURS),
     "route": StrList(),
 }
+"""The keys of a human's and a scripted traffic car's start (``[[humans]]``, ``[[traffic]]``)."""
+
+HUMAN_SCHEMA: dict[str, Any] = {**START_SCHEMA, "behaviour": Str("sumo", BEHAVIOURS)}
 
 TRAFFIC_SCHEMA: dict[str, Any] = {
-    "id": Str(REQUIRED),
-    "edge": Str(REQUIRED),
-    "lane": Num(REQUIRED, 0, 16, integer=True),
-    "position": Num(REQUIRED, 0.0, 1e5, "m"),
-    "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
-    "route": StrList(),
+    **START_SCHEMA,
     "max_speed": Num(0.0, 0.0, 15.0, "m/s (0: the vehicle type's)"),
     "lane_change_time": Num(0.0, 0.0, 3600.0, "s"),
     "lane_change_to": Num(-1, -1, 16, integer=True),
