@@ -97,3 +97,26 @@ def test_squeeze_with_the_paper_grid():
 @pytest.mark.slow
 def test_cut_in_with_the_paper_grid():
     check_cut_in("auto", 0.4)
+
+
+def test_crawling_traffic_car_is_clamped_like_a_human(coarse):
+    """``test_cosim_off_grid``'s crawling car, as SUMO traffic: a scripted car at 0.5 m/s (below V's 1 m/s
+    face) 18 m ahead in the robot's lane is "clamped" with a finite V (never a silent +inf inside the
+    grid's position extent), counted in the summary, and its HJI rows brake the robot."""
+    path, _ = coarse
+    d = {"name": "crawl", "duration": 3.0, "sumo": {"network": "merge"},
+         "robot": {"edge": "in_right", "lane": 0, "position": 250.0, "speed": 8.0, "goal_lane": 1,
+                   "controller": "safe", "lane_change_start": 200.0},
+         "value_function": {"path": str(path), "eps": COARSE_EPS},
+         "traffic": [{"id": "slow", "edge": "in_right", "lane": 0, "position": 268.0, "speed": 0.5,
+                      "max_speed": 0.5}]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = run_scenario(scenario_from_dict(d, "crawl.toml"))
+    log, s = res.log, res.summary
+    clamped = log["pair_clamped"] > 0
+    assert clamped.any() and (log.loc[clamped, "pair_min_id"] == "slow").all()
+    assert np.isfinite(log.loc[clamped, "pair_min_V"]).all()
+    assert s["clamped_steps"] == int(clamped.sum()) and s["unverified_steps"] == 0
+    assert (log.loc[clamped, "pair_active"] == 1).any() and log["ux"].iloc[-1] < 4.0  # braked
+    assert not s["collided"]
