@@ -74,7 +74,8 @@ def pairs_benchmark(args) -> None:
     cpu = np.asarray(cpu)
     active = np.array([int(i.constrained.sum()) for i in infos])
     print(f"SafeMPC.step by active pair constraints, value function: {args.vf}, pairs {args.pairs} plus "
-          f"{args.traffic} far cars, {len(infos)} steps, load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
+          f"{args.traffic} far cars, {len(infos)} steps, load average "
+          f"{' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'active':>7s}{'steps':>7s}{'full step':>22s}{'safety part':>22s}{'OSQP solve':>22s}{'thread CPU':>22s}"
           f"{'iterations':>12s}   (ms: median / p99)")
     for k in sorted(set(active.tolist())):

@@ -109,8 +109,8 @@ class _Run:
         self.agent_ids = [a.cfg.id for a in self.agents]
         self.t_origin = conn.simulation.getTime()
         pc = setup.scenario.perception
-        self.traffic_kf = (TrafficFilters(pc.noise_std, pc.process_noise, np.random.default_rng([setup.scenario.seed, 1]))
-                           if pc.noise_std > 0 else None)
+        traffic_rng = np.random.default_rng([setup.scenario.seed, 1])  # not the humans' stream
+        self.traffic_kf = TrafficFilters(pc.noise_std, pc.process_noise, traffic_rng) if pc.noise_std > 0 else None
         self.agent_sizes = np.array([[a.length, a.width] for a in self.agents]).reshape(-1, 2)
         self.eps = getattr(getattr(self.controller, "settings", None), "eps", setup.scenario.value_function.eps)
         self.receive(world.read(self.robot, 0.0), 0.0)

@@ -200,7 +200,8 @@ class ValueFunction:
         _interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
         return self.query_from(flat, out, inside, lead)
 
-    def query_from(self, flat: np.ndarray, out: np.ndarray, inside: np.ndarray, lead: tuple | None = None) -> ValueQuery:
+    def query_from(self, flat: np.ndarray, out: np.ndarray, inside: np.ndarray,
+                   lead: tuple | None = None) -> ValueQuery:
         """The ``ValueQuery`` of states ``flat`` (k, ndim) from ``_interp_kernel``'s ``out`` (k, ndim + 1) and
         ``inside`` (k,): the out-of-grid classification and policy applied (``reachability.pairs`` fills
         them in its own compiled call)."""
