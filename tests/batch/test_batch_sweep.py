@@ -63,3 +63,12 @@ def test_missing_base_and_missing_file(tmp_path):
         load_sweep(path)
     with pytest.raises(FileNotFoundError):
         load_sweep(tmp_path / "absent.toml")
+
+
+def test_the_multi_agent_sweeps_expand():
+    """The shipped multi-agent sweep crosses the controllers with one and four HJI slots on weave_three."""
+    root = Path(__file__).resolve().parents[2] / "sumo_scenarios" / "sweeps"
+    multi = load_sweep(root / "multi_agent.toml")
+    assert len(multi.cases) == 3 * 2 * 5
+    assert {dict(c.overrides)["robot.mpc.max_humans"] for c in multi.cases} == {1, 4}
+    assert len(load_sweep(root / "weave_success.toml").cases) == 50
