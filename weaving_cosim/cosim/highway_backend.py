@@ -123,7 +123,7 @@ class _HighwayRun(_Run):
         if self.background is not None:
             self.background.step(self.setup.scenario.sumo.step_length, world_step=False)
             self.max_sumo = max(self.max_sumo, len(self.world.road.vehicles))
-        self.pending, self.traffic, self.traffic_ids = self.world.read(self.robot, self.dt_c)
+        self.receive(self.world.read(self.robot, self.dt_c), self.dt_c)
         (ex, ey), (dx, dy) = self.route_end
         if (self.robot[0] - ex) * dx + (self.robot[1] - ey) * dy > 0.0:
             self.ended = "end_of_road"
@@ -135,6 +135,8 @@ def highway_run(setup) -> _HighwayRun:
     """The run's highway-env road, robot and humans placed at their start poses (``setup.prepare``)."""
     sc = setup.scenario
     check_version(f"{sc.source}: backend = {BACKEND!r}")
+    if sc.traffic:
+        raise ValueError(f"{sc.source}: key 'traffic': scripted SUMO traffic needs backend = 'sumo'")
     road = build_road(setup.netmap, sc.seed)
     background = None
     if setup.options.route_file is not None:

@@ -159,6 +159,15 @@ class ValueFunction:
         out = np.empty((flat.shape[0], n + 1))
         inside = np.empty(flat.shape[0], dtype=np.bool_)
         interp_kernel(self.values.reshape(-1), *self._geometry, flat, self.out_of_grid != "inf", out, inside)
+        return self.query_from(flat, out, inside, lead)
+
+    def query_from(self, flat: np.ndarray, out: np.ndarray, inside: np.ndarray,
+                   lead: tuple | None = None) -> ValueQuery:
+        """The ``ValueQuery`` of states ``flat`` (k, ndim) from ``interpolation.interp_kernel``'s ``out``
+        (k, ndim + 1) and ``inside`` (k,): the ``interpolation`` mode, the out-of-grid classification and
+        policy applied (``reachability.pairs`` fills them in its own compiled call)."""
+        lead = flat.shape[:-1] if lead is None else lead
+        n = self.grid.ndim
         value, grad = out[:, 0], out[:, 1:]
         if self.interpolation == "conservative":
             value = self._conservative(flat, value)
