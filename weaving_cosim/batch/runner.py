@@ -299,11 +299,12 @@ def _run_cases(store: ResultStore, sweep: Sweep, todo, manifest: dict, workers: 
             futures[fut] = case
         completed = as_completed(list(futures)) if client is None else _dask_as_completed(futures)
         for fut in completed:
-            case = futures.pop(fut)
+            case = futures[fut]
             outcome = fut.result()
             if outcome["status"] == "done" and store.check_case(case.case_id) is not None:
                 outcome = {**outcome, "status": "failed", "error": store.check_case(case.case_id)}
             store.update(case.case_id, **outcome)
+            del futures[fut]  # only now: a Ctrl-C before this line leaves it to the ``finally`` below
             if outcome["status"] != "done":
                 failed[case.case_id] = outcome["error"]
                 bar.write(f"case {case.case_id} ({case.label()}) failed: {outcome['error']}")
