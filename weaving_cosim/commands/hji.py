@@ -15,7 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b = hsub.add_parser("build", help="solve the game and write the cache file (skipped if cached)")
     b.add_argument("--preset", default="paper",
                    help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-paper (8-D slew "
-                        "game, steering angle as a state; default paper)")
+                        "game, steering angle as a state; default paper), or a speed-band set: bands-cheap, bands-paper, "
+                        "bands-slew-cheap (reachability.bands; one cached file per band)")
     b.add_argument("--shape", default=None,
                    help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5, or 8 for the slew game "
                         "(the last over the steering range) (overrides --preset)")
@@ -28,6 +29,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--steer-terms", action="store_true", help="keep the cos/sin(delta) terms (sampled steering)")
     add_cache_dir_argument(b)
     b.add_argument("--force", action="store_true", help="rebuild even if a cached file exists")
+    b.add_argument("--workers", type=int, default=1,
+                   help="band sets: local worker processes building bands in parallel (default 1)")
+    b.add_argument("--scheduler", default=None,
+                   help="band sets: Dask scheduler address (e.g. tcp://host:8786) to build the bands on; needs the "
+                        "'dask' extra")
     b.set_defaults(func=run_build)
 
     i = hsub.add_parser("info", help="verify a cache file and print what it holds")
@@ -70,6 +76,10 @@ def run_build(args: argparse.Namespace) -> int:
     from ..reachability.build import PRESETS, build_value_function, cache_path, check_cached, game_for, resolve
     from ..reachability.solver import SolverSettings
 
+    from ..reachability.bands import BAND_SETS
+
+    if args.shape is None and args.preset in BAND_SETS:
+        return run_band_build(args)
     if args.shape is not None:
         try:
             target = tuple(int(s) for s in args.shape.split(","))
@@ -93,6 +103,25 @@ def run_build(args: argparse.Namespace) -> int:
     if not cached:
         build_value_function(target, game, settings, cache_dir, progress=True, force=True)
     print(path)
+    return 0
+
+
+def run_band_build(args: argparse.Namespace) -> int:
+    """``hji build --preset <band set>``: every band as its own task (``reachability.band_build``)."""
+    from ..reachability.band_build import build_band_set
+    from ..reachability.bands import BAND_SETS
+
+    if args.order is not None or args.dissipation or args.horizon is not None or args.tol is not None or args.steer_terms:
+        raise ValueError(f"--preset {args.preset}: a band set fixes its solver settings; drop --order, --dissipation, "
+                         "--horizon, --tol and --steer-terms")
+    band_set = BAND_SETS[args.preset]
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    print(f"HJI band set {band_set.name}: {len(band_set.bands)} bands "
+          f"({', '.join(b.label for b in band_set.bands)} m/s) on {where}")
+    records = build_band_set(args.preset, workers=args.workers, scheduler=args.scheduler, cache_dir=args.cache_dir,
+                             force=args.force)
+    for rec in records:
+        print(rec["path"])
     return 0
 
 

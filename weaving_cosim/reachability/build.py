@@ -148,10 +148,11 @@ def cache_key(grid: Grid, game: VehicleGame, settings: SolverSettings) -> str:
 
 
 def cache_path(preset_or_grid="paper", game: VehicleGame | None = None, settings: SolverSettings | None = None,
-               cache_dir=None) -> Path:
-    """The cache file of these inputs in ``cache_dir`` (None: the folder of ``weaving_cosim.cache_dir``)."""
-    name, grid, settings = resolve(preset_or_grid, settings)
-    return resolve_cache_dir(cache_dir) / f"{name}-{cache_key(grid, game_for(grid, game), settings)}.npz"
+               cache_dir=None, name: str | None = None) -> Path:
+    """The cache file of these inputs in ``cache_dir`` (None: the folder of ``weaving_cosim.cache_dir``), named
+    ``<name>-<key>.npz`` (``name`` None: the preset's, or 'custom')."""
+    resolved, grid, settings = resolve(preset_or_grid, settings)
+    return resolve_cache_dir(cache_dir) / f"{name or resolved}-{cache_key(grid, game_for(grid, game), settings)}.npz"
 
 
 def check_cached(path: Path, grid: Grid) -> Path:
@@ -167,15 +168,17 @@ def check_cached(path: Path, grid: Grid) -> Path:
 
 def build_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                          settings: SolverSettings | None = None, cache_dir=None, progress: bool = True,
-                         force: bool = False) -> Path:
+                         force: bool = False, name: str | None = None) -> Path:
     """Path of the cached value function for these inputs, solving and writing it first if needed.
 
     ``preset_or_grid``: a name of ``PRESETS``, a 7-D or 8-D ``Grid`` or 7 / 8 sizes over the paper's box
     (plus ``DELTA_RANGE``); ``game`` None: the grid's default game (``game_for``).  A cached file that
-    fails verification raises, saying to delete it or pass ``force=True`` (``check_cached``)."""
-    name, grid, settings = resolve(preset_or_grid, settings)
+    fails verification raises, saying to delete it or pass ``force=True`` (``check_cached``); ``name`` names
+    the file (``cache_path``)."""
+    resolved, grid, settings = resolve(preset_or_grid, settings)
+    name = name or resolved
     game = game_for(grid, game)
-    path = cache_path(name if name != "custom" else grid, game, settings, cache_dir)
+    path = cache_path(grid, game, settings, cache_dir, name)
     if path.exists() and not force:
         return check_cached(path, grid)
     code = code_hash(game.name)  # of the sources this build runs with

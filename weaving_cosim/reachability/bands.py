@@ -1,0 +1,185 @@
+"""Speed bands: the vehicle games on boxes whose Ux and v_H axes cover one band of speeds each.
+
+The paper's box covers 1-12 m/s; a highway pair at 28-30 m/s lies far outside it.  A band set is a
+list of overlapping speed intervals [lo, hi] (e.g. 1-12, 10-22, 20-32, 28-40 m/s) at one resolution
+(``BandResolution``: node counts of the axes and the x_rel node spacing, solver settings): band b's box is
+the paper's box with Ux, v_H in [lo_b, hi_b] and x_rel in [-X_b, X_b], where (``x_extent``)
+
+    X_b = L + max(d_brake, d_chase),
+    d_brake = max over the band's speeds of  max_{t <= T} [s_R(t) - s_H(t)]   (robot behind, both braking
+              at their limits: b_R = min(|Fx_min| / m, mu g), b_H = a_max; s(t) the distance braked in t),
+    d_chase = (hi_b - lo_b) min(T, t_chase)   (a faster human closing from behind at the band's largest
+              relative speed while the robot dodges; t_chase = ``CHASE_TIME``),
+
+with L the car length (the boxes touch at |x_rel| = L when aligned) and T the solver horizon.  The
+x_rel node count follows from the resolution's spacing (odd, so x_rel = 0 is a node).  Whether the
+unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.  ``BAND_SETS`` holds the
+presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
+seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
+from .build import AXIS_NAMES, DELTA_RANGE, RANGES
+from .grid import Grid
+from .solver import SolverSettings
+
+CHASE_TIME = 1.5
+"""t_chase [s] of ``x_extent``: on the paper's box the unsafe set reaches x_rel = -15 m behind the robot
+at 11 m/s closing speed (measured on the paper-grid V), about (15 - L) / 11 = 1 s of closing; 1.5 s adds
+a margin."""
+SPEED_EDGES = ((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0))
+"""The band set's speed intervals [m/s] (Ux and v_H alike); neighbours overlap by 2-4 m/s."""
+X_AXIS, UX_AXIS, VH_AXIS = 0, 3, 5
+
+
+@dataclass(frozen=True)
+class BandResolution:
+    """Node counts of the axes other than x_rel (y, psi, Ux, Uy, v_H, r and, for the 8-D slew game, delta:
+    0 = the 7-D game), the x_rel node spacing [m] and the solver settings of every band."""
+
+    x_spacing: float
+    shape: tuple[int, ...]
+    settings: SolverSettings
+    delta_nodes: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.x_spacing) and self.x_spacing > 0):
+            raise ValueError(f"BandResolution.x_spacing must be > 0 m, got {self.x_spacing!r}")
+        if len(self.shape) != 6 or any(int(n) != n or n < 2 for n in self.shape):
+            raise ValueError(f"BandResolution.shape needs 6 integer sizes >= 2 (y, psi, Ux, Uy, v_H, r), got {self.shape}")
+        if self.delta_nodes != 0 and self.delta_nodes < 2:
+            raise ValueError(f"BandResolution.delta_nodes must be 0 (7-D) or >= 2, got {self.delta_nodes!r}")
+
+
+@dataclass(frozen=True)
+class Band:
+    """One band: its speed interval [m/s], its grid and solver settings."""
+
+    speeds: tuple[float, float]
+    grid: Grid
+    settings: SolverSettings
+
+    @property
+    def label(self) -> str:
+        return f"{self.speeds[0]:g}-{self.speeds[1]:g}"
+
+
+@dataclass(frozen=True)
+class BandSet:
+    """A preset: overlapping bands at one resolution; ``edge`` [m/s] is the hysteresis depth of ``banded``."""
+
+    name: str
+    bands: tuple[Band, ...]
+    note: str
+    edge: float = 0.5
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        """Speeds [m/s] some band covers."""
+        return self.bands[0].speeds[0], self.bands[-1].speeds[1]
+
+
+def braking_closure(ux: float, vh: float, horizon: float, params: VehicleParams = X1,
+                    limits: HumanLimits = X1_HUMAN, samples: int = 2001) -> float:
+    """max_{t <= horizon} [s_R(t) - s_H(t)] [m]: the gap a robot behind at ``ux`` closes on a human ahead at
+    ``vh`` when both brake at their limits (b_R = min(|Fx_min| / m, mu g), b_H = a_max) from t = 0."""
+    b_r = min(-params.fx_min / params.mass, params.mu * params.g)
+    b_h = limits.a_max
+    t = np.linspace(0.0, horizon, samples)
+
+    def braked(v0: float, b: float) -> np.ndarray:
+        tt = np.minimum(t, v0 / b)
+        return v0 * tt - 0.5 * b * tt ** 2
+
+    return float(np.max(braked(ux, b_r) - braked(vh, b_h)))
+
+
+def x_extent(speeds: tuple[float, float], horizon: float, params: VehicleParams = X1,
+             limits: HumanLimits = X1_HUMAN) -> float:
+    """X_b [m] of the module doc for a band of ``speeds`` (Ux and v_H in [lo, hi])."""
+    lo, hi = speeds
+    d_brake = max(braking_closure(ux, vh, horizon, params, limits) for ux in (lo, hi) for vh in (lo, hi))
+    d_chase = (hi - lo) * min(horizon, CHASE_TIME)
+    return params.length + max(d_brake, d_chase)
+
+
+def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: VehicleParams = X1,
+              limits: HumanLimits = X1_HUMAN) -> Grid:
+    """The band's grid: the paper's box (``build.RANGES``) with Ux, v_H over ``speeds`` and x_rel over
+    +-``x_extent``, at ``resolution`` (x_rel nodes: the odd count whose spacing is at most x_spacing)."""
+    lo, hi = float(speeds[0]), float(speeds[1])
+    if not 0 < lo < hi:
+        raise ValueError(f"a speed band needs 0 < lo < hi m/s, got {speeds}")
+    half = x_extent((lo, hi), resolution.settings.horizon, params, limits)
+    nx = 2 * math.ceil(half / resolution.x_spacing) + 1
+    ranges = [(-half, half)] + list(RANGES[1:])
+    ranges[UX_AXIS] = ranges[VH_AXIS] = (lo, hi)
+    shape = (nx,) + tuple(int(n) for n in resolution.shape)
+    names = AXIS_NAMES
+    if resolution.delta_nodes:
+        ranges.append(DELTA_RANGE)
+        shape += (resolution.delta_nodes,)
+        names += ("delta",)
+    return Grid(tuple(r[0] for r in ranges), tuple(r[1] for r in ranges), shape, (False,) * len(shape), names)
+
+
+def band_set(name: str, resolution: BandResolution, edges=SPEED_EDGES, note: str = "", edge: float = 0.5) -> BandSet:
+    """A ``BandSet`` of the speed intervals ``edges`` (sorted, each overlapping the next by more than
+    2 ``edge``, so that the hysteresis has room) at ``resolution``."""
+    edges = tuple((float(a), float(b)) for a, b in edges)
+    for (a0, b0), (a1, b1) in zip(edges, edges[1:]):
+        if not (a0 < a1 and b0 < b1 and b0 - a1 > 2 * edge):
+            raise ValueError(f"band set {name!r}: bands {a0:g}-{b0:g} and {a1:g}-{b1:g} must be sorted and overlap "
+                             f"by more than 2 edge = {2 * edge:g} m/s")
+    bands = tuple(Band(e, band_grid(e, resolution), resolution.settings) for e in edges)
+    return BandSet(name, bands, note, edge)
+
+
+PAPER_RESOLUTION = BandResolution(30.0 / 12, (13, 9, 9, 9, 9, 9), SolverSettings(horizon=5.0, tol=1e-3))
+"""The paper's grid per band: x_rel spacing 2.5 m (13 nodes over 30 m), 13 x 9 x 9 x 9 x 9 x 9 elsewhere."""
+CHEAP_RESOLUTION = BandResolution(5.0, (9, 7, 5, 5, 5, 5), SolverSettings(horizon=2.0, tol=1e-3))
+"""The ``coarse`` preset's axes but x_rel spacing 5 m and horizon 2 s: tens of seconds per band."""
+
+BAND_SETS = {
+    "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
+                            note="1-12, 10-22, 20-32, 28-40 m/s at the paper's resolution (about 10 min per band on "
+                                 "2 cores)"),
+    "bands-cheap": band_set("bands-cheap", CHEAP_RESOLUTION,
+                            note="1-12, 10-22, 20-32, 28-40 m/s, coarse axes, x_rel spacing 5 m, horizon 2 s (tens "
+                                 "of seconds per band)"),
+    "bands-slew-cheap": band_set("bands-slew-cheap", BandResolution(5.0, (9, 7, 5, 5, 5, 5),
+                                                                    SolverSettings(horizon=2.0, tol=1e-3), 5),
+                                 note="the 8-D slew game on the bands-cheap boxes plus 5 steering nodes"),
+}
+"""Band-set presets by name (``hji build --preset <name>``)."""
+
+
+def x_face_check(values: np.ndarray, grid: Grid) -> dict:
+    """Whether the unsafe set {V <= 0} touches the x_rel faces of a band's V: per face (``low``: x_rel = -X,
+    the human behind; ``high``: ahead) the fraction of face nodes with V <= 0, min V on the face, and the
+    distance [m] from the face to the nearest unsafe node (inf if none); ``ok`` when no face node is unsafe."""
+    v = np.asarray(values)
+    if v.shape != grid.shape:
+        raise ValueError(f"values of shape {v.shape} do not match the grid {grid.shape}")
+    unsafe_x = np.flatnonzero((v <= 0).reshape(v.shape[0], -1).any(axis=1))
+    x = grid.axis(X_AXIS)
+    out = {}
+    for face, idx, dist in (("low", 0, x[unsafe_x] - x[0]), ("high", -1, x[-1] - x[unsafe_x])):
+        f = v[idx]
+        out[face] = {"unsafe_fraction": float(np.mean(f <= 0)), "v_min": float(f.min()),
+                     "unsafe_distance_m": float(dist.min()) if dist.size else math.inf}
+    out["ok"] = out["low"]["unsafe_fraction"] == 0 and out["high"]["unsafe_fraction"] == 0
+    return out
+
+
+def get_band_set(name: str) -> BandSet:
+    if name not in BAND_SETS:
+        raise ValueError(f"unknown band set {name!r}; choose one of {sorted(BAND_SETS)}")
+    return BAND_SETS[name]
