@@ -59,8 +59,11 @@ _DELETE = object()
 
 
 @pytest.mark.parametrize("key, value, expected", [
-    ("robot.speed", 40.0, "key 'robot.speed' must be a number in [1, 15] m/s, got 40.0"),
-    ("robot.speed", "fast", "key 'robot.speed' must be a number in [1, 15] m/s, got 'fast'"),
+    ("robot.speed", 45.0, "key 'robot.speed' must be a number in [1, 40] m/s (the value-function speed bands cover "
+                          "up to 40 m/s), got 45.0"),
+    ("humans.0.speed", 45.0, "key 'humans.0.speed' must be a number in [0, 40] m/s (the value-function speed bands"),
+    ("robot.reference_speed", 41.0, "key 'robot.reference_speed' must be a number in [0, 40] m/s"),
+    ("robot.speed", "fast", "key 'robot.speed' must be a number in [1, 40] m/s"),
     ("robot.lane", 1.5, "key 'robot.lane' must be an integer in [0, 16], got 1.5"),
     ("robot.lane", True, "key 'robot.lane' must be an integer"),
     ("robot.controller", "pid", "key 'robot.controller' must be one of 'tracking', 'safe', 'switching'"),
@@ -82,6 +85,18 @@ def test_errors_name_file_key_and_expectation(key, value, expected):
     with pytest.raises(ValueError) as info:
         scenario_from_dict(d, "exp/bad.toml")
     assert str(info.value).startswith("exp/bad.toml: ") and expected in str(info.value)
+
+
+def test_highway_speed_is_inside_the_top_band():
+    from weaving_cosim.reachability.bands import BAND_SETS
+
+    d = copy.deepcopy(BASE)
+    d["robot"]["speed"] = 30.0
+    d["humans"][0]["speed"] = 30.0
+    s = scenario_from_dict(d, "exp/highway.toml")
+    for band_set in BAND_SETS.values():
+        top = band_set.bands[-1]
+        assert top.speeds[0] <= s.robot.speed <= top.speeds[1] and top.speeds[0] <= s.humans[0].speed <= top.speeds[1]
 
 
 def test_load_errors(tmp_path):

@@ -29,7 +29,7 @@ Example::
     kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
     n_samples = 16
     [value_function]
-    path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'analytic' | a cache file
+    path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'auto:<band set>' | 'analytic' | a cache file
     eps = 0.05                     # m
     out_of_grid = "conservative"   # conservative | inf | clamp (reachability.off_grid)
     [robot.mpc]                    # any MPCSettings field but period (= control_dt) and eps
@@ -53,6 +53,7 @@ from typing import Any
 
 from .cosim.components import CONTROLLERS
 from .cosim.humans import BEHAVIOURS
+from .reachability.bands import TOP_SPEED
 from .reachability.off_grid import POLICIES as OUT_OF_GRID
 from .runlog.schema import human_id_problem
 from .spec import (REQUIRED, Bool, Num, Str, StrList, dataclass_specs, parse_table, settings_from_table,
@@ -62,6 +63,8 @@ PLANNERS = ("fixed", "interaction")
 BACKENDS = ("sumo", "highway-env")
 """World simulators: SUMO (``cosim.loop``), or highway-env on the same network (``cosim.highway_backend``)."""
 DEMANDS = ("none", "low", "medium", "high")
+SPEED_UNIT = f"m/s (the value-function speed bands cover up to {TOP_SPEED:g} m/s)"
+"""Unit text of the speed keys: a speed above the top band is an error naming the key and this range."""
 
 SCHEMA: dict[str, Any] = {
     "name": Str(""),
@@ -81,11 +84,11 @@ SCHEMA: dict[str, Any] = {
         "edge": Str(REQUIRED),
         "lane": Num(REQUIRED, 0, 16, integer=True),
         "position": Num(REQUIRED, 0.0, 1e5, "m"),
-        "speed": Num(REQUIRED, 1.0, 15.0, "m/s"),
+        "speed": Num(REQUIRED, 1.0, TOP_SPEED, SPEED_UNIT),
         "goal_lane": Num(REQUIRED, 0, 16, integer=True),
         "controller": Str("safe", CONTROLLERS),
         "control_dt": Num(0.01, 0.001, 0.1, "s"),
-        "reference_speed": Num(0.0, 0.0, 15.0, "m/s (0: the start speed)"),
+        "reference_speed": Num(0.0, 0.0, TOP_SPEED, SPEED_UNIT + "; 0: the start speed"),
         "lane_change_start": Num(20.0, 0.0, 1e4, "m after the weave start"),
         "lane_change_length": Num(60.0, 5.0, 1e4, "m"),
     },
@@ -105,7 +108,7 @@ HUMAN_SCHEMA: dict[str, Any] = {
     "edge": Str(REQUIRED),
     "lane": Num(REQUIRED, 0, 16, integer=True),
     "position": Num(REQUIRED, 0.0, 1e5, "m"),
-    "speed": Num(REQUIRED, 0.0, 15.0, "m/s"),
+    "speed": Num(REQUIRED, 0.0, TOP_SPEED, SPEED_UNIT),
     "behaviour": Str("sumo", BEHAVIOURS),
     "route": StrList(),
 }

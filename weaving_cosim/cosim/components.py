@@ -86,8 +86,10 @@ def make_value_function(scenario, cache_dir=None):
     ``path``: a cache file (absolute, or relative to the working directory or the scenario file), 'auto'
     (the HJI value function on the paper's grid, ``reachability.load_value_function``: built on first use
     into the cache folder of ``weaving_cosim.cache_dir``, which can take long), 'auto:<preset>' (another
-    grid preset, e.g. 'auto:coarse'), or 'analytic' (``reachability.analytic.AnalyticValueFunction``: a
-    look-ahead clearance stand-in, not a reachability result).
+    grid preset, e.g. 'auto:coarse'), 'auto:<band set>' (a speed-band set, ``reachability.bands``: a
+    ``BandedValueFunction``, its bands built on first use), or 'analytic'
+    (``reachability.analytic.AnalyticValueFunction``: a look-ahead clearance stand-in, not a reachability
+    result).
     """
     src, path = scenario.source, scenario.value_function.path
     needs = _needs_value_function(scenario)
@@ -103,15 +105,20 @@ def make_value_function(scenario, cache_dir=None):
     if path == "auto" or path.startswith("auto:"):
         from ..cache_dir import cache_dir as resolve_cache_dir
         from ..reachability import PRESETS, load_value_function
+        from ..reachability.bands import BAND_SETS
 
         preset = path.partition(":")[2] or "paper"
-        usable = sorted(p for p in PRESETS if PRESETS[p].grid.ndim == STATE_DIM)
+        dims = {**{p: g.grid.ndim for p, g in PRESETS.items()}, **{b: s.bands[0].grid.ndim for b, s in BAND_SETS.items()}}
+        usable = sorted(p for p, n in dims.items() if n == STATE_DIM)
         if preset not in usable:
             raise ValueError(f"{src}: key 'value_function.path' = {path!r}: "
-                             + (f"preset {preset!r} is {PRESETS[preset].grid.ndim}-D; the controllers use a "
-                                f"{STATE_DIM}-D value function" if preset in PRESETS else
-                                f"unknown HJI grid preset {preset!r}")
+                             + (f"preset {preset!r} is {dims[preset]}-D; the controllers use a {STATE_DIM}-D value "
+                                "function" if preset in dims else f"unknown HJI grid preset {preset!r}")
                              + f" (choose 'auto' or one of {', '.join('auto:' + p for p in usable)})")
+        if preset in BAND_SETS:
+            from ..reachability.band_build import load_band_set
+
+            return load_band_set(preset, resolve_cache_dir(cache_dir), scenario.value_function.out_of_grid)
         return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir),
                                    out_of_grid=scenario.value_function.out_of_grid)
     from ..reachability.value_function import ValueFunction
@@ -130,7 +137,10 @@ def mpc_settings(scenario):
 
 
 def make_controller(scenario, value_function):
-    """The controller named by ``robot.controller`` (registry ``CONTROLLERS``) with ``mpc_settings``."""
+    """The controller named by ``robot.controller`` (registry ``CONTROLLERS``) with ``mpc_settings``; a
+    banded value function reaches it as its ``tracked()`` view (per-pair band hysteresis, rows = humans)."""
+    if hasattr(value_function, "tracked"):
+        value_function = value_function.tracked()
     return CONTROLLERS[scenario.robot.controller].build(value_function, mpc_settings(scenario))
 
 

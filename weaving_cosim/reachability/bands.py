@@ -159,6 +159,8 @@ BAND_SETS = {
                                  note="the 8-D slew game on the bands-cheap boxes plus 5 steering nodes"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
+TOP_SPEED = max(bs.speed_range[1] for bs in BAND_SETS.values())
+"""The highest speed [m/s] a band set covers (the scenario schema's speed cap)."""
 
 
 def x_face_check(values: np.ndarray, grid: Grid) -> dict:

@@ -1,0 +1,161 @@
+"""Speed bands: box extents against braking physics, the banded value function's routing, the hysteresis,
+the x-face check and a real (tiny) band-set build."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from weaving_cosim.reachability import off_grid
+from weaving_cosim.reachability.banded import BandedValueFunction, BandSwitch, select_bands
+from weaving_cosim.reachability.bands import (BAND_SETS, BandResolution, CHASE_TIME, band_set, braking_closure,
+                                              x_extent, x_face_check)
+from weaving_cosim.reachability.solver import SolverSettings
+from weaving_cosim.reachability.value_function import ValueFunction
+from weaving_cosim.vehicles.params import X1, X1_HUMAN
+
+B_R = min(-X1.fx_min / X1.mass, X1.mu * X1.g)
+B_H = X1_HUMAN.a_max
+
+
+def test_braking_closure_closed_forms():
+    # both stop within the horizon: the difference of the stopping distances
+    assert braking_closure(40.0, 28.0, 10.0) == pytest.approx(40 ** 2 / (2 * B_R) - 28 ** 2 / (2 * B_H), abs=1e-3)
+    # both still braking at T = 2 s: (Ux - v_H) T - (b_R - b_H) T^2 / 2
+    assert braking_closure(40.0, 28.0, 2.0) == pytest.approx(12 * 2 - 0.5 * (B_R - B_H) * 4, abs=1e-6)
+    # equal speeds: the robot brakes harder than the human, so it never closes
+    assert braking_closure(30.0, 30.0, 5.0) == pytest.approx(0.0, abs=1e-9)
+    assert B_R > B_H
+
+
+@pytest.mark.parametrize("name", sorted(BAND_SETS))
+def test_x_extent_covers_braking_distance_and_chase(name):
+    for band in BAND_SETS[name].bands:
+        lo, hi = band.speeds
+        horizon = band.settings.horizon
+        t = min(horizon, hi / B_R)  # the robot at hi stops at hi / b_R; the human at lo earlier
+        th = min(horizon, lo / B_H)
+        closed = hi * t - 0.5 * B_R * t ** 2 - (lo * th - 0.5 * B_H * th ** 2)
+        assert band.grid.hi[0] >= X1.length + closed - 1e-9
+        assert band.grid.hi[0] >= X1.length + (hi - lo) * min(horizon, CHASE_TIME) - 1e-9
+        assert band.grid.lo[0] == -band.grid.hi[0]
+        assert (band.grid.lo[3], band.grid.hi[3]) == (band.grid.lo[5], band.grid.hi[5]) == band.speeds
+        assert band.grid.spacing[0] <= BAND_SETS[name].bands[0].grid.spacing[0] * 1.5
+    top = BAND_SETS[name].bands[-1]
+    assert top.speeds[0] <= 30.0 <= top.speeds[1]
+
+
+def test_top_band_box_is_wider_than_the_paper_box():
+    paper = BAND_SETS["bands-paper"]
+    assert paper.bands[-1].grid.hi[0] > 40.0 > 15.0  # 40 m/s behind 28 m/s: 45 m to stop
+    assert paper.bands[-1].grid.hi[0] == pytest.approx(x_extent((28.0, 40.0), 5.0))
+
+
+def test_band_set_rejects_bands_without_room_for_the_hysteresis():
+    res = BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2))
+    with pytest.raises(ValueError, match="overlap"):
+        band_set("bad", res, ((1.0, 12.0), (11.5, 22.0)))
+
+
+def _synthetic(edges=((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0))):
+    """Bands on tiny grids with V = offset_b + x_rel + 0.1 Ux (each band a different offset)."""
+    bs = band_set("synthetic", BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2)), edges)
+    vfs = []
+    for b, band in enumerate(bs.bands):
+        s = band.grid.states()
+        vfs.append(ValueFunction(band.grid, 10.0 * b + s[..., 0] + 0.1 * s[..., 3]))
+    return BandedValueFunction(tuple(vfs), bs.edge, "synthetic")
+
+
+def _pair(ux, vh, x=1.0):
+    return np.array([x, 0.5, 0.1, ux, 0.0, vh, 0.0])
+
+
+def test_banded_value_equals_the_single_band_value_inside_one_band():
+    vf = _synthetic()
+    for b, speed in ((0, 5.0), (1, 16.0), (2, 25.0), (3, 36.0)):
+        x = np.stack([_pair(speed, speed + 0.7, x) for x in (-3.0, 0.0, 2.5)])
+        q, ref = vf.evaluate(x), vf.bands[b].evaluate(x)
+        np.testing.assert_array_equal(q.value, ref.value)
+        np.testing.assert_array_equal(q.gradient, ref.gradient)
+        assert (q.status == off_grid.IN_GRID).all()
+        assert q.value[0] == pytest.approx(10 * b - 3.0 + 0.1 * speed)
+    assert vf.speed_range == (1.0, 40.0)
+    assert tuple(vf.bounds[3]) == (1.0, 40.0)
+
+
+def test_memoryless_choice_is_the_deepest_band():
+    speeds = _synthetic().speeds
+    assert select_bands([11.4, 10.6, 30.5, 29.5], [11.4, 10.6, 30.5, 29.5], speeds).tolist() == [1, 0, 3, 2]
+
+
+def test_pair_that_no_band_holds_is_flagged_not_in_grid():
+    vf = _synthetic()
+    q = vf.evaluate(np.stack([_pair(5.0, 30.0), _pair(30.0, 50.0)]))
+    assert (q.status != off_grid.IN_GRID).all()
+    assert not off_grid.usable(q.status).any()  # 13+ m/s beyond a band: beyond the one-spacing trust margin
+
+
+def test_hysteresis_does_not_chatter_at_a_band_edge():
+    vf = _synthetic()
+    rng = np.random.default_rng(3)
+    for centre in (11.5, 12.0, 10.5, 10.0, 11.0):  # switch points, the band faces and the tie of the depths
+        ux = centre + 0.3 * np.sin(np.arange(400) * 0.7) + 0.05 * rng.standard_normal(400)
+        tracked = vf.tracked()
+        bands = [int(vf.evaluate(_pair(u, 11.0)[None], None).value[0] // 10) for u in ux]
+        held = []
+        for u in ux:
+            tracked.evaluate(_pair(u, 11.0)[None])
+            held.append(tracked.switch.current[0])
+        assert tracked.switch.switches <= 1, centre
+        assert np.count_nonzero(np.diff(held)) <= 1
+        if centre == 11.0:  # without memory the tie point chatters
+            assert np.count_nonzero(np.diff(bands)) > 10
+
+
+def test_hysteresis_switches_once_each_way_and_per_pair():
+    switch = BandSwitch(np.array([[1.0, 12.0], [10.0, 22.0]]), 0.5)
+    up = np.linspace(9.0, 13.0, 81)
+    got = [int(switch.select([u, 5.0], [11.0, 5.0], ["a", "b"])[0]) for u in np.r_[up, up[::-1]]]
+    assert got[0] == 0 and max(got) == 1 and got[-1] == 0
+    first_up = np.r_[up, up[::-1]][got.index(1)]
+    back = np.r_[up, up[::-1]][len(got) - 1 - got[::-1].index(1)]
+    assert first_up == pytest.approx(11.5, abs=0.06) and back == pytest.approx(10.5, abs=0.06)
+    assert switch.current["b"] == 0 and switch.switches == 2
+    switch.forget(["a"])
+    assert "a" not in switch.current
+
+
+def test_tracked_view_checks_keys():
+    tracked = _synthetic().tracked()
+    with pytest.raises(ValueError, match="one pair per state row"):
+        tracked.evaluate(np.stack([_pair(5, 5), _pair(6, 6)]), keys=["only-one"])
+
+
+def test_x_face_check_measures_the_unsafe_set_at_the_faces():
+    bs = band_set("synthetic", BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2)))
+    grid = bs.bands[0].grid
+    x = grid.states()[..., 0]
+    inside = x_face_check(np.abs(x) - 5.0, grid)  # unsafe for |x| <= 5
+    nodes = grid.axis(0)
+    unsafe = nodes[np.abs(nodes) <= 5.0]
+    assert inside["ok"] and inside["low"]["unsafe_distance_m"] == pytest.approx(unsafe.min() - nodes[0])
+    assert inside["high"]["unsafe_distance_m"] == pytest.approx(nodes[-1] - unsafe.max())
+    touching = x_face_check(x + grid.hi[0] - 0.1, grid)  # unsafe at the low face only
+    assert not touching["ok"] and touching["low"]["unsafe_fraction"] == 1.0 and touching["high"]["unsafe_fraction"] == 0.0
+
+
+@pytest.mark.slow
+def test_tiny_band_set_builds_caches_and_loads(tmp_path):
+    from weaving_cosim.reachability.band_build import build_band_set, load_band_set
+
+    tiny = band_set("bands-tiny", BandResolution(10.0, (5, 5, 3, 3, 3, 3), SolverSettings(horizon=0.2, tol=None)))
+    records = build_band_set(tiny, cache_dir=tmp_path, progress=False)
+    assert [r["band"] for r in records] == ["1-12", "10-22", "20-32", "28-40"]
+    assert len({r["path"] for r in records}) == 4 and not any(r["cached"] for r in records)
+    again = build_band_set(tiny, cache_dir=tmp_path, progress=False)
+    assert all(r["cached"] for r in again)
+    vf = load_band_set(tiny, cache_dir=tmp_path, build=False)
+    x = _pair(30.0, 29.0)
+    assert vf.evaluate(x).value == pytest.approx(vf.bands[3].evaluate(x).value)
+    assert vf.params == X1
