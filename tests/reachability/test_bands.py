@@ -159,3 +159,16 @@ def test_tiny_band_set_builds_caches_and_loads(tmp_path):
     x = _pair(30.0, 29.0)
     assert vf.evaluate(x).value == pytest.approx(vf.bands[3].evaluate(x).value)
     assert vf.params == X1
+
+
+def test_safe_mpc_runs_on_the_tracked_banded_value_function_at_highway_speed():
+    from weaving_cosim.control import NominalTrajectory, SafeMPC
+
+    vf = _synthetic()
+    tracked = vf.tracked()
+    ctrl = SafeMPC(tracked, NominalTrajectory.arc(30.0, 0.0, 5.0))
+    human = [2.0, 0.5, 0.1, 29.0]  # Ux 30, v_H 29: deeper in band 20-32 (depth 2) than in 28-40 (depth 1)
+    _, info = ctrl.step([0, 0, 0, 30.0, 0, 0], [human], 0.0)
+    x = np.array([[2.0, 0.5, 0.1, 30.0, 0.0, 29.0, 0.0]])
+    assert info.values[0] == pytest.approx(vf.bands[2].evaluate(x).value[0])
+    assert info.grid_status[0] == off_grid.IN_GRID and tracked.switch.current == {0: 2}
