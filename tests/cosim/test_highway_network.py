@@ -1,0 +1,28 @@
+"""The real-scale highway network: 2+1 lanes, a 500 m weaving section at 30 m/s, demand at 1200-1800
+veh/h per main lane (issue 18, item 3)."""
+
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from weaving_cosim.cosim.network import SCENARIO_ROOT, build_network
+from weaving_cosim.cosim.road import load_network_map
+
+
+def test_highway_weave_is_real_scale():
+    net = build_network("highway")
+    m = load_network_map(net)
+    assert m.road.n_lanes == 3
+    lanes = {lane.get("id"): lane for lane in ET.parse(net).getroot().iter("lane")}
+    weave = [lanes[f"weave_{i}"] for i in range(3)]
+    assert all(400.0 <= float(lane.get("length")) <= 600.0 for lane in weave)
+    assert all(27.8 <= float(lanes[k].get("speed")) <= 33.3 for k in ("main_in_0", "main_in_1", "weave_1", "main_out_1"))
+    assert m.lane_length("main_in", 1) > 800.0  # room to reach the weave at 30 m/s after a start-up
+
+
+@pytest.mark.parametrize("level, per_lane", [("low", 1200), ("medium", 1500), ("high", 1800)])
+def test_highway_demand_per_main_lane(level, per_lane):
+    root = ET.parse(SCENARIO_ROOT / "demand" / f"highway_{level}.rou.xml").getroot()
+    rates = {f.get("id"): float(f.get("period")[4:-1]) * 3600 for f in root.iter("flow")}
+    main = sum(q for k, q in rates.items() if k.startswith("main_in"))
+    assert main / 2 == pytest.approx(per_lane, rel=1e-3)
