@@ -3,6 +3,8 @@ the x-face check and a real (tiny) band-set build."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -43,6 +45,21 @@ def test_x_extent_covers_braking_distance_and_chase(name):
         assert band.grid.spacing[0] <= BAND_SETS[name].bands[0].grid.spacing[0] * 1.5
     top = BAND_SETS[name].bands[-1]
     assert top.speeds[0] <= 30.0 <= top.speeds[1]
+
+
+@pytest.mark.parametrize("name", sorted(BAND_SETS))
+def test_heading_and_yaw_axes_cover_the_friction_limited_states(name):
+    for band in BAND_SETS[name].bands:
+        lo = band.speeds[0]
+        psi_half, r_half = band.grid.hi[2], band.grid.hi[6]
+        assert band.grid.lo[2] == -psi_half and band.grid.lo[6] == -r_half
+        assert r_half * lo >= min(1.0 * lo, X1.mu * X1.g)  # steady yaw rate mu g / Ux at the band's lowest speed
+        assert lo * math.sin(psi_half) >= min(lo, 12.0) - 1e-9  # lateral speed the paper box holds at 12 m/s
+        assert psi_half <= math.pi / 2 and r_half <= 1.0
+    first = BAND_SETS[name].bands[0].grid
+    assert (first.hi[2], first.hi[6]) == (pytest.approx(math.pi / 2), 1.0)  # the paper's box at 1-12 m/s
+    top = BAND_SETS[name].bands[-1].grid
+    assert top.hi[2] < 0.5 and top.hi[6] < 0.45  # 28-40 m/s: +-0.44 rad, +-0.40 rad/s
 
 
 def test_top_band_box_is_wider_than_the_paper_box():

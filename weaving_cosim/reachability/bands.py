@@ -12,7 +12,21 @@ the paper's box with Ux, v_H in [lo_b, hi_b] and x_rel in [-X_b, X_b], where (``
               relative speed while the robot dodges; t_chase = ``CHASE_TIME``),
 
 with L the car length (the boxes touch at |x_rel| = L when aligned) and T the solver horizon.  The
-x_rel node count follows from the resolution's spacing (odd, so x_rel = 0 is a node).  Whether the
+x_rel node count follows from the resolution's spacing (odd, so x_rel = 0 is a node).  The heading and
+yaw-rate axes shrink with speed (``angle_extents``), so that their nodes stay where the states are:
+
+    psi_half = asin(min(1, V_LAT / lo_b))        (the relative lateral speed v_H sin psi_rel the paper box
+                                                   holds at its top speed, V_LAT = 12 m/s: +-pi/2 up to
+                                                   12 m/s, +-0.64 rad at 20 m/s, +-0.44 rad at 28 m/s),
+    r_half = min(1, 1.25 mu g / lo_b)            (the friction-limited yaw rate at the band's lowest speed,
+                                                   with a 25 % margin for transients; the paper's 1 rad/s
+                                                   below 11 m/s).
+
+With the paper's +-pi/2 and +-1 rad/s at 28 m/s the 7 heading and 5 yaw-rate nodes of the cheap
+resolution lie 0.52 rad / 0.5 rad/s apart (14 m/s of lateral speed; a spinning car), and the interpolated
+gradient there had the wrong sign in r (dV/dr > 0 with the human on the left: the safety row steered the
+robot towards it, measured on ``highway_careless``).  States beyond these axes are the off-grid rule's
+(clamped within one node spacing, else unverified).  Whether the
 unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.  ``BAND_SETS`` holds the
 presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
 seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``).
@@ -36,7 +50,11 @@ at 11 m/s closing speed (measured on the paper-grid V), about (15 - L) / 11 = 1 
 a margin."""
 SPEED_EDGES = ((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0))
 """The band set's speed intervals [m/s] (Ux and v_H alike); neighbours overlap by 2-4 m/s."""
-X_AXIS, UX_AXIS, VH_AXIS = 0, 3, 5
+V_LAT = 12.0
+"""[m/s] of ``angle_extents``: the paper box's top speed (at which its +-pi/2 heading axis ends)."""
+YAW_MARGIN = 1.25
+"""Margin over the friction-limited yaw rate mu g / Ux of ``angle_extents``."""
+X_AXIS, PSI_AXIS, UX_AXIS, VH_AXIS, R_AXIS = 0, 2, 3, 5, 6
 
 
 @dataclass(frozen=True)
@@ -110,10 +128,19 @@ def x_extent(speeds: tuple[float, float], horizon: float, params: VehicleParams 
     return params.length + max(d_brake, d_chase)
 
 
+def angle_extents(speeds: tuple[float, float], params: VehicleParams = X1) -> tuple[float, float]:
+    """(psi_half [rad], r_half [rad/s]) of the module doc for a band of ``speeds``, capped at the paper box's
+    (``build.RANGES``)."""
+    lo = speeds[0]
+    psi_cap, r_cap = RANGES[PSI_AXIS][1], RANGES[R_AXIS][1]
+    return (min(psi_cap, math.asin(min(1.0, V_LAT / lo))),
+            min(r_cap, YAW_MARGIN * params.mu * params.g / lo))
+
+
 def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: VehicleParams = X1,
               limits: HumanLimits = X1_HUMAN) -> Grid:
-    """The band's grid: the paper's box (``build.RANGES``) with Ux, v_H over ``speeds`` and x_rel over
-    +-``x_extent``, at ``resolution`` (x_rel nodes: the odd count whose spacing is at most x_spacing)."""
+    """The band's grid: the paper's box (``build.RANGES``) with Ux, v_H over ``speeds``, x_rel over
+    +-``x_extent`` and psi_rel, r over +-``angle_extents``, at ``resolution`` (x_rel nodes: the odd count whose spacing is at most x_spacing)."""
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo < hi:
         raise ValueError(f"a speed band needs 0 < lo < hi m/s, got {speeds}")
@@ -121,6 +148,8 @@ def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: V
     nx = 2 * math.ceil(half / resolution.x_spacing) + 1
     ranges = [(-half, half)] + list(RANGES[1:])
     ranges[UX_AXIS] = ranges[VH_AXIS] = (lo, hi)
+    psi_half, r_half = angle_extents((lo, hi), params)
+    ranges[PSI_AXIS], ranges[R_AXIS] = (-psi_half, psi_half), (-r_half, r_half)
     shape = (nx,) + tuple(int(n) for n in resolution.shape)
     names = AXIS_NAMES
     if resolution.delta_nodes:
