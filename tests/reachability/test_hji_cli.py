@@ -37,3 +37,24 @@ def test_user_errors_exit_1(tmp_path, capsys):
     assert main(["hji", "info", str(bad)]) == 1
     assert "bad.npz" in capsys.readouterr().err
     assert main(["hji", "info", str(tmp_path / "none.npz")]) == 1
+
+
+def test_band_set_build_one_task_and_file_per_band(tmp_path, capsys, monkeypatch):
+    from weaving_cosim.reachability import bands
+    from weaving_cosim.reachability.solver import SolverSettings
+
+    tiny = bands.band_set("bands-tiny", bands.BandResolution(
+        10.0, (5, 5, 3, 3, 3, 3), SolverSettings(horizon=0.05, tol=None, space_order=1, time_order=1)))
+    monkeypatch.setitem(bands.BAND_SETS, "bands-tiny", tiny)
+    args = ["hji", "build", "--preset", "bands-tiny", "--cache-dir", str(tmp_path)]
+    assert main(args) == 0
+    files = sorted(tmp_path.glob("bands-tiny-*.npz"))
+    assert [f.name.rsplit("-", 1)[0] for f in files] == [f"bands-tiny-{b.label}" for b in
+                                                          sorted(tiny.bands, key=lambda b: f"bands-tiny-{b.label}")]
+    err = capsys.readouterr().err
+    assert all(f"band {b.label} m/s" in err for b in tiny.bands) and err.count("built in") == 4
+    assert main(args) == 0 and capsys.readouterr().err.count("cached in") == 4
+    assert main(args + ["--horizon", "3"]) == 1
+    assert "fixes its solver settings" in capsys.readouterr().err
+    assert main(["hji", "build", "--preset", "bands-huge", "--cache-dir", str(tmp_path)]) == 1
+    assert "bands-cheap" in capsys.readouterr().err

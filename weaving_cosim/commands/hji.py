@@ -88,7 +88,7 @@ def run_build(args: argparse.Namespace) -> int:
         base = SolverSettings()
     else:
         if args.preset not in PRESETS:
-            raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {args.preset!r}")
+            raise ValueError(f"--preset must be one of {sorted(PRESETS) + sorted(BAND_SETS)}, got {args.preset!r}")
         target, base = args.preset, PRESETS[args.preset].settings
     settings = _settings(args, base)
     cache_dir = resolve_cache_dir(args.cache_dir)
