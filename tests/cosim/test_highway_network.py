@@ -26,3 +26,27 @@ def test_highway_demand_per_main_lane(level, per_lane):
     rates = {f.get("id"): float(f.get("period")[4:-1]) * 3600 for f in root.iter("flow")}
     main = sum(q for k, q in rates.items() if k.startswith("main_in"))
     assert main / 2 == pytest.approx(per_lane, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_safe_mpc_keeps_v_at_eps_at_highway_speed():
+    """highway_careless at 28 m/s on the speed bands (bands-cheap, built on first use, ~4-10 min on 2
+    cores): MPC+HJI holds V >= eps (0.4 m) as the careless human drifts in 4 m ahead; tracking-only MPC
+    lets V fall well below it (measured: 0.400 against 0.004)."""
+    import warnings
+
+    from weaving_cosim.cosim import run_scenario
+    from weaving_cosim.scenario import load_scenario, scenario_from_dict
+
+    sc = load_scenario(SCENARIO_ROOT / "scenarios" / "highway_careless.toml")
+    out = {}
+    for controller in ("safe", "tracking"):
+        d = sc.to_dict()
+        d["robot"]["controller"] = controller
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out[controller] = run_scenario(scenario_from_dict(d, sc.source)).summary
+    eps = sc.value_function.eps
+    assert not out["safe"]["collided"] and not out["safe"]["off_road"]
+    assert out["safe"]["min_V"] >= eps - 0.05 and out["safe"]["clamped_steps"] == out["safe"]["unverified_steps"] == 0
+    assert out["tracking"]["min_V"] < eps / 2
