@@ -173,7 +173,7 @@ def test_tiny_band_set_builds_caches_and_loads(tmp_path):
     again = build_band_set(tiny, cache_dir=tmp_path, progress=False)
     assert all(r["cached"] for r in again)
     vf = load_band_set(tiny, cache_dir=tmp_path, build=False)
-    x = _pair(30.0, 29.0)
+    x = _pair(35.0, 34.0, 0.0)  # only the top band holds both speeds
     assert vf.evaluate(x).value == pytest.approx(vf.bands[3].evaluate(x).value)
     assert vf.params == X1
 
