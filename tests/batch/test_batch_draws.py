@@ -93,8 +93,8 @@ def test_bad_distributions_name_the_sweep_key(tmp_path, spec, message):
 
 
 def test_a_drawn_value_the_schema_refuses_names_the_case(tmp_path):
-    path = write_sweep(tmp_path, '[random]\n"humans.0.speed" = { dist = "uniform", low = 10.0, high = 99.0 }\n')
-    with pytest.raises(ValueError, match="humans.0.speed"):
+    path = write_sweep(tmp_path, '[random]\n"humans.0.speed" = { dist = "uniform", low = 41.0, high = 99.0 }\n')
+    with pytest.raises(ValueError, match="humans.0.speed"):  # above the top speed band (40 m/s)
         load_sweep(path)
 
 

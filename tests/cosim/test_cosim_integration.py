@@ -121,7 +121,7 @@ def test_forced_collision_detected_by_us_and_sumo():
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda d: d["sumo"].update(network="ring"), "key 'sumo.network' must be one of 'merge', 'weave', got 'ring'"),
+    (lambda d: d["sumo"].update(network="ring"), "key 'sumo.network' must be one of 'highway', 'merge', 'weave', got 'ring'"),
     (lambda d: d["robot"].update(edge="nowhere"), "edge 'nowhere' is not in network"),
     (lambda d: d["robot"].update(lane=3), "lane 3 does not exist on edge 'ramp_in'"),
     (lambda d: d["robot"].update(position=5000.0), "is off lane ramp_in_0"),

@@ -49,7 +49,7 @@ def test_network_cache_and_hash(tmp_path):
     assert sources_hash(copies) == sources_hash(sources)
     copies[1].write_text(copies[1].read_text().replace('speed="11.0"', 'speed="12.0"', 1))
     assert sources_hash(copies) != sources_hash(sources)
-    with pytest.raises(ValueError, match="unknown network 'nope'.*available: merge, weave"):
+    with pytest.raises(ValueError, match="unknown network 'nope'.*available: highway, merge, weave"):
         build_network("nope")
 
 

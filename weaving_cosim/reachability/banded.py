@@ -14,7 +14,9 @@ A pair that no band holds (|Ux - v_H| larger than every overlap allows, or a spe
 the band of largest (negative) depth, and that band's ``off_grid`` policy flags it (clamped within one
 node spacing, else unverified): never silently safe.  ``BandedValueFunction.evaluate(x)`` is memoryless;
 ``tracked()`` gives a view with its own ``BandSwitch`` whose rows are keyed by index (the controllers pass
-the same humans in the same order every step) or by explicit ``keys``.
+the same humans in the same order every step) or by explicit ``keys``.  A row keyed to another pair's
+memory is still answered by a band that holds its speeds at depth >= ``edge`` (else it moves to the
+deepest): a wrong key weakens the hysteresis, never the band's validity.
 """
 
 from __future__ import annotations
