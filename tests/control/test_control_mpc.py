@@ -14,7 +14,7 @@ from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, Swit
                                    node_times, simulate_closed_loop)
 from weaving_cosim.control.linearize import path_dynamics_jacobian
 from weaving_cosim.control.qp import TrackingQP
-from weaving_cosim.control.safety import capped_rows_kernel
+from weaving_cosim.control.safety import capped_rows_kernel, step_rows
 from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
 from weaving_cosim.vehicles import X1
@@ -210,7 +210,7 @@ def test_hji_row_cap_is_the_reach_fraction_of_the_best_reachable_value():
     u_r, reach = np.array([0.05, -2000.0]), 0.6 * (0.01 + 0.01 * np.arange(3))
     d_max, fx_min, fx_hi, frac = 0.4, -16000.0, 5000.0, 0.9
     m_rows, lower, short = np.zeros((12, 2)), np.full(12, -np.inf), np.empty(4)
-    capped_rows_kernel(m, b, u_r, reach, d_max, fx_min, fx_hi, frac, m_rows, lower, short)
+    capped_rows_kernel(*step_rows(m, b, 3), u_r, reach, d_max, fx_min, fx_hi, frac, m_rows, lower, short)
     for i in range(4):
         now = m[i] @ u_r
         for j in range(3):
@@ -227,8 +227,8 @@ def test_bad_inputs_raise_clear_errors():
     ctrl = TrackingMPC(NominalTrajectory.arc(8.0, 0.0, 5.0))
     with pytest.raises(ValueError, match="robot_state must be finite"):
         ctrl.step([0, np.nan, 0, 8, 0, 0], (), 0.0)
-    with pytest.raises(ValueError, match="Ux must be > 0"):
-        ctrl.step([0, 0, 0, 0, 0, 0], (), 0.0)
+    with pytest.raises(ValueError, match="Ux must be >= 0"):
+        ctrl.step([0, 0, 0, -1.0, 0, 0], (), 0.0)
     with pytest.raises(ValueError, match="human 1 state must be finite"):
         ctrl.step([0, 0, 0, 8, 0, 0], [[0, 3, 0, 8], [0, np.inf, 0, 8]], 0.0)
     with pytest.raises(ValueError, match="shape"):

@@ -1,9 +1,10 @@
 """Closed-loop simulation of one controller on the X1 bicycle model with scripted unicycle humans.
 
 Each period (``dt`` = the controller period): the controller sees the exact robot and human states,
-its command passes the actuator limits (``Bicycle.clip_control`` and the steering slew rate), and the
-robot (global bicycle, Fiala tires) and the humans (extended unicycles, inputs clipped to their limits)
-advance by RK4 with the inputs held.
+its command passes the actuator limits (``LowSpeedBicycle.clip_control`` and the steering slew rate), and
+the robot (global bicycle, Fiala tires, blended into the kinematic bicycle below a few m/s so that it can
+stop: ``vehicles.low_speed``) and the humans (extended unicycles, inputs clipped to their limits) advance by
+RK4 with the inputs held.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ from typing import Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from ..vehicles.bicycle import Bicycle
 from ..vehicles.integrate import rk4
+from ..vehicles.low_speed import LowSpeedBicycle
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from ..vehicles.unicycle import Unicycle
 
@@ -55,7 +56,7 @@ def simulate_closed_loop(controller, robot0, humans0: Sequence = (), duration: f
         raise ValueError(f"duration and dt must be finite and > 0 s, got {duration!r}, {dt!r}")
     robot = np.asarray(robot0, dtype=float).reshape(6).copy()
     humans = np.asarray(humans0, dtype=float).reshape(-1, 4).copy()
-    plant = Bicycle(params, steer_terms=True)
+    plant = LowSpeedBicycle(params, steer_terms=True)
     human_model = Unicycle(human_limits)
     n = int(round(duration / dt))
     ts, rs, hs, us, infos = [], [], [], [], []
@@ -72,7 +73,8 @@ def simulate_closed_loop(controller, robot0, humans0: Sequence = (), duration: f
         hs.append(humans.copy())
         us.append(u.copy())
         infos.append(info)
-        robot = rk4(plant.derivative, robot, dt, u, substeps=substeps)
+        for _ in range(substeps):
+            robot = plant.step(robot, u, dt / substeps)
         if humans.shape[0]:
             uh = np.zeros((humans.shape[0], 2)) if human_policy is None else np.asarray(
                 human_policy(t, humans), dtype=float).reshape(-1, 2)

@@ -1,6 +1,10 @@
 """The controllers' inputs checked (robot state, human states), the humans evaluated against the value
 function, and the optimal avoidance input (``reachability.game.optimal_robot_input``).
 
+A value function is 7-D (the paper's game, x_rel of ``relative_state``) or 8-D (``reachability.slew_game``:
+the robot's steering angle delta appended, ``value_dim``); on the 8-D V the avoidance input is the slew
+game's bang-bang (delta_dot*, Fx*), applied as the command (delta + delta_dot* period, Fx*).
+
 Humans whose V may be used (``reachability.off_grid.usable``: in the grid, or clamped with its
 conservative correction) are judged by V <= eps; an ``UNVERIFIED`` human is never judged safe: the safe
 controllers apply ``unverified_avoidance`` against it."""
@@ -12,6 +16,13 @@ import numpy as np
 from ..reachability.game import optimal_robot_input
 from ..reachability.off_grid import UNVERIFIED, usable
 from ..reachability.relative_dynamics import relative_state
+from ..reachability.slew_game import DELTA_AXIS, slew_optimal_robot_input
+
+MODEL_UX_FLOOR = 1.0
+"""[m/s] The games' (dynamic bicycle) model is read at Ux >= this (the grids' lowest Ux node) for the HJI
+rows and the avoidance input; V is read at the true state (``model_states``)."""
+VALUE_DIMS = (7, 8)
+"""State dimensions a controller's value function may have: the 7-D game's, the 8-D slew game's."""
 
 
 def as_robot(robot_state) -> np.ndarray:
@@ -23,8 +34,8 @@ def as_robot(robot_state) -> np.ndarray:
         raise ValueError(f"robot_state must have 6 entries (x, y, psi, Ux, Uy, r), got {x.size}")
     if not np.isfinite(x).all():
         raise ValueError(f"robot_state must be finite, got {x.tolist()}")
-    if x[3] <= 0:
-        raise ValueError(f"robot_state Ux must be > 0 m/s (the bicycle model divides by it), got {x[3]!r}")
+    if x[3] < 0:
+        raise ValueError(f"robot_state Ux must be >= 0 m/s (the robot does not reverse), got {x[3]!r}")
     return x
 
 
@@ -45,11 +56,40 @@ def as_humans(humans) -> np.ndarray:
     return h
 
 
-def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray):
-    """(x_rel (k, 7), query) of every human against the robot; (None, None) without a value function or humans."""
+def value_dim(value_function) -> int:
+    """The state dimension ``value_function`` is evaluated at: its ``ndim``, else its grid's, else 7 (the
+    analytic stand-in); ValueError if not one of ``VALUE_DIMS``."""
+    ndim = getattr(value_function, "ndim", None)
+    if ndim is None:
+        grid = getattr(value_function, "grid", None)
+        ndim = 7 if grid is None else grid.ndim
+    if ndim not in VALUE_DIMS:
+        raise ValueError(f"the controllers need a 7-D or 8-D value function, got a {ndim}-D one")
+    return int(ndim)
+
+
+def query_states(value_function, robot: np.ndarray, humans: np.ndarray, delta: float) -> np.ndarray:
+    """The states V is evaluated at for each human: x_rel (k, 7) of ``relative_state``, with the robot's
+    steering angle ``delta`` [rad] appended (k, 8) for an 8-D value function."""
+    x_rel = relative_state(robot[:6], humans)
+    if value_dim(value_function) == 8:
+        x_rel = np.concatenate([x_rel, np.full(x_rel.shape[:-1] + (1,), float(delta))], axis=-1)
+    return x_rel
+
+
+def model_states(x_rel) -> np.ndarray:
+    """A contiguous copy of ``x_rel`` with Ux >= ``MODEL_UX_FLOOR`` (where the games' model is read)."""
+    x = np.array(x_rel, dtype=float, order="C")
+    np.maximum(x[..., 3], MODEL_UX_FLOOR, out=x[..., 3])
+    return x
+
+
+def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray, delta: float = 0.0):
+    """(x_rel (k, 7 or 8), query) of every human against the robot (steering angle ``delta``, used by an 8-D
+    V, ``query_states``); (None, None) without a value function or humans."""
     if value_function is None or humans.shape[0] == 0:
         return None, None
-    x_rel = relative_state(robot, humans)
+    x_rel = query_states(value_function, robot, humans, delta)
     return x_rel, value_function.evaluate(x_rel)
 
 
@@ -64,10 +104,12 @@ def critical(query, eps: float) -> bool:
     return query is not None and bool(critical_mask(query.value, query.status, eps).any())
 
 
-def avoidance_input(value_function, x_rel, query, among=None) -> np.ndarray | None:
+def avoidance_input(value_function, x_rel, query, among=None, period: float = 0.01) -> np.ndarray | None:
     """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the human of least V among
-    ``among`` (default: those with a usable, finite V), with the value function's model
-    (``reachability.game.optimal_robot_input``); None if there is none."""
+    ``among`` (default: those with a usable, finite V), with the value function's model, as a command
+    (delta, Fx): ``reachability.game.optimal_robot_input`` on a 7-D V; on an 8-D V the slew game's
+    (delta_dot*, Fx*) (``slew_optimal_robot_input``) as (delta + delta_dot* ``period``, Fx*); None if there
+    is none."""
     if query is None:
         return None
     if among is None:
@@ -75,15 +117,17 @@ def avoidance_input(value_function, x_rel, query, among=None) -> np.ndarray | No
     if not among.any():
         return None
     i = int(np.flatnonzero(among)[np.argmin(np.asarray(query.value)[among])])
-    vf = value_function
-    return optimal_robot_input(query.gradient[i], x_rel[i], vf.params, vf.human_limits,
-                               vf.steer_terms).reshape(2)
+    vf, x = value_function, model_states(x_rel[i])
+    if x.shape[-1] == 8:
+        rate, fx = slew_optimal_robot_input(query.gradient[i], x, vf.params, vf.steer_terms).reshape(2)
+        return np.array([x[DELTA_AXIS] + rate * period, fx])
+    return optimal_robot_input(query.gradient[i], x, vf.params, vf.human_limits, vf.steer_terms).reshape(2)
 
 
-def unverified_avoidance(value_function, x_rel, query) -> np.ndarray | None:
+def unverified_avoidance(value_function, x_rel, query, period: float = 0.01) -> np.ndarray | None:
     """The fallback for humans whose V is not trusted (``off_grid.UNVERIFIED``): the optimal avoidance input
-    against the one of least (clamped, corrected) V, from the gradient at its clamped state; None if no
-    human is unverified."""
+    (``avoidance_input``) against the one of least (clamped, corrected) V, from the gradient at its clamped
+    state; None if no human is unverified."""
     if query is None:
         return None
-    return avoidance_input(value_function, x_rel, query, np.asarray(query.status) == UNVERIFIED)
+    return avoidance_input(value_function, x_rel, query, np.asarray(query.status) == UNVERIFIED, period)

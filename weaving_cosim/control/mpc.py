@@ -15,9 +15,12 @@ has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` n
 cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
 instead of the QP's input and counts it.
 
-Viability of the speed (``actuate``): no command may brake the robot below ``ux_min`` (V's lower Ux face
-and the MPC's speed bound) within one period, Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the
-small r Uy and steering terms of dUx); below ux_min this asks for traction back up to it.
+Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot below it within one period,
+Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
+this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
+low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is linearised at Ux >=
+``ux_linearise`` and the HJI rows and avoidance inputs read the game's model at Ux >= ``inputs.MODEL_UX_FLOOR``
+(V's lowest Ux node) while V itself is read at the true state (below the face: ``off_grid``'s clamped value).
 """
 
 from __future__ import annotations
@@ -31,9 +34,11 @@ from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from .inputs import as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans, unverified_avoidance
+from ..vehicles.low_speed import POWER_SPEED_FLOOR
+from .inputs import (as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans, model_states,
+                     unverified_avoidance, value_dim)
 from .qp import TrackingQP
-from .safety import capped_rows_kernel, worst_case_rows_kernel
+from .safety import capped_rows_kernel, slew_step_rows, step_rows, worst_case_rows_kernel
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
@@ -86,6 +91,7 @@ class TrackingMPC:
         self._traj: NominalTrajectory | None = None
         self._shortfall = np.zeros(0)
         self._slot_humans = np.zeros(0, dtype=np.int64)
+        self._evaluation = (None, None)
         self.reset()
         if reference is not None:
             self.set_reference(reference)
@@ -122,6 +128,12 @@ class TrackingMPC:
         self._unverified_count += 1
 
     @property
+    def last_evaluation(self):
+        """(x_rel (k, 7 or 8), query) of the last step's humans (``inputs.evaluate_humans``; the steering
+        angle of an 8-D state is the control applied before that step), or (None, None)."""
+        return self._evaluation
+
+    @property
     def qp(self) -> TrackingQP:
         """The controller's QP (one OSQP instance, see ``TrackingQP.n_setups``)."""
         return self._qp
@@ -150,11 +162,12 @@ class TrackingMPC:
         rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux), and above the
         speed floor of the module docstring."""
         p, s = self.params, self.settings
-        delta = float(control[0])
-        fx = max(float(control[1]), p.drag_0 + p.drag_1 * ux - p.mass * (ux - s.ux_min) / s.period)
+        delta, fx = float(control[0]), float(control[1])
+        if s.ux_min > 0.0:
+            fx = max(fx, p.drag_0 + p.drag_1 * ux - p.mass * (ux - s.ux_min) / s.period)
         if slew and self._u_applied is not None:
             delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
-        return np.array(p.clip_input(delta, fx, ux))
+        return np.array(p.clip_input(delta, fx, max(ux, POWER_SPEED_FLOOR)))
 
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         """Fill the HJI rows; returns the per-human "constrained" mask.  Tracking-only: none."""
@@ -174,7 +187,7 @@ class TrackingMPC:
             raise ValueError(f"t must be a finite time in s, got {t!r}")
         tau, extended, errors, q_now, u_prev = self._linearisation_point(robot, float(t))
         t_lin = time.perf_counter()
-        x_rel, query = evaluate_humans(self.value_function, robot, hum)
+        x_rel, query = self._evaluation = evaluate_humans(self.value_function, robot, hum, u_prev[0])
         constrained = self._safety_rows(x_rel, query, u_prev)
         t_safe = time.perf_counter()
         sol, status, iters, t_asm, t_upd = self._solve(tau, q_now, u_prev, constrained)
@@ -213,7 +226,7 @@ class TrackingMPC:
         else:
             shift_kernel(*self._prev, tau, self._qbar, self._ubar)
         self._qbar[0] = q_now
-        np.maximum(self._qbar[:, 1], s.ux_min, out=self._qbar[:, 1])
+        np.maximum(self._qbar[:, 1], max(s.ux_min, s.ux_linearise), out=self._qbar[:, 1])
         return tau, extended, (ds, e, dpsi), q_now, self._u_applied
 
     def _solve(self, tau, q_now, u_prev, constrained):
@@ -243,7 +256,7 @@ class TrackingMPC:
         self._prev = None  # relinearise about the nominal steady state next time
         if self._failures < 2:
             return u_prev, "hold"
-        avoid = avoidance_input(self.value_function, x_rel, query) if critical(query, s.eps) else None
+        avoid = avoidance_input(self.value_function, x_rel, query, period=s.period) if critical(query, s.eps) else None
         if avoid is not None:
             u_cmd, mode = avoid, "fallback-avoid"
         else:
@@ -278,6 +291,8 @@ class TrackingMPC:
 class SafeMPC(TrackingMPC):
     """MPC + HJI (Leung et al.): for each human with a usable V(x_rel) <= eps (in the grid or clamped,
     ``reachability.off_grid``; the most critical ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
+    On an 8-D value function (the slew game's, the applied steering angle as its last state) the rows act
+    through the steering rate (delta_j - delta_applied) / tau_j and Fx (``safety.slew_step_rows``).
 
     Where -b exceeds what the actuators can reach by step j (steering slew rate, steering and force
     limits), the bound is capped at ``hji_reach_fraction`` of the way from M u_prev to the best reachable
@@ -304,9 +319,10 @@ class SafeMPC(TrackingMPC):
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
         self._vf_params = value_function.params.packed()
         self._vf_limits = value_function.human_limits.packed()
-        # steering reach by step j: the slew rate over (period + j dt_short) from the applied steering
-        self._reach = self.params.delta_rate_max * (self.settings.period
-                                                    + self.settings.dt_short * np.arange(self.settings.n_hji_steps))
+        self._slew = value_dim(value_function) == 8
+        # steering reach by step j: the slew rate over tau_j = period + j dt_short from the applied steering
+        self._tau = self.settings.period + self.settings.dt_short * np.arange(self.settings.n_hji_steps)
+        self._reach = self.params.delta_rate_max * self._tau
 
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         self._hji_m[:] = 0.0
@@ -325,13 +341,16 @@ class SafeMPC(TrackingMPC):
         idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
         self._slot_humans = idx
         vf, p = self.value_function, self.params
-        grad = np.ascontiguousarray(np.asarray(query.gradient, dtype=float)[idx])
-        xr = np.ascontiguousarray(x_rel[idx])
+        grad = np.asarray(query.gradient, dtype=float)[idx]
+        xr = model_states(x_rel[idx, :7])
         m = np.empty((idx.size, 2))
         b = np.empty(idx.size)
-        worst_case_rows_kernel(xr, grad, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), m, b)
+        worst_case_rows_kernel(xr, np.ascontiguousarray(grad[:, :7]), u_prev, self._vf_params, self._vf_limits,
+                               bool(vf.steer_terms), m, b)
+        rows = (slew_step_rows(m, b, grad[:, 7], float(u_prev[0]), self._tau) if self._slew
+                else step_rows(m, b, self._tau.size))
         shortfall = np.empty(idx.size)
-        capped_rows_kernel(m, b, u_prev, self._reach, p.delta_max, p.fx_min,
+        capped_rows_kernel(*rows, u_prev, self._reach, p.delta_max, p.fx_min,
                            p.fx_upper(float(x_rel[idx[0], 3])), self.settings.hji_reach_fraction,
                            self._hji_m, self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
@@ -340,7 +359,7 @@ class SafeMPC(TrackingMPC):
 
     def _unverified(self, u_cmd, mode, x_rel, query):
         """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``)."""
-        avoid = unverified_avoidance(self.value_function, x_rel, query)
+        avoid = unverified_avoidance(self.value_function, x_rel, query, self.settings.period)
         if avoid is None:
             return u_cmd, mode
         self.count_unverified()

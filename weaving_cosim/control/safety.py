@@ -7,6 +7,13 @@ At the current relative state x and applied robot control u_R, with the worst-ca
 and the MPC adds M u_j + b >= -sigma_HJI.  u_R enters the relative dynamics only through the robot's
 body accelerations (dUx, dUy, dr), so M = (dV/dUx, dV/dUy, dV/dr) . d(dUx, dUy, dr)/d(delta, Fx), taken
 from the exact Jacobian of the same model (params, steer_terms) the value function was solved with.
+
+On the 8-D slew game's V (``reachability.slew_game``: x = (x_rel, delta), u_R = (delta_dot, Fx)) the row is
+grad V . f8 = g_7 delta_dot + g_0..6 . f(x, delta, Fx, u_H*) >= -sigma_HJI at the state's steering angle
+delta_0, with M_Fx and b_7 = g . f - M_Fx Fx_0 as above.  The MPC's inputs are steering angles: the rate
+from delta_0 to u_j over tau_j (the control period plus j short steps) is delta_dot_j = (delta_j -
+delta_0) / tau_j, so row j is (g_7 / tau_j) delta_j + M_Fx Fx_j >= -b_7 + g_7 delta_0 / tau_j
+(``slew_step_rows``); its reachable box, |delta_dot| <= delta_rate_max, is the slew box of the 7-D rows.
 """
 
 from __future__ import annotations
@@ -54,29 +61,45 @@ def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
         m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac)
 
 
-@njit(cache=True)
-def capped_rows_kernel(m, b, u_r, reach, d_max, fx_min, fx_hi, fraction, m_rows, lower_rows, shortfall):
-    """Fill the rows of k humans for steps j < n_j = reach.size: m_rows[n_j i + j] = M_i and
+def step_rows(m, b, n_j):
+    """The 7-D rows on each of the first n_j inputs: (M_ij = M_i (k, n_j, 2), need_ij = -b_i (k, n_j))."""
+    return np.repeat(m[:, None, :], n_j, axis=1), np.repeat(-b[:, None], n_j, axis=1)
 
-        lower_rows[n_j i + j] = min(-b_i, M_i u_r + fraction (best_ij - M_i u_r)),
-        best_ij = max M_i u over delta in [max(-d_max, delta_r - reach_j), min(d_max, delta_r + reach_j)],
+
+def slew_step_rows(m, b, g7, delta0, tau):
+    """The 8-D rows (module docstring) from the 7-D (M, b) at steering angle ``delta0``, dV/d delta ``g7``
+    (k,) and the rate times ``tau`` (n_j,): (M_ij (k, n_j, 2), need_ij (k, n_j))."""
+    rate_coef = g7[:, None] / tau[None, :]
+    mj = np.empty((m.shape[0], tau.size, 2))
+    mj[:, :, 0] = rate_coef
+    mj[:, :, 1] = m[:, 1:2]
+    return mj, -(b + m[:, 0] * delta0)[:, None] + rate_coef * delta0
+
+
+@njit(cache=True)
+def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_rows, lower_rows, shortfall):
+    """Fill the rows of k humans for steps j < n_j = reach.size: m_rows[n_j i + j] = M_ij (``m`` (k, n_j, 2))
+    and, with need_ij the row's bound (-b_i on the 7-D V),
+
+        lower_rows[n_j i + j] = min(need_ij, M_ij u_r + fraction (best_ij - M_ij u_r)),
+        best_ij = max M_ij u over delta in [max(-d_max, delta_r - reach_j), min(d_max, delta_r + reach_j)],
                   Fx in [fx_min, fx_hi] (a box: each term at one of its ends),
 
-    with shortfall[i] = max_j (-b_i - lower_ij) >= 0 (how far -b lay beyond the cap)."""
+    with shortfall[i] = max_j (need_ij - lower_ij) >= 0 (how far the bound lay beyond the cap)."""
     n_j = reach.shape[0]
     for i in range(m.shape[0]):
-        m_d, m_f = m[i, 0], m[i, 1]
-        now = m_d * u_r[0] + m_f * u_r[1]
-        best_f = max(m_f * fx_min, m_f * fx_hi)
         short = 0.0
         for j in range(n_j):
+            m_d, m_f = m[i, j, 0], m[i, j, 1]
+            now = m_d * u_r[0] + m_f * u_r[1]
+            best_f = max(m_f * fx_min, m_f * fx_hi)
             d_lo = max(-d_max, u_r[0] - reach[j])
             d_hi = min(d_max, u_r[0] + reach[j])
-            low = min(-b[i], now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
+            low = min(need[i, j], now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
             m_rows[n_j * i + j, 0] = m_d
             m_rows[n_j * i + j, 1] = m_f
             lower_rows[n_j * i + j] = low
-            short = max(short, -b[i] - low)
+            short = max(short, need[i, j] - low)
         shortfall[i] = short
 
 

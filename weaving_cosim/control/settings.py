@@ -46,9 +46,14 @@ class MPCSettings:
     """Steering normalisation [rad]."""
     fx_scale: float = 16793.7
     """Force normalisation [N]."""
-    ux_min: float = 1.0
+    ux_min: float = 0.0
     ux_max: float = 40.0
-    """Speed bounds [m/s] (the paper's test track used 15 m/s; highway speeds need more)."""
+    """Speed bounds [m/s] (the paper's test track used 15 m/s; highway speeds need more).  ux_min = 0: the
+    robot may stop (the plant's low-speed form, ``vehicles.low_speed``, does not reverse)."""
+    ux_linearise: float = 1.0
+    """The QP's bicycle model is linearised at Ux >= this [m/s] (the dynamic model divides by Ux; below a
+    few m/s the plant blends into the kinematic bicycle, whose longitudinal dynamics m dUx = Fx + F_drag
+    the linearisation keeps when driving straight)."""
     eps: float = 0.05
     """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
     n_hji_steps: int = 3
@@ -84,8 +89,8 @@ class MPCSettings:
     98 iterations median on those steps of the coarse-cache swerve with it, 50 without."""
 
     def __post_init__(self) -> None:
-        check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale", "ux_min",
-                                            "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha",
+        check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale",
+                                            "ux_linearise", "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha",
                                             "accept_prim_res"))
         if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
             raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
@@ -94,7 +99,7 @@ class MPCSettings:
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
         for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji",
-                     "eps"):
+                     "eps", "ux_min"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 from ..reachability.off_grid import UNVERIFIED
 from ..vehicles.params import X1, VehicleParams
-from .inputs import as_humans, as_robot, avoidance_input, critical_mask, evaluate_humans, unverified_avoidance
+from .inputs import as_robot, avoidance_input, critical_mask, unverified_avoidance
 from .mpc import TrackingMPC
 from .settings import MPCSettings
 from .trajectory import NominalTrajectory
@@ -14,8 +14,8 @@ from .trajectory import NominalTrajectory
 
 class SwitchingController:
     """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
-    argmax_uR min_uH grad V . f when min V <= eps (over the humans with a usable V, ``off_grid.usable``),
-    and by ``inputs.unverified_avoidance`` ("unverified-avoid") when a human is ``UNVERIFIED``.  The avoidance input is clipped to the
+    argmax_uR min_uH grad V . f when min V <= eps over the humans with a usable V (``off_grid.usable``; on
+    an 8-D V the slew game's bang-bang steering rate and Fx, ``inputs.avoidance_input``), and by ``inputs.unverified_avoidance`` ("unverified-avoid") when a human is ``UNVERIFIED``.  The avoidance input is clipped to the
     steering and force limits and, with ``slew_limit``, to the steering slew rate (False: applied as is,
     as in the paper)."""
 
@@ -40,12 +40,13 @@ class SwitchingController:
         if not (unverified or critical_mask(info.values, info.grid_status, self.settings.eps).any()):
             return u, info
         robot = as_robot(robot_state)
-        x_rel, query = evaluate_humans(self.value_function, robot, as_humans(humans))
+        x_rel, query = self.mpc.last_evaluation
+        period = self.settings.period
         if unverified:
-            avoid, mode = unverified_avoidance(self.value_function, x_rel, query), "unverified-avoid"
+            avoid, mode = unverified_avoidance(self.value_function, x_rel, query, period), "unverified-avoid"
             self.mpc.count_unverified()
         else:
-            avoid, mode = avoidance_input(self.value_function, x_rel, query), "avoid"
+            avoid, mode = avoidance_input(self.value_function, x_rel, query, period=period), "avoid"
         if u_before is not None and self.slew_limit:
             self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
         u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit)

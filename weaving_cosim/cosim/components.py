@@ -76,8 +76,9 @@ def _needs_value_function(scenario) -> list[str]:
                     if getattr(BEHAVIOURS[h.behaviour], "needs_value_function", False)]
 
 
-STATE_DIM = 7
-"""The relative state the controllers evaluate V at (``reachability.relative_state``)."""
+STATE_DIMS = (7, 8)
+"""The value functions the controllers take (``control.inputs.VALUE_DIMS``): the paper's 7-D game, or the
+8-D slew game's (the robot's steering angle a state; presets ``slew-*``)."""
 
 
 def make_value_function(scenario, cache_dir=None):
@@ -86,7 +87,7 @@ def make_value_function(scenario, cache_dir=None):
     ``path``: a cache file (absolute, or relative to the working directory or the scenario file), 'auto'
     (the HJI value function on the paper's grid, ``reachability.load_value_function``: built on first use
     into the cache folder of ``weaving_cosim.cache_dir``, which can take long), 'auto:<preset>' (another
-    grid preset, e.g. 'auto:coarse'), or 'analytic' (``reachability.analytic.AnalyticValueFunction``: a
+    grid preset, e.g. 'auto:coarse', or an 8-D slew-game preset, 'auto:slew-medium'), or 'analytic' (``reachability.analytic.AnalyticValueFunction``: a
     look-ahead clearance stand-in, not a reachability result).
     """
     src, path = scenario.source, scenario.value_function.path
@@ -105,13 +106,10 @@ def make_value_function(scenario, cache_dir=None):
         from ..reachability import PRESETS, load_value_function
 
         preset = path.partition(":")[2] or "paper"
-        usable = sorted(p for p in PRESETS if PRESETS[p].grid.ndim == STATE_DIM)
+        usable = sorted(p for p in PRESETS if PRESETS[p].grid.ndim in STATE_DIMS)
         if preset not in usable:
-            raise ValueError(f"{src}: key 'value_function.path' = {path!r}: "
-                             + (f"preset {preset!r} is {PRESETS[preset].grid.ndim}-D; the controllers use a "
-                                f"{STATE_DIM}-D value function" if preset in PRESETS else
-                                f"unknown HJI grid preset {preset!r}")
-                             + f" (choose 'auto' or one of {', '.join('auto:' + p for p in usable)})")
+            raise ValueError(f"{src}: key 'value_function.path' = {path!r}: unknown HJI grid preset {preset!r}"
+                             f" (choose 'auto' or one of {', '.join('auto:' + p for p in usable)})")
         return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir),
                                    out_of_grid=scenario.value_function.out_of_grid)
     from ..reachability.value_function import ValueFunction
@@ -119,7 +117,11 @@ def make_value_function(scenario, cache_dir=None):
     file = resolve_path(scenario, path)
     if not file.is_file():
         raise ValueError(f"{src}: key 'value_function.path': value-function file {file} does not exist")
-    return ValueFunction.load(file, scenario.value_function.out_of_grid, ndim=STATE_DIM)
+    vf = ValueFunction.load(file, scenario.value_function.out_of_grid)
+    if vf.grid.ndim not in STATE_DIMS:
+        raise ValueError(f"{src}: key 'value_function.path': value-function file {file} holds a {vf.grid.ndim}-D "
+                         f"value function; the controllers take a 7-D or 8-D one (the slew game's)")
+    return vf
 
 
 def mpc_settings(scenario):
@@ -149,20 +151,23 @@ def make_planner(scenario, road):
 
 
 def worst_case_policy(value_function):
-    """(robot (6,), human (4,)) -> u_H* = argmin_uH grad V . f (``reachability.game.worst_case_human_input``),
-    or None where V's gradient is not usable (``reachability.off_grid.usable``: far or unverified)."""
+    """(robot (6,), human (4,), robot steering angle) -> u_H* = argmin_uH grad V . f
+    (``reachability.game.worst_case_human_input``; on an 8-D V at the robot's steering angle), or None where
+    V's gradient is not usable (``reachability.off_grid.usable``: far or unverified)."""
+    import numpy as np
+
+    from ..control.inputs import query_states
     from ..reachability.game import worst_case_human_input
     from ..reachability.off_grid import usable
-    from ..reachability.relative_dynamics import relative_state
     from ..vehicles.params import X1_HUMAN
 
     limits = value_function.human_limits or X1_HUMAN
 
-    def policy(robot, human):
-        x_rel = relative_state(robot, human)
-        q = value_function.evaluate(x_rel)
+    def policy(robot, human, delta=0.0):
+        x = query_states(value_function, np.asarray(robot, dtype=float), np.asarray(human, dtype=float)[None], delta)
+        q = value_function.evaluate(x[0])
         if not bool(usable(q.status)):
             return None
-        return worst_case_human_input(q.gradient, x_rel, limits)
+        return worst_case_human_input(q.gradient[:7], x[0, :7], limits)
 
     return policy

@@ -137,7 +137,8 @@ class Adversarial:
     own_lane: int
     speed: float
     worst_case: Callable
-    """worst_case(robot (6,), human (4,)) -> (omega, a) or None where the value function has no gradient."""
+    """worst_case(robot (6,), human (4,), robot steering angle) -> (omega, a) or None where the value function
+    has no gradient; the steering angle is ``memory["robot_steering"]`` (set by the loop each step)."""
     name: ClassVar[str] = "adversarial"
     params: ClassVar[dict] = {"engage_distance": Num(15.0, 0.0, 200.0, "m")}
     needs_value_function: ClassVar[bool] = True
@@ -151,7 +152,7 @@ class Adversarial:
     def control(self, t, human, robot, road: WeavingRoad, memory: dict) -> tuple[float, float]:
         if math.hypot(robot[0] - human[0], robot[1] - human[1]) > self.engage_distance:
             return track_lane(human, road.centre_y(self.own_lane), self.speed, 1.0)
-        u = self.worst_case(robot, human)
+        u = self.worst_case(robot, human, memory.get("robot_steering", 0.0))
         if u is not None:
             return float(u[0]), float(u[1])
         v_robot = math.hypot(robot[3], robot[4])

@@ -20,23 +20,24 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..control.inputs import query_states
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.off_grid import LABELS
-from ..reachability.relative_dynamics import relative_state
 from ..road import WeavingRoad
 from ..runlog import rows as logrows
 from ..runlog.io import write_run
 from ..runlog.summary import summarize
 from ..scenario import Scenario
 from ..vehicles.params import X1
-from ..vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
+from ..vehicles.compiled import unicycle_rk4_step
+from ..vehicles.low_speed import LowSpeedSettings, low_speed_rk4_step
 from .collision import off_road, signed_distances
 from .humans import clip_human
 from .setup import RunSetup, prepare
 from .sumo_io import ROBOT_ID, World, add_vehicle, clear_starts, close_sumo, place, start_sumo
 
-MIN_SPEED = 0.1
-"""The bicycle model needs Ux > 0: a robot braked to a stop is held at this speed [m/s]."""
+LOW_SPEED = LowSpeedSettings().packed()
+"""The robot's plant: the bicycle blended into the kinematic one at low speed, down to a stop (``vehicles.low_speed``)."""
 
 
 @dataclass
@@ -159,7 +160,7 @@ class _Run:
             elif ag.kf is None and values is not None:  # the controller saw the true state
                 v, code = float(values[j]), int(status[j])
             else:
-                q = vf.evaluate(relative_state(self.robot, s))
+                q = vf.evaluate(query_states(vf, self.robot, np.asarray(s, dtype=float)[None], u[0])[0])
                 v, code = float(q.value), int(q.status)
             row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v, "" if code is None else LABELS[code]))
         row.update(logrows.info_columns(info, self.agent_ids))
@@ -170,10 +171,10 @@ class _Run:
 
     def advance(self, t: float, delta: float, fx: float) -> None:
         """One controller step of the robot, then of the plugin-driven humans (who see the new robot)."""
-        self.robot = bicycle_rk4_step(self.robot, delta, fx, self.dt_c, self.p_packed, True)
-        self.robot[3] = max(self.robot[3], MIN_SPEED)
+        self.robot = low_speed_rk4_step(self.robot, delta, fx, self.dt_c, self.p_packed, True, LOW_SPEED)
         for ag in self.agents:
             if ag.policy is not None:
+                ag.memory["robot_steering"] = delta  # the 8-D value function's steering state
                 uh = clip_human(ag.policy.control(t, ag.state, self.robot, self.road, ag.memory), ag.state[3])
                 ag.state = unicycle_rk4_step(ag.state, float(uh[0]), float(uh[1]), self.dt_c)
                 ag.state[3] = max(ag.state[3], 0.0)
