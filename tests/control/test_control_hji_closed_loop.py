@@ -190,13 +190,11 @@ def test_human_leaving_through_the_lower_x_face(coarse, settings):
     assert dist.min() > 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="the robot cannot stop (Ux >= ux_min = 1 m/s, the bicycle model needs Ux > 0): "
-                                       "below the 1 m/s face the pair is now clamped (off_grid) and the constraint "
-                                       "brakes at full force, but the robot creeps into the stopped car at ux_min "
-                                       "(issue #14; see test_off_grid.test_car_stopped_ahead)")
 def test_human_stopping_ahead_leaves_through_the_lower_speed_face(coarse, settings):
     """Human 14 m ahead in the robot's lane at 4 m/s brakes at 4 m/s^2 to a stop: it crosses v_H = 1 m/s (the
-    lower speed face) 0.75 s in, then stands; the robot at 8 m/s must not hit it."""
+    lower speed face) 0.75 s in, then stands; the robot at 8 m/s must not hit it.  It brakes at full force
+    to a stop (the low-speed plant, ``vehicles.low_speed``; ux_min = 0) and stands 0.83 m short of the car
+    (measured; this was a strict xfail while the robot was held at Ux >= 1 m/s)."""
     _, vf = coarse
 
     def brake(vf, seen):
@@ -206,3 +204,4 @@ def test_human_stopping_ahead_leaves_through_the_lower_speed_face(coarse, settin
                            [14.0, 0.0, 0.0, 4.0], brake, 4.0)
     assert res.series("values")[0, 0] > settings.eps
     assert dist.min() > 0.0
+    assert res.robot[-1, 3] < 0.1  # stopped

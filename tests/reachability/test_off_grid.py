@@ -127,20 +127,16 @@ CONTROLLERS = [SafeMPC, SwitchingController]
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_car_stopped_ahead(coarse, controller):
     """A car standing still (v_H = 0, below the 1 m/s face) 22 m ahead: clamped, the constraint brakes the
-    robot to ux_min from 8 m/s.  1.5 m to the side of the robot's line it steers around (no contact); dead
-    ahead (y_rel = 0: V is symmetric, no side to steer to) it cannot stop (Ux >= ux_min): it creeps into
-    the car at ux_min, the documented limit of ``off_grid``."""
+    robot from 8 m/s; 1.5 m to the side of the robot's line and dead ahead (y_rel = 0: V is symmetric, no
+    side to steer to) alike, no contact: the robot can stop (the low-speed plant, ux_min = 0; below V's
+    1 m/s Ux face the robot's own state is clamped too)."""
     _, vf = coarse
-    for y, avoided in ((1.5, True), (0.0, False)):
+    for y in (1.5, 0.0):
         res, x_rel, dist, status = closed_loop(vf, controller, [0, 0, 0, 8.0, 0, 0], [22.0, y, 0.0, 0.0], None,
                                                4.0, 8.0)
         assert (status[x_rel[:, 0] <= 15.0] == CLAMPED).all()
-        assert res.robot[:, 3].min() == pytest.approx(SETTINGS.ux_min, abs=0.05)
-        if avoided:
-            assert dist.min() > 0.0
-        else:
-            hit = int(np.argmax(dist < 0))
-            assert dist.min() < 0 and res.robot[hit, 3] <= SETTINGS.ux_min + 0.05
+        assert res.robot[:, 3].min() < 1.0  # below V's face, where the robot used to be held
+        assert dist.min() > 0.0
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)

@@ -351,7 +351,7 @@ class SafeMPC(TrackingMPC):
                 else step_rows(m, b, self._tau.size))
         shortfall = np.empty(idx.size)
         capped_rows_kernel(*rows, u_prev, self._reach, p.delta_max, p.fx_min,
-                           p.fx_upper(float(x_rel[idx[0], 3])), self.settings.hji_reach_fraction,
+                           p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)), self.settings.hji_reach_fraction,
                            self._hji_m, self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         constrained[idx] = True

@@ -27,9 +27,8 @@ keep the classification, so the run log and the summary still show what was not 
 Cars stopped or crawling (v_H in [0, 1) m/s, below the 1 m/s face) lie within one node spacing of that face
 on the shipped grids (spacing 2.75 m/s coarse, 1.375 m/s on the paper's grid): they are ``CLAMPED`` with
 the correction L_vH (1 - v_H), which lowers V and brings the constraint on earlier.  The robot itself
-cannot stop: its MPC keeps Ux >= ``MPCSettings.ux_min`` (1 m/s, V's lower Ux face) and the bicycle model
-needs Ux > 0, so against a car stopped in its lane it brakes to ux_min and steers around as the constraint
-asks; where there is no room to steer around it closes on the car at ux_min (the rule's limit).
+brakes below the face as the constraint asks, down to a stop (``vehicles.low_speed``, MPC ux_min = 0): its
+own Ux in [0, 1) is clamped the same way, the HJI row read at the face (``control.inputs.model_states``).
 """
 
 from __future__ import annotations
