@@ -50,6 +50,12 @@ class MPCSettings:
     ux_max: float = 40.0
     """Speed bounds [m/s] (the paper's test track used 15 m/s; highway speeds need more).  ux_min = 0: the
     robot may stop (the plant's low-speed form, ``vehicles.low_speed``, does not reverse)."""
+    viability_margin: float = 0.5
+    """Viability (``SafeMPC``): Ux is kept this far [m/s] below the value function's upper Ux face while a
+    human is within its position extent."""
+    viability_decel: float = 2.0
+    """... by a speed cap that starts at the robot's speed and falls at this rate [m/s^2] to the face less
+    the margin (reachable by braking, so the QP stays feasible)."""
     ux_linearise: float = 1.0
     """The QP's bicycle model is linearised at Ux >= this [m/s] (the dynamic model divides by Ux; below a
     few m/s the plant blends into the kinematic bicycle, whose longitudinal dynamics m dUx = Fx + F_drag
@@ -90,8 +96,8 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale",
-                                            "ux_linearise", "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho", "osqp_alpha",
-                                            "accept_prim_res"))
+                                            "ux_linearise", "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho",
+                                            "osqp_alpha", "accept_prim_res", "viability_decel"))
         if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
             raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
         for name in ("n_short", "n_long", "n_hji_steps", "max_humans", "osqp_max_iter", "osqp_adaptive_rho_interval"):
@@ -99,7 +105,7 @@ class MPCSettings:
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
         for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji",
-                     "eps", "ux_min"):
+                     "eps", "ux_min", "viability_margin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:
