@@ -1,9 +1,10 @@
 """Time ``SafeMPC.step`` (interpolation, projection, linearisation, HJI rows, OSQP update and solve) in
 closed loop on the scripted swerve scenario, split by whether the HJI constraint was active.
 
-    .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|coarse] [--repeats 3]
+    .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|<preset>] [--repeats 3]
 
-``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms
+``--vf <preset>`` (``coarse``, ``medium``, ``paper``, or an 8-D slew-game preset such as ``slew-medium``: the
+HJI rows act through the steering rate) uses the reachability cache (built on first use).  Quotes medians and p99 in ms
 of wall time (``StepInfo`` split) and of the calling thread's CPU time for the whole step (immune to
 preemption by other processes on a loaded machine; OSQP and the kernels run in the calling thread).
 """
@@ -24,7 +25,7 @@ def swerve(t, humans, omega=0.3):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vf", choices=("analytic", "coarse"), default="analytic")
+    ap.add_argument("--vf", default="analytic", help="analytic, or an HJI grid preset (e.g. coarse, slew-medium)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--speed", type=float, default=8.0)
     args = ap.parse_args()
@@ -32,11 +33,11 @@ def main() -> None:
     from weaving_cosim.control import NominalTrajectory, SafeMPC, simulate_closed_loop
     from weaving_cosim.reachability.analytic import AnalyticValueFunction
 
-    if args.vf == "coarse":
-        from weaving_cosim.reachability import load_value_function
-        vf = load_value_function("coarse")
-    else:
+    if args.vf == "analytic":
         vf = AnalyticValueFunction()
+    else:
+        from weaving_cosim.reachability import load_value_function
+        vf = load_value_function(args.vf)
     warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0))  # compile / warm the numba caches
     simulate_closed_loop(warm, [0, 0, 0, args.speed, 0, 0], [[0, 3.7, 0, args.speed]], duration=0.5)
     infos, cpu = [], []
