@@ -93,3 +93,40 @@ def test_switching_on_8d_applies_the_bang_bang_slew_input(vf8):
     assert info.mode == "avoid"
     rate = X1.delta_rate_max * settings.period
     assert u[0] == pytest.approx(0.01 + rate, abs=1e-12)  # full slew towards dV/d delta > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start", ["side", "ahead"])
+def test_safe_mpc_against_the_worst_case_human_on_the_slew_medium_value_function(start):
+    """The closed-loop case that the 7-D game loses (``test_control_hji_closed_loop``'s strict xfail
+    worst_case-side: it steers instantly), on the 8-D slew-medium V (cached in the shared hji_cache; about 25
+    minutes of build on the loaded 2-core machine): the worst-case human of the 8-D V at the robot's
+    steering angle, SafeMPC with eps = 0.4 (the shipped scenarios' buffer): V(x0) > eps and no contact."""
+    from weaving_cosim.control import simulate_closed_loop
+    from weaving_cosim.reachability import build_value_function, terminal_value
+
+    vf = ValueFunction.load(build_value_function("slew-medium", progress=False))
+    settings = MPCSettings(eps=0.4)
+    ctrl = SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings)
+    human0 = {"side": [0.0, 4.5, 0.0, 8.0], "ahead": [6.0, 3.7, 0.0, 7.0]}[start]
+    seen = {}
+
+    def observed_step(robot, humans, t, step=ctrl.step):
+        seen["robot"], seen["delta"] = np.asarray(robot, float).copy(), ctrl.applied_control
+        return step(robot, humans, t)
+
+    def worst(t, h):
+        x = query_states(vf, seen["robot"], h, 0.0 if seen["delta"] is None else seen["delta"][0])
+        q = vf.evaluate(x)
+        return worst_case_human_input(q.gradient[:, :7], x[:, :7]) if q.in_grid.all() else np.zeros((1, 2))
+
+    ctrl.step = observed_step
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = simulate_closed_loop(ctrl, ROBOT, [human0], duration=1.5, human_policy=worst)
+    dist = terminal_value(relative_state(res.robot, res.humans[:, 0]))
+    values = res.series("values")[:, 0]
+    assert values[0] > settings.eps
+    assert res.series("constrained")[:, 0].any()
+    assert dist.min() > 0.0, (dist.min(), values.min())

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch
-from .bicycle import CONTROL, GLOBAL_STATE, body_accel
+from .bicycle import CONTROL, GLOBAL_STATE, Bicycle, body_accel
 from .params import P_A, P_B, P_DRAG0, P_DRAG1, P_M, X1, VehicleParams
 
 POWER_SPEED_FLOOR = 0.1
@@ -162,10 +162,5 @@ class LowSpeedBicycle:
                                   bool(self.steer_terms), self.settings.packed())
 
     def clip_control(self, control, ux) -> np.ndarray:
-        """Steering, force and power limits at forward speed ``ux`` >= 0 (the power limit read at >= 0.1 m/s)."""
-        u = as_batch(control, "bicycle control (delta, Fx)", 2)
-        ux = np.broadcast_to(np.asarray(ux, dtype=float), u.shape[:-1])
-        out = np.empty_like(u)
-        for idx in np.ndindex(u.shape[:-1]):
-            out[idx] = self.params.clip_input(u[idx][0], u[idx][1], max(float(ux[idx]), POWER_SPEED_FLOOR))
-        return out
+        """``Bicycle.clip_control`` at forward speed ``ux`` >= 0 (the power limit read at >= POWER_SPEED_FLOOR)."""
+        return Bicycle(self.params).clip_control(control, np.maximum(np.asarray(ux, dtype=float), POWER_SPEED_FLOOR))
