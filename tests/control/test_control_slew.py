@@ -101,14 +101,16 @@ def test_safe_mpc_against_the_worst_case_human_on_the_slew_medium_value_function
     """The closed-loop case that the 7-D game loses (``test_control_hji_closed_loop``'s strict xfail
     worst_case-side: it steers instantly), on the 8-D slew-medium V (cached in the shared hji_cache; about 25
     minutes of build on the loaded 2-core machine): the worst-case human of the 8-D V at the robot's
-    steering angle, SafeMPC with eps = 0.4 (the shipped scenarios' buffer): V(x0) > eps and no contact."""
+    steering angle, SafeMPC with eps = 0.4 (the shipped scenarios' buffer): V(x0) > eps and no contact
+    (measured: both pass; the 7-D test's side start, 4.5 m, reads V(x0) = 0.24 < eps on this V, so the side
+    start here is 4.9 m)."""
     from weaving_cosim.control import simulate_closed_loop
     from weaving_cosim.reachability import build_value_function, terminal_value
 
     vf = ValueFunction.load(build_value_function("slew-medium", progress=False))
     settings = MPCSettings(eps=0.4)
     ctrl = SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings)
-    human0 = {"side": [0.0, 4.5, 0.0, 8.0], "ahead": [6.0, 3.7, 0.0, 7.0]}[start]
+    human0 = {"side": [0.0, 4.9, 0.0, 8.0], "ahead": [6.0, 3.7, 0.0, 7.0]}[start]  # V(x0) > 0.4 (4.5 m: 0.24)
     seen = {}
 
     def observed_step(robot, humans, t, step=ctrl.step):
