@@ -9,7 +9,6 @@ files; the last mode's files are copied to ``--keep`` if given (to reuse them as
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path

@@ -1,7 +1,7 @@
 """Time ``SafeMPC.step`` (interpolation, projection, linearisation, HJI rows, OSQP update and solve) in
 closed loop on the scripted swerve scenario, split by whether the HJI constraint was active.
 
-    .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|coarse] [--repeats 3]
+    .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|<preset>] [--repeats 3]
     .venv/bin/python benchmarks/bench_mpc.py --pairs 1,2,4 [--traffic 10] [--vf coarse|paper]
 
 ``--pairs``: the step with n = 1, 2, 4 active pair constraints (humans beside left, beside right, behind,
@@ -9,7 +9,8 @@ ahead of the robot at its speed, each with a usable V below a wide eps = 8 m so 
 rows on every step), plus ``--traffic`` cars beyond the grid's reach (evaluated in the same pairs call,
 V = +inf), 3 s closed loop per repeat, one ``SafeMPC`` (``max_humans`` = 4) throughout: the QP is sized once.
 
-``--vf coarse`` uses the reachability cache (built on first use, ~100 s).  Quotes medians and p99 in ms
+``--vf <preset>`` (``coarse``, ``medium``, ``paper``, or an 8-D slew-game preset such as ``slew-medium``: the
+HJI rows act through the steering rate) uses the reachability cache (built on first use).  Quotes medians and p99 in ms
 of wall time (``StepInfo`` split) and of the calling thread's CPU time for the whole step (immune to
 preemption by other processes on a loaded machine; OSQP and the kernels run in the calling thread).
 """
@@ -91,7 +92,7 @@ def pairs_benchmark(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vf", choices=("analytic", "coarse", "paper"), default="analytic")
+    ap.add_argument("--vf", default="analytic", help="analytic, or an HJI grid preset (e.g. coarse, slew-medium)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--speed", type=float, default=8.0)
     ap.add_argument("--pairs", default="", help="comma-separated numbers of active pair constraints")
@@ -101,7 +102,6 @@ def main() -> None:
         return pairs_benchmark(args)
 
     from weaving_cosim.control import NominalTrajectory, SafeMPC, simulate_closed_loop
-    from weaving_cosim.reachability.analytic import AnalyticValueFunction
 
     vf = value_function(args.vf)
     warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0))  # compile / warm the numba caches

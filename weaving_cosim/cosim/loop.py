@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..control.inputs import critical_mask
+from ..control.inputs import critical_mask, value_dim
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.off_grid import LABELS
 from ..reachability.pairs import evaluate_pairs
@@ -36,7 +36,8 @@ from ..runlog.summary import summarize
 from ..runlog.traffic import traffic_frame, traffic_records
 from ..scenario import Scenario
 from ..vehicles.params import X1
-from ..vehicles.compiled import bicycle_rk4_step, unicycle_rk4_step
+from ..vehicles.compiled import unicycle_rk4_step
+from ..vehicles.low_speed import LowSpeedSettings, low_speed_rk4_step
 from .collision import off_road, signed_distances
 from .humans import clip_human
 from .perception import TrafficFilters
@@ -44,8 +45,8 @@ from .scripted import LaneChanges, insert_traffic
 from .setup import RunSetup, prepare
 from .sumo_io import ROBOT_ID, World, add_vehicle, clear_starts, close_sumo, place, start_sumo
 
-MIN_SPEED = 0.1
-"""The bicycle model needs Ux > 0: a robot braked to a stop is held at this speed [m/s]."""
+LOW_SPEED = LowSpeedSettings().packed()
+"""The robot's plant: the bicycle blended into the kinematic one at low speed, down to a stop (``vehicles.low_speed``)."""
 
 
 @dataclass
@@ -179,16 +180,18 @@ class _Run:
         """Signed box distances to the humans, then to the traffic (``pairs_true``: extrapolated to tau)."""
         return signed_distances(self.robot[:3], X1.length, X1.width, self.pairs_true[:, [0, 1, 2, 4, 5]])
 
-    def true_values(self, info):
-        """(V, status) (n,) of every pair at its true relative state: the controller's own where it saw the
-        truth (no perception noise), else one ``evaluate_pairs`` call; (None, None) without a value function."""
+    def true_values(self, info, delta: float):
+        """(V, status) (n,) of every pair at its true relative state (an 8-D V at the robot's steering angle
+        ``delta`` [rad]): the controller's own where it saw the truth (no perception noise), else one
+        ``evaluate_pairs`` call; (None, None) without a value function."""
         vf, n = self.setup.value_function, len(self.pairs_true)
         if vf is None or n == 0:
             return None, None
         values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
         if self.traffic_kf is None and values is not None and status is not None and np.shape(values) == (n,):
             return np.asarray(values, dtype=float), np.asarray(status)
-        q = evaluate_pairs(vf, self.robot, self.pairs_true[:, :4], self.pairs_true[:, 4:])[1]
+        q = evaluate_pairs(vf, self.robot, self.pairs_true[:, :4], self.pairs_true[:, 4:],
+                           delta if value_dim(vf) == 8 else None)[1]
         return np.asarray(q.value, dtype=float), np.asarray(q.status)
 
     def binding(self, info) -> tuple[int, int, int]:
@@ -211,7 +214,7 @@ class _Run:
         self.reference.sample_into(self._t_buf, self._ref_buf)
         ref = self._ref_buf[0, [I_X, I_Y, I_HEADING, I_V]]
         row = logrows.robot_columns(t, self.t_origin + t, self.robot, u[0], u[1], ref)
-        values, status = self.true_values(info)
+        values, status = self.true_values(info, u[0])
         for j, (ag, s, sn) in enumerate(zip(self.agents, humans_true, seen)):
             v, label = (math.nan, "") if values is None else (float(values[j]), LABELS[int(status[j])])
             row.update(logrows.human_columns(ag.cfg.id, s, sn, dists[j], v, label))
@@ -227,10 +230,10 @@ class _Run:
 
     def advance(self, t: float, delta: float, fx: float) -> None:
         """One controller step of the robot, then of the plugin-driven humans (who see the new robot)."""
-        self.robot = bicycle_rk4_step(self.robot, delta, fx, self.dt_c, self.p_packed, True)
-        self.robot[3] = max(self.robot[3], MIN_SPEED)
+        self.robot = low_speed_rk4_step(self.robot, delta, fx, self.dt_c, self.p_packed, True, LOW_SPEED)
         for ag in self.agents:
             if ag.policy is not None:
+                ag.memory["robot_steering"] = delta  # the 8-D value function's steering state
                 uh = clip_human(ag.policy.control(t, ag.state, self.robot, self.road, ag.memory), ag.state[3])
                 ag.state = unicycle_rk4_step(ag.state, float(uh[0]), float(uh[1]), self.dt_c)
                 ag.state[3] = max(ag.state[3], 0.0)

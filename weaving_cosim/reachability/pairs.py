@@ -69,15 +69,24 @@ def size_margins(value_function, sizes) -> np.ndarray:
     return np.hypot(np.maximum(sizes[:, 0] - length, 0.0) / 2, np.maximum(sizes[:, 1] - width, 0.0) / 2)
 
 
-def evaluate_pairs(value_function, robot, others, sizes=None) -> tuple[np.ndarray, ValueQuery]:
-    """(x_rel (k, 7), ``ValueQuery`` with the size correction) of ``robot`` (6,) against ``others`` (k, 4)
-    = (x, y, psi, v), boxes ``sizes`` (k, 2) (None: the solved human box).  A 7-D grid ``ValueFunction``
-    is read in one compiled call (``pairs_kernel``); any other ``ValueFunctionLike`` through its
-    ``evaluate``.  Inputs are checked by the caller (``control.inputs``)."""
+def with_steering(x_rel, delta: float) -> np.ndarray:
+    """x_rel (..., 7) with the robot's steering angle ``delta`` [rad] appended: the 8-D slew game's state
+    (``slew_game``)."""
+    x_rel = np.asarray(x_rel, dtype=float)
+    return np.concatenate([x_rel, np.full(x_rel.shape[:-1] + (1,), float(delta))], axis=-1)
+
+
+def evaluate_pairs(value_function, robot, others, sizes=None, delta: float | None = None
+                   ) -> tuple[np.ndarray, ValueQuery]:
+    """(x_rel (k, 7), or (k, 8) with ``delta`` given, and the ``ValueQuery`` with the size correction) of
+    ``robot`` (6,) against ``others`` (k, 4) = (x, y, psi, v), boxes ``sizes`` (k, 2) (None: the solved
+    human box); ``delta``: the robot's steering angle [rad] for an 8-D (slew game) value function.  A 7-D
+    grid ``ValueFunction`` is read in one compiled call (``pairs_kernel``); any other ``ValueFunctionLike``
+    through its ``evaluate``.  Inputs are checked by the caller (``control.inputs``)."""
     robot = np.ascontiguousarray(robot, dtype=np.float64).reshape(6)
     others = np.ascontiguousarray(others, dtype=np.float64).reshape(-1, 4)
     vf = value_function
-    if isinstance(vf, ValueFunction) and vf.grid.ndim == N_STATE:
+    if delta is None and isinstance(vf, ValueFunction) and vf.grid.ndim == N_STATE:
         k = others.shape[0]
         x_rel, out, inside = np.empty((k, N_STATE)), np.empty((k, N_STATE + 1)), np.empty(k, dtype=np.bool_)
         pairs_kernel(robot, others, vf.values.reshape(-1), *vf._geometry, vf.out_of_grid != "inf", x_rel, out,
@@ -85,6 +94,8 @@ def evaluate_pairs(value_function, robot, others, sizes=None) -> tuple[np.ndarra
         query = vf.query_from(x_rel, out, inside)
     else:
         x_rel = relative_state(robot, others)
+        if delta is not None:
+            x_rel = with_steering(x_rel, delta)
         query = vf.evaluate(x_rel)
     if sizes is None:
         return x_rel, query
