@@ -125,7 +125,7 @@ def sweep_file(tmp_path: Path, seeds: int = 2) -> Path:
     path = tmp_path / "sweep.toml"
     path.write_text(f'name = "sig"\nbase = "{DATA / "batch_base.toml"}"\nseeds = {{ start = 1, count = {seeds} }}\n'
                     '[parameters]\n"robot.controller" = ["safe"]\n"value_function.path" = ["analytic"]\n'
-                    '"duration" = [20.0]\n')  # still running 2 s after it started (a case starts warm: forkserver)
+                    '"duration" = [60.0]\n')  # still running when the other case starts (cases start warm: forkserver)
     return path
 
 
