@@ -144,12 +144,16 @@ def serve(fd: int) -> int:
         importlib.import_module(name)
     sock = socket.socket(fileno=fd)
     value_functions: dict[str, object] = {}
+    warmed_up = False
     while True:
         msg, fds, _, _ = socket.recv_fds(sock, 65536, 1)
         if not msg:
             return 0
         case_dir = Path(json.loads(msg)["case_dir"])
         value_function = _preload_value_function(case_dir, value_functions)
+        if not warmed_up:
+            warmed_up = True
+            _warm_up(case_dir, value_function)
         pid = os.fork()
         if pid == 0:
             sock.close()
@@ -162,9 +166,8 @@ def serve(fd: int) -> int:
 
 
 def _preload_value_function(case_dir: Path, memo: dict):
-    """The case's value function, loaded once per distinct ``value_function`` table, and once per server a
-    warm-up run (``_warm_up``).  None on any error: the child then loads it itself and reports the error as
-    the worker would."""
+    """The case's value function, loaded once per distinct ``value_function`` table (None on any error: the
+    child then loads it itself and reports the error as the worker would)."""
     from ..cache_dir import cache_dir
     from ..cosim.components import make_value_function
     from ..scenario import scenario_from_dict
@@ -177,9 +180,6 @@ def _preload_value_function(case_dir: Path, memo: dict):
             warm = getattr(memo[key], "prepare", None)
             if warm is not None:
                 warm()
-        if not memo.get("warmed up"):
-            memo["warmed up"] = True
-            _warm_up(spec, memo[key])
         return memo[key]
     except Exception:  # noqa: BLE001 -- reported by the child, which loads it again
         return None
@@ -190,14 +190,20 @@ WARM_UP_DURATION = 0.5
 inherit numba's compiled kernels already loaded from the cache (tens of ms each, per process)."""
 
 
-def _warm_up(spec: dict, value_function) -> None:
-    """Run the case's scenario for ``WARM_UP_DURATION`` s here (libsumo is closed again before any fork)."""
+def _warm_up(case_dir: Path, value_function) -> None:
+    """Run the case's scenario for ``WARM_UP_DURATION`` s here (libsumo is closed again before any fork);
+    a failure only costs the children the kernel loading (the case itself reports its own errors)."""
     from ..cosim import run_scenario
     from ..scenario import scenario_from_dict
 
-    short = {**spec["scenario"], "duration": WARM_UP_DURATION,
-             "sumo": {**spec["scenario"].get("sumo", {}), "warmup": 0.0}}
-    run_scenario(scenario_from_dict(short, spec["source"] + " [fork-server warm-up]"), value_function=value_function)
+    try:
+        spec = json.loads((case_dir / "case.json").read_text())
+        short = {**spec["scenario"], "duration": WARM_UP_DURATION,
+                 "sumo": {**spec["scenario"].get("sumo", {}), "warmup": 0.0}}
+        run_scenario(scenario_from_dict(short, spec["source"] + " [fork-server warm-up]"),
+                     value_function=value_function)
+    except Exception:  # noqa: BLE001 -- see the docstring
+        pass
 
 
 def _child(case_dir: Path, value_function) -> int:
