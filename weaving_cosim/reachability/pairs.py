@@ -89,7 +89,7 @@ def evaluate_pairs(value_function, robot, others, sizes=None, delta: float | Non
     if delta is None and isinstance(vf, ValueFunction) and vf.grid.ndim == N_STATE:
         k = others.shape[0]
         x_rel, out, inside = np.empty((k, N_STATE)), np.empty((k, N_STATE + 1)), np.empty(k, dtype=np.bool_)
-        pairs_kernel(robot, others, vf.values.reshape(-1), *vf._geometry, vf.out_of_grid != "inf", x_rel, out,
+        pairs_kernel(robot, others, vf.values.reshape(-1), *vf.geometry, vf.out_of_grid != "inf", x_rel, out,
                      inside)
         query = vf.query_from(x_rel, out, inside)
     else:

@@ -180,6 +180,12 @@ class ValueFunction:
                 value = off_grid.conservative_values(value, grad, status, beyond, slopes)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
 
+    @property
+    def geometry(self) -> tuple:
+        """(shape, lo, spacing, periodic, strides) of the grid as the compiled interpolation
+        (``interpolation.interp_kernel``) takes them."""
+        return self._geometry
+
     def prepare(self) -> None:
         """Compute now what queries otherwise compute on first use (the off-grid model), e.g. once in a
         process that forks workers (``batch.forkserver``)."""
