@@ -7,7 +7,8 @@ that runs the case exactly as ``worker.main`` does (one case, one process, a fre
 the child's exit status.  The child inherits the loaded modules and the value function (copy-on-write).
 
 Protocol (a Unix socket pair): the runner sends ``{"case_dir": ...}`` with the case-lock file descriptor
-attached (``socket.send_fds``), so the child holds the lock exactly as a ``worker_command`` process does;
+and the open ``stderr.txt`` attached (``socket.send_fds``), so the child holds the lock and writes its
+errors exactly as a ``worker_command`` process does;
 the server answers ``{"pid": child}`` when the child runs and ``{"pid": child, "code": c}`` when it ended
 (``c`` as ``subprocess.Popen.returncode``: negative for a signal).  Lifetimes: the server asks for SIGKILL
 when the runner's thread that started it ends (``PR_SET_PDEATHSIG``), each child asks the same of the
@@ -59,11 +60,12 @@ class ForkServer:
         theirs.close()
         self._buffer = b""
 
-    def run(self, case_dir: Path, lock_fd: int) -> "ForkedCase":
-        """Fork a child that runs the case in ``case_dir`` holding ``lock_fd``; RuntimeError if the server
-        is gone."""
+    def run(self, case_dir: Path, lock_fd: int, stderr_fd: int) -> "ForkedCase":
+        """Fork a child that runs the case in ``case_dir`` holding ``lock_fd``, its stderr ``stderr_fd``;
+        RuntimeError if the server is gone."""
         try:
-            socket.send_fds(self._sock, [json.dumps({"case_dir": str(case_dir)}).encode() + b"\n"], [lock_fd])
+            socket.send_fds(self._sock, [json.dumps({"case_dir": str(case_dir)}).encode() + b"\n"],
+                            [lock_fd, stderr_fd])
             reply = self._receive(None)
         except (OSError, EOFError) as exc:
             raise RuntimeError(f"fork server (pid {self._proc.pid}) is gone: {exc}") from exc
@@ -146,7 +148,7 @@ def serve(fd: int) -> int:
     value_functions: dict[str, object] = {}
     warmed_up = False
     while True:
-        msg, fds, _, _ = socket.recv_fds(sock, 65536, 1)
+        msg, fds, _, _ = socket.recv_fds(sock, 65536, 2)
         if not msg:
             return 0
         case_dir = Path(json.loads(msg)["case_dir"])
@@ -157,9 +159,9 @@ def serve(fd: int) -> int:
         pid = os.fork()
         if pid == 0:
             sock.close()
-            os._exit(_child(case_dir, value_function))
-        for lock_fd in fds:
-            os.close(lock_fd)
+            os._exit(_child(case_dir, fds[1], value_function))
+        for fd_ in fds:
+            os.close(fd_)
         sock.sendall(json.dumps({"pid": pid}).encode() + b"\n")
         _, status = os.waitpid(pid, 0)
         sock.sendall(json.dumps({"pid": pid, "code": os.waitstatus_to_exitcode(status)}).encode() + b"\n")
@@ -206,17 +208,16 @@ def _warm_up(case_dir: Path, value_function) -> None:
         pass
 
 
-def _child(case_dir: Path, value_function) -> int:
-    """In the forked child: die with the server, default signals, stdout to /dev/null, stderr to the
-    case's ``stderr.txt``, then ``worker.main`` on the case."""
+def _child(case_dir: Path, stderr_fd: int, value_function) -> int:
+    """In the forked child: die with the server, default signals, stdout to /dev/null, stderr to
+    ``stderr_fd`` (the runner's open ``stderr.txt``), then ``worker.run_case`` on the case."""
     import ctypes
 
     if ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0) != 0 or os.getppid() == 1:
         return 70
     signal.signal(signal.SIGINT, signal.default_int_handler)
     null = os.open(os.devnull, os.O_RDWR)
-    err = os.open(case_dir / "stderr.txt", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    for src, dst in ((null, 0), (null, 1), (err, 2)):
+    for src, dst in ((null, 0), (null, 1), (stderr_fd, 2)):
         os.dup2(src, dst)
     from .worker import run_case
 

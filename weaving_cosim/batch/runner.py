@@ -76,7 +76,7 @@ class WorkerSet:
         """Start the case in ``case_dir`` holding ``lock_fd`` (a Popen-like object, or None once ``stop``
         was called); ``on_start(pid)`` runs before any ``stop`` acts on it."""
         if self.warm:
-            return self._start_warm(case_dir, lock_fd, on_start)
+            return self._start_warm(case_dir, lock_fd, stderr.fileno(), on_start)
         with self._lock:
             if self.stopping.is_set():
                 return None
@@ -85,14 +85,14 @@ class WorkerSet:
             self._started(proc, on_start)
             return proc
 
-    def _start_warm(self, case_dir: Path, lock_fd: int, on_start):
+    def _start_warm(self, case_dir: Path, lock_fd: int, stderr_fd: int, on_start):
         with self._lock:
             if self.stopping.is_set():
                 return None
             server = self._idle.pop() if self._idle else ForkServer()
             self._servers.add(server)
         try:
-            proc = server.run(case_dir, lock_fd)  # the first case of a server waits for its preload
+            proc = server.run(case_dir, lock_fd, stderr_fd)  # the first case of a server waits for its preload
         except RuntimeError:
             self._drop(server)
             raise
