@@ -27,7 +27,7 @@ from weaving_cosim.vehicles import X1
 
 from .pairs import pairs_table, run_pairs
 from .safety import human_ids, min_value
-from .stats import aggregate, paired_comparison
+from .stats import aggregate, conditional_rate, paired_comparison
 
 METRICS = ("collided", "min_V", "time_V_negative", "min_distance", "intervention_fraction",
            "mean_lateral_deviation", "max_lateral_deviation", "peak_steering_rate", "peak_lateral_accel",
@@ -54,10 +54,14 @@ def group_columns(summary: pd.DataFrame) -> list[str]:
 
 
 def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
-    """Per controller (and sweep factor): runs, collisions, mean min V, mean |lateral deviation|, ..."""
+    """Per controller (and sweep factor): runs, collisions, mean min V, mean |lateral deviation|, ..., and
+    where the runs know V(x0): the runs that started with V(x0) > eps (``safe_start_n``) and the collision
+    rate among them (``collided_given_safe_start``: the runs the safety promise covers)."""
     by = ["controller", *group_columns(summary)]
     metrics = [m for m in METRICS if m in summary.columns]
     table = aggregate(summary, by, metrics)
+    if "safe_start" in summary.columns and summary["safe_start"].notna().any():
+        table = table.merge(conditional_rate(summary, by, "collided", "safe_start"), on=by, how="left")
     rank = table["controller"].map(lambda c: CONTROLLER_ORDER.index(c) if c in CONTROLLER_ORDER else 99)
     return table.assign(_rank=rank).sort_values(["_rank", *by[1:]], kind="stable").drop(columns="_rank") \
         .reset_index(drop=True)
@@ -65,6 +69,15 @@ def headline_table(summary: pd.DataFrame) -> pd.DataFrame:
 
 def _rate(row) -> str:
     return f"{round(row['collided'] * row['n'])} of {row['n']} runs ({100 * row['collided_lo']:.0f}-{100 * row['collided_hi']:.0f} %)"
+
+
+def _given_rate(row) -> str:
+    n, rate = int(row["safe_start_n"]), row["collided_given_safe_start"]
+    label = CONTROLLER_LABEL.get(row["controller"], row["controller"])
+    if n == 0:
+        return f"{label} no such run"
+    return (f"{label} {round(rate * n)} of {n} collided ({100 * row['collided_given_safe_start_lo']:.0f}-"
+            f"{100 * row['collided_given_safe_start_hi']:.0f} %)")
 
 
 def result_in_words(summary: pd.DataFrame) -> list[str]:
@@ -76,6 +89,11 @@ def result_in_words(summary: pd.DataFrame) -> list[str]:
     order = [c for c in CONTROLLER_ORDER if c in rows] + sorted(set(rows) - set(CONTROLLER_ORDER))
     label = lambda c: CONTROLLER_LABEL.get(c, c)  # noqa: E731
     out = ["Collisions: " + "; ".join(f"{label(c)} {_rate(rows[c])}" for c in order) + "."]
+    if "safe_start" in summary.columns and summary["safe_start"].notna().any():
+        given = {r["controller"]: r for _, r in conditional_rate(summary, ["controller"], "collided",
+                                                                  "safe_start").iterrows()}
+        out.append("Among the runs that started outside the unsafe set (V(x0) > eps, the runs the safety "
+                   "promise covers): " + "; ".join(_given_rate(given[c]) for c in order) + ".")
     safe = [c for c in order if c != "tracking"]
     if safe and "min_V" in table.columns:
         out.append("Lowest V over a run, mean over runs: " + "; ".join(
@@ -272,7 +290,8 @@ def write_report(out_dir: str | Path) -> Path:
                         "max_lateral_deviation", "weave_completed", "control_time_median"]
             if c in by_controller.columns]
     headline_cols = [c for c in ["controller", *group_columns(summary), "n", "collided", "collided_lo",
-                                 "collided_hi", "min_V", "min_V_lo", "min_V_hi", "mean_lateral_deviation",
+                                 "collided_hi", "safe_start_n", "collided_given_safe_start",
+                                 "collided_given_safe_start_lo", "collided_given_safe_start_hi", "min_V", "min_V_lo", "min_V_hi", "mean_lateral_deviation",
                                  "weave_completed", "intervention_fraction"] if c in by_controller.columns]
     body = [f"<h1>Safety report: {html.escape(sweep_meta['name'])}</h1>",
             f"<p>{len(summary)} of {len(case_ids)} cases complete"
@@ -280,7 +299,8 @@ def write_report(out_dir: str | Path) -> Path:
             + f". Sweep file: <code>{html.escape(sweep_meta['source'])}</code>.</p>",
             "<h2>The answer</h2>", *(f"<p>{html.escape(s)}</p>" for s in result_in_words(summary)),
             "<p>Per controller and sweep factor: means over runs with bootstrap 95 % intervals (_lo, _hi); "
-            "collided and weave_completed are rates.</p>", _table_html(by_controller[headline_cols]),
+            "collided and weave_completed are rates; safe_start_n counts the runs that started with V(x0) > eps "
+            "and collided_given_safe_start is the collision rate among them (Wilson interval).</p>", _table_html(by_controller[headline_cols]),
             "<h2>Paired comparison against tracking-only MPC</h2><p>Mean difference (controller minus "
             "tracking-only) over identical scenario and seed.</p>",
             _table_html(paired) if not paired.empty else "<p>No tracking-only runs to pair with.</p>",

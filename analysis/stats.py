@@ -60,6 +60,25 @@ def aggregate(summary: pd.DataFrame, by: Sequence[str], metrics: Sequence[str], 
     return pd.DataFrame(rows)
 
 
+def conditional_rate(summary: pd.DataFrame, by: Sequence[str], event: str, given: str,
+                     level: float = 0.95) -> pd.DataFrame:
+    """Per group of ``by``: ``<given>_n`` (runs where the boolean column ``given`` is True) and the rate of
+    ``event`` among them with its Wilson interval (``<event>_given_<given>``, ``_lo``, ``_hi``; NaN for no
+    such run); runs where ``given`` is missing (None) count as not given."""
+    missing = [c for c in [*by, event, given] if c not in summary.columns]
+    if missing:
+        raise ValueError(f"summary table has no column(s) {missing}; it has {sorted(summary.columns)}")
+    name = f"{event}_given_{given}"
+    rows = []
+    for key, group in summary.groupby(list(by), sort=True, dropna=False):
+        key = key if isinstance(key, tuple) else (key,)
+        chosen = group[group[given].fillna(False).astype(bool)]
+        rate = wilson_interval(int(chosen[event].astype(bool).sum()), len(chosen), level)
+        rows.append({**dict(zip(by, key)), f"{given}_n": len(chosen),
+                     name: rate[0], f"{name}_lo": rate[1], f"{name}_hi": rate[2]})
+    return pd.DataFrame(rows)
+
+
 def paired_comparison(summary: pd.DataFrame, factor: str, baseline: str, metrics: Sequence[str],
                       pair_on: Sequence[str], n_boot: int = 2000, level: float = 0.95,
                       seed: int = 0) -> pd.DataFrame:

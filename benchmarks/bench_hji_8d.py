@@ -3,7 +3,8 @@ study, and the paper-scale build.
 
     .venv/bin/python benchmarks/bench_hji_8d.py sweep [--axes 13,13,9,5,5,5,5] [--deltas 7] [--repeat 5]
     .venv/bin/python benchmarks/bench_hji_8d.py study [--axes 13,13,9,5,5,5,5] [--deltas 5,7,9] [--horizon 3]
-    .venv/bin/python benchmarks/bench_hji_8d.py paper [--preset slew-paper]
+    .venv/bin/python benchmarks/bench_hji_8d.py paper [--preset slew-paper] [--order 2]
+    .venv/bin/python benchmarks/bench_hji_8d.py compare FIRST_ORDER.npz SECOND_ORDER.npz
 
 ``sweep``: median wall time of one fused sweep per solved node (y >= 0 half grids) for the 7-D game on
 ``--axes`` and the 8-D game on the same axes plus ``--deltas`` steering nodes, first order and ENO2 (the
@@ -13,12 +14,16 @@ projection from these figures: BENCHMARKS.md).
 resolution, prints V at the side-by-side probes (x_rel = psi_rel = Uy = r = 0, Ux = v_H = 8 m/s,
 y_rel = 3.4 / 4.3 / 5.0 m) at delta = 0 and +-0.1 rad and the BRT volume fraction (V <= 0).
 ``paper``: the paper-scale 8-D build (``--preset slew-paper``: about an hour of both cores; run it on a
-quiet machine), wall time, peak RSS and the convergence record.
+quiet machine; ``--order 1``: first-order upwind + forward Euler, about a third), wall time, peak RSS, the
+convergence record and the probes.
+``compare``: two value files on the same grid (first and second order): the fraction of nodes where the sign
+of V differs, which one is higher there, and the mean difference.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import time
@@ -98,14 +103,28 @@ def run_study(args) -> None:
 
 def run_paper(args) -> None:
     start = time.perf_counter()
-    path = build_value_function(args.preset, cache_dir=args.cache_dir, progress=True)
+    settings = dataclasses.replace(PRESETS[args.preset].settings, space_order=args.order, time_order=args.order)
+    path = build_value_function(args.preset, settings=settings, cache_dir=args.cache_dir, progress=True)
     values, meta = read_value_file(path)
     conv = meta["convergence"]
-    print(json.dumps({"preset": args.preset, "path": str(path), "call_s": round(time.perf_counter() - start, 1),
+    print(json.dumps({"preset": args.preset, "order": args.order, "path": str(path), "call_s": round(time.perf_counter() - start, 1),
                       "solve_s": round(conv["wall_time_s"], 1), "table_s": round(meta["robot_table"]["build_time_s"], 1),
                       "steps": conv["steps"], "sweep_s": round(conv["sweep_time_s"], 3), "history": conv["history"],
                       "brt_fraction": round(float(np.mean(values <= 0)), 4), "peak_rss_gb": round(peak_rss_gb(), 2)}))
     print(json.dumps({"V_at_probes": probes(ValueFunction(Grid.from_dict(meta["grid"]), values))}))
+
+
+def run_compare(args) -> None:
+    (a, meta_a), (b, meta_b) = read_value_file(args.first), read_value_file(args.second)
+    if meta_a["grid"] != meta_b["grid"]:
+        raise SystemExit(f"{args.first} and {args.second} are on different grids")
+    a, b = a.astype(np.float64), b.astype(np.float64)
+    differ = np.sign(a) != np.sign(b)
+    print(json.dumps({"nodes": int(a.size), "sign_differs": round(float(differ.mean()), 5),
+                      "first_higher_where_differs": round(float((a[differ] > b[differ]).mean()), 4) if differ.any() else None,
+                      "mean_first_minus_second": round(float((a - b).mean()), 4),
+                      "brt_first": round(float((a <= 0).mean()), 4), "brt_second": round(float((b <= 0).mean()), 4),
+                      "orders": [meta_a["solver"]["space_order"], meta_b["solver"]["space_order"]]}))
 
 
 def main() -> None:
@@ -126,7 +145,12 @@ def main() -> None:
     p = sub.add_parser("paper")
     p.add_argument("--preset", default="slew-paper")
     p.add_argument("--cache-dir", default="hji_cache")
+    p.add_argument("--order", type=int, choices=(1, 2), default=2, help="space and time order of the solve")
     p.set_defaults(func=run_paper)
+    c = sub.add_parser("compare")
+    c.add_argument("first")
+    c.add_argument("second")
+    c.set_defaults(func=run_compare)
     args = ap.parse_args()
     args.func(args)
 

@@ -58,6 +58,19 @@ def test_outcome_conventions():
     assert not safe["collided"] and safe["collision_speed"] is None
 
 
+def test_initial_value_and_safe_start_come_from_the_first_step_over_all_pairs():
+    log = pd.DataFrame({"t": [0.0, 0.1], "ux": 8.0, "uy": 0.0, "min_dist": [3.0, 2.0], "nearest": "h",
+                        "h_x": 0.0, "h_y": 0.0, "h_psi": 0.0, "h_v": 8.0, "h_V": [0.9, 0.2],
+                        "pair_min_V": [0.5, 0.1]})
+    out = outcome(log, eps=0.4)
+    assert out["initial_V"] == pytest.approx(0.5)  # the lower of the human's 0.9 and the pairs' 0.5 at t = 0
+    assert out["safe_start"] is True and out["min_V"] == pytest.approx(0.1)
+    assert outcome(log, eps=0.6)["safe_start"] is False
+    assert outcome(log)["safe_start"] is None  # no eps given: unknown, not False
+    no_value = outcome(log.assign(h_V=np.nan, pair_min_V=np.nan), eps=0.4)
+    assert no_value["initial_V"] is None and no_value["safe_start"] is None
+
+
 def test_run_statistics_uses_the_road_edges_and_the_given_width():
     t = np.arange(0, 1, 0.1)
     log = pd.DataFrame({"t": t, "x": 5.0, "y": -1.0, "psi": 0.0, "ux": 8.0, "uy": 0.0, "r": 0.0, "delta": 0.0,

@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
     result = run_batch(sweep, args.out, workers=args.workers, force=args.force)
     report = write_report(args.out)
     table = headline_table(result.summary)
-    cols = [c for c in ("controller", "humans.0.behaviour", "n", "collided", "min_V", "min_distance",
+    cols = [c for c in ("controller", "humans.0.behaviour", "n", "collided", "safe_start_n",
+                        "collided_given_safe_start", "min_V", "min_distance",
                         "intervention_fraction", "mean_lateral_deviation", "weave_completed") if c in table.columns]
     print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     for sentence in result_in_words(result.summary):

@@ -329,7 +329,7 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     summary = summarize(pd.DataFrame(run.rows), setup.road, scenario=scenario.name, controller=rc.controller,
                         ended=run.ended, human_ids=run.agent_ids, goal_lane=rc.goal_lane, control_dt=rc.control_dt,
                         width=X1.width, wall=(loop_wall, time.perf_counter() - wall0), timings=run.timer.totals,
-                        max_vehicles_sumo=run.max_sumo)
+                        max_vehicles_sumo=run.max_sumo, eps=scenario.value_function.eps)
     result = RunResult(pd.DataFrame(run.rows), summary, scenario, setup.road, traffic_frame(run.traffic_rows))
     if out_dir is not None:
         write_outputs(result, out_dir)

@@ -4,7 +4,8 @@ Outcome: collided (a step with min_dist < 0), collision_time [s], collision_spee
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
 (SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
 humans' ``<id>_V``; None without a value function or while every pair was beyond the grid's position extent),
-min_distance [m], clamped_steps / unverified_steps (steps on which some pair's true relative state was
+min_distance [m], initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
+safe_start (initial_V > eps: the runs the safety promise covers; None without a value function), clamped_steps / unverified_steps (steps on which some pair's true relative state was
 "clamped" / "unverified": ``<id>_grid`` of the humans, ``pair_clamped`` / ``pair_unverified`` of all pairs;
 ``reachability.off_grid``), traffic_collisions (traffic vehicles the robot's box overlapped, counted once
 each, from ``pair_traffic_dist`` / ``pair_traffic_id``), min_distance_traffic [m].
@@ -95,16 +96,19 @@ def _first(log: pd.DataFrame, mask, column: str):
     return hit.iloc[0] if len(hit) else None
 
 
-def outcome(log: pd.DataFrame, ids=None) -> dict:
-    """collided, collision_time/_speed/_with, sumo_collision, min_V, min_distance (module docstring)."""
+def outcome(log: pd.DataFrame, ids=None, eps: float | None = None) -> dict:
+    """collided, collision_time/_speed/_with, sumo_collision, min_V, initial_V, safe_start (with ``eps``),
+    min_distance (module docstring)."""
     hit = log[log["min_dist"] < 0] if len(log) else log
     v_all = min_value(log, ids).to_numpy(dtype=float) if len(log) else np.empty(0)
+    v_first = float(v_all[0]) if len(v_all) and np.isfinite(v_all[0]) else None
     return {"collided": bool(len(hit)),
             "collision_time": float(hit["t"].iloc[0]) if len(hit) else None,
             "collision_speed": float(math.hypot(hit["ux"].iloc[0], hit["uy"].iloc[0])) if len(hit) else None,
             "collision_with": str(hit["nearest"].iloc[0]) if len(hit) and "nearest" in hit else None,
             "sumo_collision": bool(log["sumo_collision"].any()) if "sumo_collision" in log and len(log) else False,
             "min_V": float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None,
+            "initial_V": v_first, "safe_start": None if v_first is None or eps is None else bool(v_first > eps),
             "min_distance": float(log["min_dist"].min()) if len(log) else None,
             "clamped_steps": grid_steps(log, "clamped", ids), "unverified_steps": grid_steps(log, "unverified", ids),
             **traffic_outcome(log)}
@@ -156,9 +160,10 @@ def run_statistics(log: pd.DataFrame, road=None, width: float | None = None) -> 
 
 def summarize(log: pd.DataFrame, road, *, scenario: str, controller: str, ended: str, human_ids: list[str],
               goal_lane: int, control_dt: float, width: float, wall: tuple[float, float], timings: dict,
-              max_vehicles_sumo: int) -> dict:
-    """Flat summary of a run (keys in the module docstring); ``wall`` = (loop, total) wall time [s]."""
-    out = {"scenario": scenario, "controller": controller, "ended": ended, **outcome(log, human_ids)}
+              max_vehicles_sumo: int, eps: float | None = None) -> dict:
+    """Flat summary of a run (keys in the module docstring); ``wall`` = (loop, total) wall time [s]; ``eps``
+    [m] the safety layer's threshold (``safe_start``)."""
+    out = {"scenario": scenario, "controller": controller, "ended": ended, **outcome(log, human_ids, eps)}
     inside = (log["x"] >= road.weave_start_x) & (log["x"] <= road.weave_end_x) if len(log) else None
     weave_t = _first(log, (np.abs(log["y"] - road.centre_y(goal_lane)) <= 0.5) & inside, "t") if len(log) else None
     off_t = _first(log, log["off_road"], "t") if len(log) else None
