@@ -55,8 +55,13 @@ def test_osqp_interrupt_becomes_keyboard_interrupt_not_a_hold_step():
 
 
 def scenario_file(tmp_path: Path) -> Path:
+    """The batch base scenario with the robot at 4 m/s: the 120 s run then ends by its duration (about 480 m
+    of road), not at the end of the road (86.6 s at 9 m/s, under 7 s of wall time on a quiet machine)."""
+    base = (DATA / "batch_base.toml").read_text()
+    assert "speed = 9.0\ngoal_lane" in base
     path = tmp_path / "scenario.toml"
-    path.write_text((DATA / "batch_base.toml").read_text() + '\n[value_function]\npath = "analytic"\n')
+    path.write_text(base.replace("speed = 9.0\ngoal_lane", "speed = 4.0\ngoal_lane")
+                    + '\n[value_function]\npath = "analytic"\n')
     return path
 
 
