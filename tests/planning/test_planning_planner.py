@@ -11,7 +11,9 @@ from weaving_cosim.control.trajectory import NominalTrajectory
 from weaving_cosim.geometry import box_signed_distance
 from weaving_cosim.planning import InteractionPlanner, PlannerSettings, RewardWeights
 from weaving_cosim.planning.actions import rollout
-from weaving_cosim.planning.planner import robot_road_state
+from weaving_cosim.planning.human_model import INTENTS, HumanModelParams
+from weaving_cosim.planning.intent_filter import filter_posterior, transition_log_likelihoods
+from weaving_cosim.planning.planner import human_road_state, robot_road_state
 from weaving_cosim.road import WeavingRoad
 from weaving_cosim.planning.closed_loop import run_closed_loop
 
@@ -226,3 +228,32 @@ def test_three_lane_road_with_goal_lane_and_constructor_road():
         x = s.x
         log_y.append((s.y, s.heading))
     assert abs(log_y[-1][0] - 7.0) < 0.3  # two lane changes, one lane at a time
+
+
+def test_intent_posterior_filtered_on_demand_equals_filtering_every_observation():
+    """A car's intent is filtered only when the planner samples it (its pending transitions in one
+    log-likelihood call, at most ``max_pending`` of them): bit for bit the posterior of filtering every
+    observation as it comes (the recursion of ``intent_filter``, restated here)."""
+    p = HumanModelParams()
+    n = InteractionPlanner.max_pending + 9
+    planner = InteractionPlanner(road=ROAD)
+    post, prev = p.prior_array(), None
+    rng = np.random.default_rng(3)
+    for k in range(n + 1):
+        t = 0.1 * k
+        robot = [8.0 * t, 0.2, 0.0, 8.0, 0.0, 0.0]
+        human = [2.0 + 7.5 * t - 0.4 * t * t, 3.7 - 0.02 * k, -0.01, 7.5 - 0.8 * t + 0.05 * rng.standard_normal()]
+        hs = human_road_state(human)
+        if prev is not None:
+            own = ROAD.lane_y[ROAD.lane_at(prev[2][1])]
+            ll = transition_log_likelihoods(p, np.array([prev[2], hs]), np.array([prev[1]]), np.array([t - prev[0]]),
+                                            np.array([own]), np.array([0.0]), ROAD.lane_width, L)
+            post = filter_posterior(post, ll, np.array([t - prev[0]]), p.switch_rate)
+        if k < n:
+            planner.observe(t, robot, [human], human_ids=["h"])
+            assert len(planner._tracks["h"].pending) < InteractionPlanner.max_pending
+        else:
+            planner.plan(t, robot, [human], human_ids=["h"])
+        prev = (t, robot_road_state(robot)[:3], hs)
+    assert planner.last_info.intent_source == "filter"
+    assert planner.last_info.intent_posterior == dict(zip(INTENTS, (float(x) for x in post)))

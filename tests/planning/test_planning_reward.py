@@ -118,6 +118,25 @@ def test_tree_shared_candidate_pass_equals_numpy_evaluation():
     assert listed == {0, 1, 2}
 
 
+def test_group_skipping_drops_only_exact_zeros_in_dense_traffic():
+    """About 25 cars around the candidates: the tree pass (per last-ply group, only the cars near that group)
+    equals the candidate-by-candidate pass over every car near any candidate, bit for bit."""
+    lib = ActionLibrary()
+    _, acc, yt = candidate_commands(lib, (0.0, 3.7), (3.7, 7.4))
+    tr = rollout(lib, (40.0, 3.9, 8.0, 0.1, 0.0), acc, yt)
+    rng = np.random.default_rng(7)
+    k = np.arange(16) * lib.dt
+    cars = np.array([np.stack([40.0 + ds + v * k, np.full(16, 3.7 * lane)], axis=1)
+                     for ds, v, lane in [(9.0, 5.0, 1)] + list(zip(rng.uniform(-45, 45, 30), rng.uniform(7, 9, 30),
+                                                                   rng.integers(0, 3, 30)))
+                     if abs(ds) > 12.0 or lane == 0 or v == 5.0])  # a slow car 9 m ahead in the robot's lane
+    road = WeavingRoad((0.0, 3.7, 7.4), 3.7, 0.0, 100.0)
+    tree = candidate_reward(RewardWeights(), tr, road, 7.4, 3.7, lib.dt, 0.0, cars, L, W, (8, 4, 3))
+    flat = candidate_reward(RewardWeights(), tr, road, 7.4, 3.7, lib.dt, 0.0, cars, L, W)
+    assert tree[1].any() and not tree[1].all()
+    assert np.array_equal(tree[0], flat[0]) and np.array_equal(tree[1], flat[1])
+
+
 def test_no_lane_change_outside_the_section():
     w = RewardWeights(w_lane=0.0, w_speed=0.0, w_accel=0.0, w_jerk=0.0, w_outside=3.0, discount=1.0)
     lib = ActionLibrary()

@@ -145,75 +145,92 @@ def human_advance(s, y, v, vy, a, vy_cmd, dt, tau):
 
 
 @njit(cache=True, fastmath=True)
-def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, n_look, lanes, lane_width, length, width, p,
-                 dt, wv, disc, branching, n_plies, first_step, robot_first, store, out):
-    """Every sample j against every candidate c, sharing work along the action tree: candidates are
-    lexicographic, so c and c - 1 agree on their first L plies; steps k < first_step[L] (whose human and
-    robot states depend on those plies only) are reused from candidate c - 1.  From there on, while each
-    step's command comes out equal to c - 1's, the human states are c - 1's too (same state, same command,
-    same noise); such a step is reused whole while k + 1 < robot_first[L] (the new plies reach it only
-    through the look-ahead s_look), and only rescored against the new robot state after that.
+def _candidate_steps(j, c, k0, kc, rf, intent, scale_a, scale_gap, noise, buf, cmd, cum, cum_hit, rs, ry, rv,
+                     cross, n_look, lanes, lane_width, length, p, dt, wv, width, disc):
+    """Steps k0 .. T - 1 of sample j against candidate c > 0 from sample j's buffers (``buf``, ``cmd``,
+    ``cum``, ``cum_hit``: candidate c - 1's steps, the same as c's before k0); steps k < kc have c - 1's
+    command, steps k + 1 < rf c - 1's score (``_tree_kernel``).  Returns the discounted interaction reward
+    and the collided flag; leaves c's steps in the buffers.  c = 0: k0 = kc = rf = 0."""
+    t1 = rs.shape[1]
+    sig_a, sig_vy, tau = p[H_SIGMA_A], p[H_SIGMA_VY], p[H_TAU_Y]
+    s, y, v, vy = buf[j, k0, 0], buf[j, k0, 1], buf[j, k0, 2], buf[j, k0, 3]
+    reuse = c > 0
+    for k in range(k0, t1 - 1):
+        if k < kc:
+            s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
+        else:
+            kl = min(k + n_look, t1 - 1)
+            a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl], lanes[0],
+                                       lanes[1], lane_width, length, p, scale_a, scale_gap)
+            if reuse and a == cmd[j, k, 0] and vy_cmd == cmd[j, k, 1]:
+                s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
+                if k + 1 < rf:
+                    continue
+            else:
+                reuse = False
+                cmd[j, k, 0], cmd[j, k, 1] = a, vy_cmd
+                s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0],
+                                            vy_cmd + sig_vy * noise[j, k, 1], dt, tau)
+                buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3] = s, y, v, vy
+        r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1],
+                                cross[c, k + 1] if cross.size else 0.0, length, width, wv)
+        cum[j, k + 1] = cum[j, k] + disc[k] * r
+        cum_hit[j, k + 1] = cum_hit[j, k] or h
+    return cum[j, t1 - 1], cum_hit[j, t1 - 1]
+
+
+@njit(cache=True)
+def _first_change(bits, c):
+    """First column at which row c of ``bits`` (a float array's int64 view: exact) differs from row c - 1
+    (the row length if none)."""
+    for i in range(bits.shape[1]):
+        if bits[c, i] != bits[c - 1, i]:
+            return i
+    return bits.shape[1]
+
+
+@njit(cache=True)
+def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look, lanes,
+                 lane_width, length, width, p, dt, wv, disc, store, out):
+    """Every sample j against every candidate c, sharing work with candidate c - 1 (the candidates of an
+    action tree in lexicographic order share the states of their common plies; the lateral and the
+    longitudinal command are separate, so siblings often share the robot's s and v to the end).  Step k
+    of the human reads the robot's (s, y, v) at k and s at k + n_look; with m the first robot state at
+    which c's (s, y, v) differ from c - 1's (exact comparisons of ``bits``, the int64 views of rs, ry,
+    rv and cross), the steps k < kc = min(m, m_s - n_look) (m_s: first differing s; KEEP and CARELESS,
+    which ignore the look-ahead: kc = m) have c - 1's command and human state; the score of step k (which
+    reads state k + 1 and the crossover weight there) is c - 1's while k + 1 < rf = min(m, m_cross).  From
+    kc on, while each step's command comes out equal to c - 1's, the human states are c - 1's too (same
+    state, same command, same noise): reused whole while k + 1 < rf, else rescored.  Candidates outer,
+    samples inner: each candidate's robot states are read once.
 
     Returns the discounted interaction reward and the collided flag (S, C); fills ``out`` (S, C, T + 1, 4)
     with the human states when ``store``."""
     n_s, (n_c, t1) = intents.shape[0], rs.shape
     reward = np.zeros((n_s, n_c))
     hit_any = np.zeros((n_s, n_c), dtype=np.bool_)
-    sig_a, sig_vy, tau = p[H_SIGMA_A], p[H_SIGMA_VY], p[H_TAU_Y]
+    buf = np.empty((n_s, t1, 4))
+    cmd = np.empty((n_s, t1, 2))
+    cum = np.zeros((n_s, t1))
+    cum_hit = np.zeros((n_s, t1), dtype=np.bool_)
     for j in range(n_s):
-        buf = np.empty((t1, 4))
-        cmd = np.empty((t1, 2))
-        cum = np.zeros(t1)
-        cum_hit = np.zeros(t1, dtype=np.bool_)
-        buf[0, 0], buf[0, 1], buf[0, 2], buf[0, 3] = h0[0], h0[1], h0[2], h0[3]
-        intent, scale_a, scale_gap = intents[j], scales[j, 0], scales[j, 1]
-        for c in range(n_c):
-            k0, rf = 0, 0
-            if c > 0:
-                z, q = 0, c
-                while q % branching == 0 and z < n_plies:
-                    z += 1
-                    q //= branching
-                k0, rf = first_step[n_plies - 1 - z], robot_first[n_plies - 1 - z]
-            s, y, v, vy = buf[k0, 0], buf[k0, 1], buf[k0, 2], buf[k0, 3]
-            reuse = c > 0
-            for k in range(k0, t1 - 1):
-                kl = min(k + n_look, t1 - 1)
-                a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl],
-                                           lanes[0], lanes[1], lane_width, length, p, scale_a, scale_gap)
-                if reuse and a == cmd[k, 0] and vy_cmd == cmd[k, 1]:
-                    s, y, v, vy = buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3]
-                    if k + 1 < rf:
-                        continue
-                else:
-                    reuse = False
-                    cmd[k, 0], cmd[k, 1] = a, vy_cmd
-                    s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0],
-                                                vy_cmd + sig_vy * noise[j, k, 1], dt, tau)
-                    buf[k + 1, 0], buf[k + 1, 1], buf[k + 1, 2], buf[k + 1, 3] = s, y, v, vy
-                r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1], cross[c, k + 1], length,
-                                        width, wv)
-                cum[k + 1] = cum[k] + disc[k] * r
-                cum_hit[k + 1] = cum_hit[k] or h
-            reward[j, c] = cum[t1 - 1]
-            hit_any[j, c] = cum_hit[t1 - 1]
+        buf[j, 0, 0], buf[j, 0, 1], buf[j, 0, 2], buf[j, 0, 3] = h0[0], h0[1], h0[2], h0[3]
+    kc_look, kc_now, rf = 0, 0, 0
+    for c in range(n_c):
+        if c > 0:
+            m_s = _first_change(bits_s, c)
+            m = min(m_s, _first_change(bits_y, c), _first_change(bits_v, c))
+            kc_look, kc_now = max(min(m, m_s - n_look), 0), m
+            rf = min(m, _first_change(bits_x, c)) if cross.size else m
+        for j in range(n_s):
+            kc = kc_look if intents[j] == YIELD or intents[j] == ACCELERATE else kc_now
+            reward[j, c], hit_any[j, c] = _candidate_steps(j, c, max(min(kc, rf - 1), 0), kc, rf, intents[j],
+                                                           scales[j, 0], scales[j, 1], noise, buf, cmd, cum, cum_hit,
+                                                           rs, ry, rv, cross, n_look, lanes, lane_width, length, p,
+                                                           dt, wv, width, disc)
             if store:
-                out[j, c] = buf
+                out[j, c] = buf[j]
     return reward, hit_any
-
-
-def first_steps(steps_per_ply: int, n_plies: int, n_steps: int, n_look: int) -> tuple[np.ndarray, np.ndarray]:
-    """(first_step, robot_first), each indexed by L = 0 .. n_plies: the first step k whose result depends
-    on more than the first L chosen plies, and the first robot state i that does (n_steps, n_steps + 1 if
-    none).  Robot state i depends on max(0, floor((i - 1) / steps_per_ply)) chosen plies (segment 0 is the
-    committed ply); step k reads robot states k, k + 1 and k + n_look."""
-    def plies_of(i):
-        return min(max(0, (i - 1) // steps_per_ply), n_plies)
-    dep = np.maximum.accumulate([max(plies_of(k + 1), plies_of(min(k + n_look, n_steps))) for k in range(n_steps)])
-    states = [plies_of(i) for i in range(n_steps + 1)]
-    first = [int(np.searchsorted(dep, L, side="right")) for L in range(n_plies + 1)]
-    robot = [int(np.searchsorted(states, L, side="right")) for L in range(n_plies + 1)]
-    return np.array(first, dtype=np.int64), np.array(robot, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -253,13 +270,16 @@ def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, 
         raise ValueError(f"tree {branching} ** {n_plies} does not match {n_c} robot candidates")
     if samples.noise.shape[1] < t1 - 1:
         raise ValueError(f"samples hold {samples.noise.shape[1]} noise steps, the rollout needs {t1 - 1}")
+    cross = np.zeros((0, 0)) if cross is None else np.ascontiguousarray(cross, dtype=float)
+    if cross.size and cross.shape != (n_c, t1):
+        raise ValueError(f"cross must be (C, T + 1) = {(n_c, t1)} crossover weights, got shape {cross.shape}")
     n_look = int(round(params.anticipation / dt))
-    first, robot_first = first_steps(steps_per_ply, n_plies, t1 - 1, n_look)
     out = np.empty((samples.intents.size, n_c, t1, 4) if store else (1, 1, 1, 4))
+    bits = [np.ascontiguousarray(a).view(np.int64) for a in (robot.s, robot.y, robot.v, cross)]
     reward, hit = _tree_kernel(samples.intents, samples.scales, samples.noise, h0, robot.s, robot.y, robot.v,
-                               np.ascontiguousarray(cross, dtype=float), n_look, np.asarray(lanes, dtype=float), float(lane_width), float(length),
+                               cross, *bits, n_look, np.asarray(lanes, dtype=float), float(lane_width), float(length),
                                float(width), params.packed(), float(dt), np.asarray(wv, dtype=float),
-                               np.asarray(disc, dtype=float), branching, n_plies, first, robot_first, store, out)
+                               np.asarray(disc, dtype=float), store, out)
     return reward, hit, out
 
 
@@ -270,17 +290,17 @@ def sample_human(params: HumanModelParams, samples: HumanSamples, human0, robot:
     candidate; ``lanes`` = (human's own lane y, human's goal lane y) [m], ``length`` the car length [m],
     ``tree`` = (actions per ply, plies, steps per ply) of the candidates (``ActionLibrary``)."""
     zero = RewardWeights(w_proximity=0.0, w_collision=0.0)
-    return _run_tree(params, samples, human0, robot, np.zeros(robot.s.shape), lanes, lane_width, length, 1.0,
+    return _run_tree(params, samples, human0, robot, None, lanes, lane_width, length, 1.0,
                      dt, tree, zero.interaction_vector(length), np.ones(robot.s.shape[1] - 1), True)[2]
 
 
 def score_interaction(params: HumanModelParams, samples: HumanSamples, human0, robot: RobotRollout,
-                      cross: np.ndarray, lanes: tuple[float, float], lane_width: float, length: float,
+                      cross: np.ndarray | None, lanes: tuple[float, float], lane_width: float, length: float,
                       width: float, dt: float, tree: tuple[int, int, int],
                       weights: RewardWeights) -> tuple[np.ndarray, np.ndarray]:
     """Discounted interaction reward (S, C) of each sample against each candidate and whether that
     outcome collides (S, C): the ``sample_human`` rollout scored by ``reward.interaction_step`` on the
-    fly (no trajectory storage); ``cross`` (C, T + 1) from ``reward.crossover_weight``, ``width`` the car
-    width of the overlap test."""
+    fly (no trajectory storage); ``cross`` (C, T + 1) from ``reward.crossover_weight`` (None: no crossover
+    bonus), ``width`` the car width of the overlap test."""
     return _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, tree,
                      weights.interaction_vector(length), discounts(weights, robot.s.shape[1] - 1), False)[:2]

@@ -92,7 +92,12 @@ class HumanTrack:
     robot: list = field(default_factory=list)
     """Robot (s, y, v) at each observation."""
     posterior: np.ndarray | None = None
+    """After the transitions observed before ``pending`` (``InteractionPlanner._posterior`` folds those in)."""
     n_transitions: int = 0
+    pending: list = field(default_factory=list)
+    """Transitions not yet filtered, (dt, robot (s, y, v) and human state at the start, human state at the
+    end, road): a car's posterior is needed only when it is sampled, so the filter runs then, on all of them
+    in one log-likelihood call (``max_pending`` bounds the list)."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,9 @@ class InteractionPlanner:
     Call ``observe`` at every co-simulation step (more history, sharper intent estimates) and ``plan``
     whenever ``due(t)``; ``last_info`` describes the latest decision.
     """
+
+    max_pending = 32
+    """Pending transitions of a track (``HumanTrack.pending``) at which ``observe`` filters them."""
 
     def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None,
                  designated: Sequence[Hashable] | None = None) -> None:
@@ -219,14 +227,16 @@ class InteractionPlanner:
         return self._goal_lane
 
     def observe(self, t, robot_state, human_states, road=None, human_ids: Sequence[Hashable] | None = None) -> None:
-        """Record one joint observation and update each observed human's intent posterior."""
+        """Record one joint observation of every car (its intent posterior is updated when it is needed)."""
         t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
-        road = self._road_of(road)
+        self._observe(t, robot, [human_road_state(h) for h in humans], keys, self._road_of(road))
+
+    def _observe(self, t: float, robot, states, keys, road: WeavingRoad) -> None:
+        """``observe`` with the cars' road states (s, y, v, vy) given."""
         rs = robot_road_state(robot)[:3]
         r_lane = road.lane_at(rs[1])
         p = self.settings.human
-        for key, h in zip(keys, humans):
-            hs = human_road_state(h)
+        for key, hs in zip(keys, states):
             tr = self._tracks.get(key)
             if tr is not None and tr.times and t - tr.times[-1] > self.settings.max_gap:
                 tr = None
@@ -236,20 +246,34 @@ class InteractionPlanner:
             if tr.times and t <= tr.times[-1]:
                 continue
             if tr.times:
-                dt = t - tr.times[-1]
-                prev = tr.states[-1]
-                own = road.lane_y[road.lane_at(prev[1])]
-                ll = transition_log_likelihoods(p, np.array([prev, hs]), np.array([tr.robot[-1]]), np.array([dt]),
-                                                np.array([own]), np.array([tr.goal_y]), road.lane_width,
-                                                self.settings.length)
-                tr.posterior = filter_posterior(tr.posterior, ll, np.array([dt]), p.switch_rate)
+                if tr.pending and tr.pending[-1][4] is not road:
+                    self._posterior(tr)  # one road per batch (its lane width)
+                tr.pending.append((t - tr.times[-1], tr.robot[-1], tr.states[-1], hs, road))
                 tr.n_transitions += 1
+                if len(tr.pending) >= self.max_pending:
+                    self._posterior(tr)
             tr.times.append(t)
             tr.states.append(hs)
             tr.robot.append(rs)
             del tr.times[:-2], tr.states[:-2], tr.robot[:-2]
         for key in [k for k, tr in self._tracks.items() if t - tr.times[-1] > self.settings.max_gap]:
             del self._tracks[key]
+
+    def _posterior(self, tr: HumanTrack) -> np.ndarray:
+        """The track's intent posterior after all its observed transitions: the pending ones' log-likelihoods
+        in one call, then the filter's recursion one transition at a time (as if filtered when observed)."""
+        if tr.pending:
+            p = self.settings.human
+            dts = np.array([x[0] for x in tr.pending])
+            own = np.array([road.lane_y[road.lane_at(h[1])] for _, _, h, _, road in tr.pending])
+            ll = transition_log_likelihoods(p, np.array([tr.pending[0][2]] + [x[3] for x in tr.pending]),
+                                            np.array([x[1] for x in tr.pending]), dts, own,
+                                            np.full(dts.size, tr.goal_y), tr.pending[0][4].lane_width,
+                                            self.settings.length)
+            for i in range(dts.size):
+                tr.posterior = filter_posterior(tr.posterior, ll[i:i + 1], dts[i:i + 1], p.switch_rate)
+            tr.pending.clear()
+        return tr.posterior
 
     def due(self, t: float) -> bool:
         """Whether a replan is due at ``t`` (every ply, ``actions.ply_dt``)."""
@@ -265,15 +289,15 @@ class InteractionPlanner:
         t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
         road = self._road_of(road)
         self._ensure_goal(road, robot[1], goal_lane)
-        self.observe(t, robot, humans, road, keys)
+        states = [human_road_state(h) for h in humans]
+        self._observe(t, robot, states, keys, road)
         notes: list[str] = []
         r0 = robot_road_state(robot)
         targets = self._targets(road, r0[1])
         committed = self._committed if self._committed is not None else (0.0, targets[0])
         seq, accel, ytgt = candidate_commands(lib, committed, targets)
         traj = rollout(lib, r0, accel, ytgt)
-        states = np.array([human_road_state(h) for h in humans]).reshape(-1, 4)
-        cars = select_cars(r0, states, keys, self._designated, road, targets, st)
+        cars = select_cars(r0, np.array(states).reshape(-1, 4), keys, self._designated, road, targets, st)
         tracks = constant_velocity(np.array([hs for _, hs in cars.predicted]), lib.n_steps, lib.dt,
                                    (min(road.lane_y), max(road.lane_y)))
         tree = (lib.n_actions, lib.n_plies, lib.steps_per_ply)
@@ -323,7 +347,7 @@ class InteractionPlanner:
         """Intent posterior of the tracked car ``key`` and its source ('filter' or 'prior')."""
         st, tr = self.settings, self._tracks[key]
         if tr.n_transitions >= st.min_transitions:
-            return tr.posterior, "filter"
+            return self._posterior(tr), "filter"
         notes.append(f"human {key!r}: {tr.n_transitions} observed transition(s) < {st.min_transitions}; "
                      f"intent prior used")
         log.info(notes[-1])
@@ -338,7 +362,7 @@ class InteractionPlanner:
         n = st.n_samples if human else min(st.traffic_samples, st.n_samples)
         samples = draw_samples(self._rng, post, n, lib.n_steps, st.human)
         lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
-        cross = crossover_weight(st.reward, traj, road) if first else np.zeros(traj.s.shape)
+        cross = crossover_weight(st.reward, traj, road) if first else None
         inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
                                        st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
         rows = np.arange(st.n_samples) % n

@@ -122,27 +122,38 @@ def _robot_vector(w: RewardWeights, road: WeavingRoad, goal_y: float, lane_y: fl
 
 
 @njit(cache=True)
+def _near_cars(s, y, v, c0, c1, i, obs_s, obs_y, cars, n_cars, length, width, wv, out):
+    """How many of the cars ``cars[:n_cars]`` may at state i be within the proximity or overlap of some
+    candidate c0 .. c1 - 1, written in their order into ``out``.  The others have q >= 40 in
+    ``interaction_step`` against every one of those candidates (q bounded below from the candidates'
+    extremes of s, y and v, with a margin far above rounding): reward exactly 0, no overlap."""
+    s_lo, s_hi, y_lo, y_hi, v_hi = s[c0, i], s[c0, i], y[c0, i], y[c0, i], v[c0, i]
+    for c in range(c0 + 1, c1):
+        s_lo, s_hi = min(s_lo, s[c, i]), max(s_hi, s[c, i])
+        y_lo, y_hi, v_hi = min(y_lo, y[c, i]), max(y_hi, y[c, i]), max(v_hi, v[c, i])
+    sigma_s = max(wv[2], wv[3] * v_hi)
+    n = 0
+    for idx in range(n_cars):
+        m = cars[idx]
+        ds = max(obs_s[m, i] - s_hi, s_lo - obs_s[m, i], 0.0)
+        dy = max(obs_y[m, i] - y_hi, y_lo - obs_y[m, i], 0.0)
+        gs, gy = max(ds - length, 0.0), max(dy - width, 0.0)
+        if (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2 < 40.0 + 1e-6:
+            out[n] = m
+            n += 1
+    return n
+
+
+@njit(cache=True)
 def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
     """(near, n_near): near[i, :n_near[i]] lists the cars that at state i may be within the proximity or
-    overlap of some candidate.  Elsewhere
-    every candidate has q >= 40 in ``interaction_step`` (q bounded below from the candidates' extremes of
-    s, y and v, with a margin far above rounding): reward exactly 0, no overlap."""
+    overlap of some candidate (``_near_cars`` over all candidates)."""
     n_c, t1 = s.shape
     near = np.zeros((t1, obs_s.shape[0]), dtype=np.int64)
     n_near = np.zeros(t1, dtype=np.int64)
+    every = np.arange(obs_s.shape[0])
     for i in range(1, t1):
-        s_lo, s_hi, y_lo, y_hi, v_hi = s[0, i], s[0, i], y[0, i], y[0, i], v[0, i]
-        for c in range(1, n_c):
-            s_lo, s_hi = min(s_lo, s[c, i]), max(s_hi, s[c, i])
-            y_lo, y_hi, v_hi = min(y_lo, y[c, i]), max(y_hi, y[c, i]), max(v_hi, v[c, i])
-        sigma_s = max(wv[2], wv[3] * v_hi)
-        for m in range(obs_s.shape[0]):
-            ds = max(obs_s[m, i] - s_hi, s_lo - obs_s[m, i], 0.0)
-            dy = max(obs_y[m, i] - y_hi, y_lo - obs_y[m, i], 0.0)
-            gs, gy = max(ds - length, 0.0), max(dy - width, 0.0)
-            if (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2 < 40.0 + 1e-6:
-                near[i, n_near[i]] = m
-                n_near[i] += 1
+        n_near[i] = _near_cars(s, y, v, 0, n_c, i, obs_s, obs_y, every, every.size, length, width, wv, near[i])
     return near, n_near
 
 
@@ -151,7 +162,9 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
                       n_plies, robot_first):
     """Robot-only terms plus every near car's proximity and overlap (pairs beyond q = 40 on one axis
     skipped), per candidate; with ``n_plies`` > 0 the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
-    is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L])."""
+    is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L]).  The
+    states that differ among the ``branching`` candidates of one last-ply group check only the cars
+    ``_near_cars`` finds near that group."""
     n_c, t1 = s.shape
     (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
     reach = math.sqrt(40.0) * (1.0 + 1e-9)  # beyond reach * sigma on either axis q >= 40: terms exactly 0
@@ -160,6 +173,8 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
     hit_any = np.zeros(n_c, dtype=np.bool_)
     cum = np.zeros(t1)
     cum_hit = np.zeros(t1, dtype=np.bool_)
+    i_group = robot_first[n_plies - 1] if n_plies > 0 else t1
+    group, n_group = np.zeros_like(near), np.zeros_like(n_near)
     for c in range(n_c):
         k0 = 0
         if c > 0 and n_plies > 0:
@@ -168,8 +183,13 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
                 z += 1
                 q //= branching
             k0 = robot_first[n_plies - 1 - z] - 1
+        if c % branching == 0:
+            for i in range(i_group, t1):
+                n_group[i] = _near_cars(s, y, v, c, c + branching, i, obs_s, obs_y, near[i], n_near[i], length,
+                                        width, wv, group[i])
         for k in range(k0, t1 - 1):
             i = k + 1
+            cars, n_cars = (group[i], n_group[i]) if i >= i_group else (near[i], n_near[i])
             frac = min(max((s[c, i] - ws) / (we - ws), 0.0), 1.0)
             off = (y[c, i] - goal_y) / lw
             r = -w_lane * (1.0 + gain * frac * frac) * off * off
@@ -180,8 +200,8 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
             r -= w_acc * (a[c, k] ** 2 + ay[c, i] ** 2) + w_jerk * jerk * jerk
             h = False
             cut_s = length + reach * max(wv[2], wv[3] * v[c, i])
-            for n in range(n_near[i]):
-                m = near[i, n]
+            for n in range(n_cars):
+                m = cars[n]
                 if abs(obs_s[m, i] - s[c, i]) < cut_s and abs(obs_y[m, i] - y[c, i]) < cut_y:
                     r_m, h_m = interaction_step(obs_s[m, i] - s[c, i], obs_y[m, i] - y[c, i], v[c, i], 0.0, length,
                                                 width, wv)
