@@ -144,41 +144,6 @@ def human_advance(s, y, v, vy, a, vy_cmd, dt, tau):
     return s + 0.5 * (v + v1) * dt, y + 0.5 * (vy + vy1) * dt, v1, vy1
 
 
-@njit(cache=True, fastmath=True)
-def _candidate_steps(j, c, k0, kc, rf, intent, scale_a, scale_gap, noise, buf, cmd, cum, cum_hit, rs, ry, rv,
-                     cross, n_look, lanes, lane_width, length, p, dt, wv, width, disc):
-    """Steps k0 .. T - 1 of sample j against candidate c > 0 from sample j's buffers (``buf``, ``cmd``,
-    ``cum``, ``cum_hit``: candidate c - 1's steps, the same as c's before k0); steps k < kc have c - 1's
-    command, steps k + 1 < rf c - 1's score (``_tree_kernel``).  Returns the discounted interaction reward
-    and the collided flag; leaves c's steps in the buffers.  c = 0: k0 = kc = rf = 0."""
-    t1 = rs.shape[1]
-    sig_a, sig_vy, tau = p[H_SIGMA_A], p[H_SIGMA_VY], p[H_TAU_Y]
-    s, y, v, vy = buf[j, k0, 0], buf[j, k0, 1], buf[j, k0, 2], buf[j, k0, 3]
-    reuse = c > 0
-    for k in range(k0, t1 - 1):
-        if k < kc:
-            s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
-        else:
-            kl = min(k + n_look, t1 - 1)
-            a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl], lanes[0],
-                                       lanes[1], lane_width, length, p, scale_a, scale_gap)
-            if reuse and a == cmd[j, k, 0] and vy_cmd == cmd[j, k, 1]:
-                s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
-                if k + 1 < rf:
-                    continue
-            else:
-                reuse = False
-                cmd[j, k, 0], cmd[j, k, 1] = a, vy_cmd
-                s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0],
-                                            vy_cmd + sig_vy * noise[j, k, 1], dt, tau)
-                buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3] = s, y, v, vy
-        r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1],
-                                cross[c, k + 1] if cross.size else 0.0, length, width, wv)
-        cum[j, k + 1] = cum[j, k] + disc[k] * r
-        cum_hit[j, k + 1] = cum_hit[j, k] or h
-    return cum[j, t1 - 1], cum_hit[j, t1 - 1]
-
-
 @njit(cache=True)
 def _first_change(bits, c):
     """First column at which row c of ``bits`` (a float array's int64 view: exact) differs from row c - 1
@@ -189,7 +154,7 @@ def _first_change(bits, c):
     return bits.shape[1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look, lanes,
                  lane_width, length, width, p, dt, wv, disc, store, out):
     """Every sample j against every candidate c, sharing work with candidate c - 1 (the candidates of an
@@ -213,6 +178,7 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
     cmd = np.empty((n_s, t1, 2))
     cum = np.zeros((n_s, t1))
     cum_hit = np.zeros((n_s, t1), dtype=np.bool_)
+    sig_a, sig_vy, tau = p[H_SIGMA_A], p[H_SIGMA_VY], p[H_TAU_Y]
     for j in range(n_s):
         buf[j, 0, 0], buf[j, 0, 1], buf[j, 0, 2], buf[j, 0, 3] = h0[0], h0[1], h0[2], h0[3]
     kc_look, kc_now, rf = 0, 0, 0
@@ -223,11 +189,33 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
             kc_look, kc_now = max(min(m, m_s - n_look), 0), m
             rf = min(m, _first_change(bits_x, c)) if cross.size else m
         for j in range(n_s):
-            kc = kc_look if intents[j] == YIELD or intents[j] == ACCELERATE else kc_now
-            reward[j, c], hit_any[j, c] = _candidate_steps(j, c, max(min(kc, rf - 1), 0), kc, rf, intents[j],
-                                                           scales[j, 0], scales[j, 1], noise, buf, cmd, cum, cum_hit,
-                                                           rs, ry, rv, cross, n_look, lanes, lane_width, length, p,
-                                                           dt, wv, width, disc)
+            intent, scale_a, scale_gap = intents[j], scales[j, 0], scales[j, 1]
+            kc = kc_look if intent == YIELD or intent == ACCELERATE else kc_now
+            k0 = max(min(kc, rf - 1), 0)
+            s, y, v, vy = buf[j, k0, 0], buf[j, k0, 1], buf[j, k0, 2], buf[j, k0, 3]
+            reuse = c > 0
+            for k in range(k0, t1 - 1):
+                if k < kc:
+                    s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
+                else:
+                    kl = min(k + n_look, t1 - 1)
+                    a, vy_cmd = intent_command(intent, s, y, v, rs[c, k], ry[c, k], rv[c, k], rs[c, kl], lanes[0],
+                                               lanes[1], lane_width, length, p, scale_a, scale_gap)
+                    if reuse and a == cmd[j, k, 0] and vy_cmd == cmd[j, k, 1]:
+                        s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
+                        if k + 1 < rf:
+                            continue
+                    else:
+                        reuse = False
+                        cmd[j, k, 0], cmd[j, k, 1] = a, vy_cmd
+                        s, y, v, vy = human_advance(s, y, v, vy, a + sig_a * noise[j, k, 0],
+                                                    vy_cmd + sig_vy * noise[j, k, 1], dt, tau)
+                        buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3] = s, y, v, vy
+                r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1],
+                                        cross[c, k + 1] if cross.size else 0.0, length, width, wv)
+                cum[j, k + 1] = cum[j, k] + disc[k] * r
+                cum_hit[j, k + 1] = cum_hit[j, k] or h
+            reward[j, c], hit_any[j, c] = cum[j, t1 - 1], cum_hit[j, t1 - 1]
             if store:
                 out[j, c] = buf[j]
     return reward, hit_any

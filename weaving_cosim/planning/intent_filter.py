@@ -63,14 +63,22 @@ def transition_log_likelihoods(params: HumanModelParams, human: np.ndarray, robo
                           params.packed(), params.obs_sigma_a, params.obs_sigma_vy)
 
 
+def filter_each(posteriors: np.ndarray, loglik: np.ndarray, dts: np.ndarray, switch_rate: float) -> np.ndarray:
+    """One transition of each of N independent intent posteriors (N, 4): log-likelihoods ``loglik`` (N, 4)
+    over ``dts`` (N,) [s]; the module docstring's recursion, row by row the same operations."""
+    logp = np.log(np.maximum(np.asarray(posteriors, dtype=float), 1e-300))
+    eps = np.array([1.0 - math.exp(-switch_rate * dt) for dt in dts]).reshape(-1, 1)
+    p = np.exp(logp - logp.max(axis=1, keepdims=True))
+    p = (1.0 - eps) * p / p.sum(axis=1, keepdims=True) + eps / N_INTENTS
+    logp = np.log(p) + loglik
+    logp -= logp.max(axis=1, keepdims=True)
+    p = np.exp(logp)
+    return p / p.sum(axis=1, keepdims=True)
+
+
 def filter_posterior(posterior: np.ndarray, loglik: np.ndarray, dts: np.ndarray, switch_rate: float) -> np.ndarray:
     """Forward recursion of the intent posterior (4,) over transitions ``loglik`` (N, 4) of ``dts`` (N,)."""
-    logp = np.log(np.maximum(np.asarray(posterior, dtype=float), 1e-300))
-    for ll, dt in zip(loglik, dts):
-        eps = 1.0 - math.exp(-switch_rate * dt)
-        p = np.exp(logp - logp.max())
-        p = (1.0 - eps) * p / p.sum() + eps / N_INTENTS
-        logp = np.log(p) + ll
-        logp -= logp.max()
-    p = np.exp(logp)
-    return p / p.sum()
+    p = np.asarray(posterior, dtype=float).reshape(1, N_INTENTS)
+    for i in range(len(dts)):
+        p = filter_each(p, loglik[i:i + 1], dts[i:i + 1], switch_rate)
+    return p[0] if len(dts) else p[0] / p[0].sum()

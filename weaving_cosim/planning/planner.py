@@ -23,7 +23,7 @@ from ..vehicles.params import X1
 from .actions import ActionLibrary, candidate_commands, rollout
 from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
-from .intent_filter import filter_posterior, transition_log_likelihoods
+from .intent_filter import filter_each, transition_log_likelihoods
 from .reward import RewardWeights, candidate_reward, crossover_weight
 from .traffic import constant_velocity, select_cars
 from ..road import WeavingRoad, as_road
@@ -92,7 +92,7 @@ class HumanTrack:
     robot: list = field(default_factory=list)
     """Robot (s, y, v) at each observation."""
     posterior: np.ndarray | None = None
-    """After the transitions observed before ``pending`` (``InteractionPlanner._posterior`` folds those in)."""
+    """After the transitions observed before ``pending`` (``InteractionPlanner._filter`` folds those in)."""
     n_transitions: int = 0
     pending: list = field(default_factory=list)
     """Transitions not yet filtered, (dt, robot (s, y, v) and human state at the start, human state at the
@@ -162,7 +162,7 @@ class InteractionPlanner:
     """
 
     max_pending = 32
-    """Pending transitions of a track (``HumanTrack.pending``) at which ``observe`` filters them."""
+    """Pending transitions of a track (``HumanTrack.pending``) at which ``observe`` filters every track's."""
 
     def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None,
                  designated: Sequence[Hashable] | None = None) -> None:
@@ -235,7 +235,7 @@ class InteractionPlanner:
         """``observe`` with the cars' road states (s, y, v, vy) given."""
         rs = robot_road_state(robot)[:3]
         r_lane = road.lane_at(rs[1])
-        p = self.settings.human
+        p, full = self.settings.human, False
         for key, hs in zip(keys, states):
             tr = self._tracks.get(key)
             if tr is not None and tr.times and t - tr.times[-1] > self.settings.max_gap:
@@ -247,33 +247,41 @@ class InteractionPlanner:
                 continue
             if tr.times:
                 if tr.pending and tr.pending[-1][4] is not road:
-                    self._posterior(tr)  # one road per batch (its lane width)
+                    self._filter([tr])  # one road per batch (its lane width)
                 tr.pending.append((t - tr.times[-1], tr.robot[-1], tr.states[-1], hs, road))
                 tr.n_transitions += 1
-                if len(tr.pending) >= self.max_pending:
-                    self._posterior(tr)
+                full = full or len(tr.pending) >= self.max_pending
             tr.times.append(t)
             tr.states.append(hs)
             tr.robot.append(rs)
             del tr.times[:-2], tr.states[:-2], tr.robot[:-2]
         for key in [k for k, tr in self._tracks.items() if t - tr.times[-1] > self.settings.max_gap]:
             del self._tracks[key]
+        if full:
+            self._filter(self._tracks.values())
 
-    def _posterior(self, tr: HumanTrack) -> np.ndarray:
-        """The track's intent posterior after all its observed transitions: the pending ones' log-likelihoods
-        in one call, then the filter's recursion one transition at a time (as if filtered when observed)."""
-        if tr.pending:
-            p = self.settings.human
-            dts = np.array([x[0] for x in tr.pending])
-            own = np.array([road.lane_y[road.lane_at(h[1])] for _, _, h, _, road in tr.pending])
-            ll = transition_log_likelihoods(p, np.array([tr.pending[0][2]] + [x[3] for x in tr.pending]),
-                                            np.array([x[1] for x in tr.pending]), dts, own,
-                                            np.full(dts.size, tr.goal_y), tr.pending[0][4].lane_width,
-                                            self.settings.length)
-            for i in range(dts.size):
-                tr.posterior = filter_posterior(tr.posterior, ll[i:i + 1], dts[i:i + 1], p.switch_rate)
+    def _filter(self, tracks) -> None:
+        """Fold the pending transitions of ``tracks`` into their intent posteriors: per track one
+        log-likelihood call, then the filter's recursion one transition at a time, the i-th transitions of
+        all tracks together (``filter_each``): the posteriors of filtering every transition when observed."""
+        tracks = [tr for tr in tracks if tr.pending]
+        p = self.settings.human
+        lls = []
+        for tr in tracks:
+            own = np.array([rd.lane_y[rd.lane_at(h[1])] for _, _, h, _, rd in tr.pending])
+            lls.append(transition_log_likelihoods(p, np.array([tr.pending[0][2]] + [x[3] for x in tr.pending]),
+                                                  np.array([x[1] for x in tr.pending]),
+                                                  np.array([x[0] for x in tr.pending]), own,
+                                                  np.full(own.size, tr.goal_y), tr.pending[0][4].lane_width,
+                                                  self.settings.length))
+        for i in range(max((len(tr.pending) for tr in tracks), default=0)):
+            rows = [n for n, tr in enumerate(tracks) if len(tr.pending) > i]
+            post = filter_each(np.array([tracks[n].posterior for n in rows]), np.array([lls[n][i] for n in rows]),
+                               np.array([tracks[n].pending[i][0] for n in rows]), p.switch_rate)
+            for n, q in zip(rows, post):
+                tracks[n].posterior = q
+        for tr in tracks:
             tr.pending.clear()
-        return tr.posterior
 
     def due(self, t: float) -> bool:
         """Whether a replan is due at ``t`` (every ply, ``actions.ply_dt``)."""
@@ -347,7 +355,8 @@ class InteractionPlanner:
         """Intent posterior of the tracked car ``key`` and its source ('filter' or 'prior')."""
         st, tr = self.settings, self._tracks[key]
         if tr.n_transitions >= st.min_transitions:
-            return self._posterior(tr), "filter"
+            self._filter([tr])
+            return tr.posterior, "filter"
         notes.append(f"human {key!r}: {tr.n_transitions} observed transition(s) < {st.min_transitions}; "
                      f"intent prior used")
         log.info(notes[-1])
