@@ -50,8 +50,7 @@ def main() -> None:
         t1 = time.perf_counter()
         samples = draw_samples(rng, st.human.prior_array(), args.samples, lib.n_steps, st.human)
         inter, hit = score_interaction(st.human, samples, (0.0, 3.7, 8.0, 0.0), traj, crossover_weight(st.reward, traj, road),
-                                       (3.7, 0.0), 3.7, st.length, st.width, lib.dt,
-                                       (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
+                                       (3.7, 0.0), 3.7, st.length, st.width, lib.dt, st.reward)
         t2 = time.perf_counter()
         hindsight_choice(rr[None, :] + inter, lib.n_actions, lib.n_plies, hit)
         t3 = time.perf_counter()

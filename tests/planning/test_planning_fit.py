@@ -29,8 +29,8 @@ def make_logs(n_runs=40, n_steps=60, seed=5, rows_per_step=1):
                         np.full((1, n_steps), 0.0 if rng.random() < 0.5 else 3.7))
         sm = HumanSamples(intents=np.array([intent]), scales=np.ones((1, 2)),
                           noise=rng.standard_normal((1, n_steps, 2)))
-        h = sample_human(TRUE, sm, (rng.uniform(-3, 3), 3.7, v0, 0.0), robot, (3.7, 0.0), 3.7, 3.797, 0.1,
-                         (1, 1, n_steps))[0, 0]
+        h = sample_human(TRUE, sm, (rng.uniform(-3, 3), 3.7, v0, 0.0), robot, (3.7, 0.0), 3.7, 3.797,
+                         0.1)[0, 0]
         t = np.arange(n_steps + 1) * 0.1
         df = pd.DataFrame({"t": t, "x": robot.s[0], "y": robot.y[0], "psi": np.arctan2(robot.vy[0], robot.v[0]),
                            "ux": np.hypot(robot.v[0], robot.vy[0]), "uy": 0.0, "human_x": h[:, 0],

@@ -19,7 +19,7 @@ def simulate(intent, p, n=20, seed=0, v0=8.0):
     robot = rollout(lib, (0.0, 0.0, v0, 0.0, 0.0), np.zeros((1, n)), np.zeros((1, n)))
     rng = np.random.default_rng(seed)
     sm = HumanSamples(intents=np.array([intent]), scales=np.ones((1, 2)), noise=rng.standard_normal((1, n, 2)))
-    h = sample_human(p, sm, (0.0, LANE, v0, 0.0), robot, (LANE, 0.0), LANE, L, 0.1, (1, 1, n))[0, 0]
+    h = sample_human(p, sm, (0.0, LANE, v0, 0.0), robot, (LANE, 0.0), LANE, L, 0.1)[0, 0]
     rob = np.stack([robot.s[0, :-1], robot.y[0, :-1], robot.v[0, :-1]], axis=1)
     return h, rob
 

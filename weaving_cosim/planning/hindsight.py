@@ -47,7 +47,8 @@ def hindsight_choice(returns: np.ndarray, branching: int, n_plies: int,
         hits = col.sum(axis=0)
         worse = hits > hits.min()
         n_excluded = int(worse.sum())
-        r = np.where(worse[None, :], -np.inf, r)
+        if n_excluded:
+            r = np.where(worse[None, :], -np.inf, r)
     tree = r.reshape((r.shape[0],) + (branching,) * n_plies)
     actions = []
     first_values = None

@@ -248,14 +248,11 @@ def draw_samples(rng: np.random.Generator, posterior, n_samples: int, n_steps: i
     return HumanSamples(intents=intents, scales=scales, noise=noise)
 
 
-def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, tree, wv, disc, store):
+def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, wv, disc, store):
     h0 = np.asarray(human0, dtype=float)
     if h0.shape != (4,) or not np.isfinite(h0).all():
         raise ValueError(f"human0 must be a finite (s, y, v, vy) state, got {human0!r}")
     n_c, t1 = robot.s.shape
-    branching, n_plies, steps_per_ply = tree
-    if branching ** n_plies != n_c:
-        raise ValueError(f"tree {branching} ** {n_plies} does not match {n_c} robot candidates")
     if samples.noise.shape[1] < t1 - 1:
         raise ValueError(f"samples hold {samples.noise.shape[1]} noise steps, the rollout needs {t1 - 1}")
     cross = np.zeros((0, 0)) if cross is None else np.ascontiguousarray(cross, dtype=float)
@@ -272,23 +269,22 @@ def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, 
 
 
 def sample_human(params: HumanModelParams, samples: HumanSamples, human0, robot: RobotRollout,
-                 lanes: tuple[float, float], lane_width: float, length: float, dt: float,
-                 tree: tuple[int, int, int]) -> np.ndarray:
+                 lanes: tuple[float, float], lane_width: float, length: float, dt: float) -> np.ndarray:
     """Human trajectories (S, C, T + 1, 4) of (s, y, v, vy) for every sample against every robot
-    candidate; ``lanes`` = (human's own lane y, human's goal lane y) [m], ``length`` the car length [m],
-    ``tree`` = (actions per ply, plies, steps per ply) of the candidates (``ActionLibrary``)."""
+    candidate; ``lanes`` = (human's own lane y, human's goal lane y) [m], ``length`` the car length [m].
+    Work is shared with the previous candidate where the robot's states agree (``_tree_kernel``): the
+    candidates of ``ActionLibrary.sequences()``, in their order, share most of it."""
     zero = RewardWeights(w_proximity=0.0, w_collision=0.0)
     return _run_tree(params, samples, human0, robot, None, lanes, lane_width, length, 1.0,
-                     dt, tree, zero.interaction_vector(length), np.ones(robot.s.shape[1] - 1), True)[2]
+                     dt, zero.interaction_vector(length), np.ones(robot.s.shape[1] - 1), True)[2]
 
 
 def score_interaction(params: HumanModelParams, samples: HumanSamples, human0, robot: RobotRollout,
                       cross: np.ndarray | None, lanes: tuple[float, float], lane_width: float, length: float,
-                      width: float, dt: float, tree: tuple[int, int, int],
-                      weights: RewardWeights) -> tuple[np.ndarray, np.ndarray]:
+                      width: float, dt: float, weights: RewardWeights) -> tuple[np.ndarray, np.ndarray]:
     """Discounted interaction reward (S, C) of each sample against each candidate and whether that
     outcome collides (S, C): the ``sample_human`` rollout scored by ``reward.interaction_step`` on the
     fly (no trajectory storage); ``cross`` (C, T + 1) from ``reward.crossover_weight`` (None: no crossover
     bonus), ``width`` the car width of the overlap test."""
-    return _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, tree,
+    return _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt,
                      weights.interaction_vector(length), discounts(weights, robot.s.shape[1] - 1), False)[:2]

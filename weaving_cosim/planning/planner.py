@@ -311,14 +311,21 @@ class InteractionPlanner:
         tree = (lib.n_actions, lib.n_plies, lib.steps_per_ply)
         base, hit_cars = candidate_reward(st.reward, traj, road, road.lane_y[self._goal_lane], targets[0], lib.dt,
                                           committed[0], tracks, st.length, st.width, tree)
-        returns, collided = base[None, :], hit_cars[None, :]
+        returns, collided = np.empty((st.n_samples, base.size)), np.empty((st.n_samples, base.size), dtype=bool)
+        returns[:], collided[:] = base, hit_cars
         posterior, source = {}, "none"
         for n, (key, hs) in enumerate(cars.sampled):
             post, src = self._intent(key, notes)
             if n == 0:
                 posterior, source = dict(zip(INTENTS, (float(x) for x in post))), src
             inter, hit = self._score_sampled(key, hs, post, traj, road, first=n == 0)
-            returns, collided = returns + inter, collided | hit
+            if st.n_samples % len(inter):  # joint sample j takes the car's sample j mod its count
+                rows = np.arange(st.n_samples) % len(inter)
+                returns += inter[rows]
+                collided |= hit[rows]
+            else:
+                np.add(returns.reshape(-1, *inter.shape), inter, out=returns.reshape(-1, *inter.shape))
+                np.logical_or(collided.reshape(-1, *hit.shape), hit, out=collided.reshape(-1, *hit.shape))
         if cars.ignored:
             notes.append(f"ignored (out of range): {cars.ignored!r}")
 
@@ -363,8 +370,8 @@ class InteractionPlanner:
         return st.human.prior_array(), "prior"
 
     def _score_sampled(self, key, hs, post, traj, road: WeavingRoad, first: bool):
-        """Interaction reward and collided flags (S, C) of the sampled car ``key`` at road state ``hs``: its
-        own draw of samples (``traffic_samples`` of them, repeated, for a car that is not a designated
+        """Interaction reward and collided flags (n, C) of the sampled car ``key`` at road state ``hs``: its
+        own draw of n samples (``n_samples``, or ``traffic_samples`` for a car that is not a designated
         human); the crossover bonus only for the ``first`` (interacting) car."""
         st, lib = self.settings, self.settings.actions
         human = self._designated is None or key in self._designated
@@ -372,7 +379,5 @@ class InteractionPlanner:
         samples = draw_samples(self._rng, post, n, lib.n_steps, st.human)
         lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
         cross = crossover_weight(st.reward, traj, road) if first else None
-        inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
-                                       st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
-        rows = np.arange(st.n_samples) % n
-        return (inter, hit) if n == st.n_samples else (inter[rows], hit[rows])
+        return score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length, st.width,
+                                 lib.dt, st.reward)
