@@ -23,7 +23,7 @@ from ..vehicles.params import X1
 from .actions import ActionLibrary, candidate_commands, rollout
 from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
-from .intent_filter import filter_posterior, transition_log_likelihoods
+from .intent_filter import filter_each, transition_log_likelihoods
 from .reward import RewardWeights, candidate_reward, crossover_weight
 from .traffic import constant_velocity, select_cars
 from ..road import WeavingRoad, as_road
@@ -92,7 +92,12 @@ class HumanTrack:
     robot: list = field(default_factory=list)
     """Robot (s, y, v) at each observation."""
     posterior: np.ndarray | None = None
+    """After the transitions observed before ``pending`` (``InteractionPlanner._filter`` folds those in)."""
     n_transitions: int = 0
+    pending: list = field(default_factory=list)
+    """Transitions not yet filtered, (dt, robot (s, y, v) and human state at the start, human state at the
+    end, road): a car's posterior is needed only when it is sampled, so the filter runs then, on all of them
+    in one log-likelihood call (``max_pending`` bounds the list)."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,9 @@ class InteractionPlanner:
     Call ``observe`` at every co-simulation step (more history, sharper intent estimates) and ``plan``
     whenever ``due(t)``; ``last_info`` describes the latest decision.
     """
+
+    max_pending = 32
+    """Pending transitions of a track (``HumanTrack.pending``) at which ``observe`` filters every track's."""
 
     def __init__(self, settings: PlannerSettings | None = None, road=None, goal_lane: int | None = None,
                  designated: Sequence[Hashable] | None = None) -> None:
@@ -219,14 +227,16 @@ class InteractionPlanner:
         return self._goal_lane
 
     def observe(self, t, robot_state, human_states, road=None, human_ids: Sequence[Hashable] | None = None) -> None:
-        """Record one joint observation and update each observed human's intent posterior."""
+        """Record one joint observation of every car (its intent posterior is updated when it is needed)."""
         t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
-        road = self._road_of(road)
+        self._observe(t, robot, [human_road_state(h) for h in humans], keys, self._road_of(road))
+
+    def _observe(self, t: float, robot, states, keys, road: WeavingRoad) -> None:
+        """``observe`` with the cars' road states (s, y, v, vy) given."""
         rs = robot_road_state(robot)[:3]
         r_lane = road.lane_at(rs[1])
-        p = self.settings.human
-        for key, h in zip(keys, humans):
-            hs = human_road_state(h)
+        p, full = self.settings.human, False
+        for key, hs in zip(keys, states):
             tr = self._tracks.get(key)
             if tr is not None and tr.times and t - tr.times[-1] > self.settings.max_gap:
                 tr = None
@@ -236,20 +246,42 @@ class InteractionPlanner:
             if tr.times and t <= tr.times[-1]:
                 continue
             if tr.times:
-                dt = t - tr.times[-1]
-                prev = tr.states[-1]
-                own = road.lane_y[road.lane_at(prev[1])]
-                ll = transition_log_likelihoods(p, np.array([prev, hs]), np.array([tr.robot[-1]]), np.array([dt]),
-                                                np.array([own]), np.array([tr.goal_y]), road.lane_width,
-                                                self.settings.length)
-                tr.posterior = filter_posterior(tr.posterior, ll, np.array([dt]), p.switch_rate)
+                if tr.pending and tr.pending[-1][4] is not road:
+                    self._filter([tr])  # one road per batch (its lane width)
+                tr.pending.append((t - tr.times[-1], tr.robot[-1], tr.states[-1], hs, road))
                 tr.n_transitions += 1
+                full = full or len(tr.pending) >= self.max_pending
             tr.times.append(t)
             tr.states.append(hs)
             tr.robot.append(rs)
             del tr.times[:-2], tr.states[:-2], tr.robot[:-2]
         for key in [k for k, tr in self._tracks.items() if t - tr.times[-1] > self.settings.max_gap]:
             del self._tracks[key]
+        if full:
+            self._filter(self._tracks.values())
+
+    def _filter(self, tracks) -> None:
+        """Fold the pending transitions of ``tracks`` into their intent posteriors: per track one
+        log-likelihood call, then the filter's recursion one transition at a time, the i-th transitions of
+        all tracks together (``filter_each``): the posteriors of filtering every transition when observed."""
+        tracks = [tr for tr in tracks if tr.pending]
+        p = self.settings.human
+        lls = []
+        for tr in tracks:
+            own = np.array([rd.lane_y[rd.lane_at(h[1])] for _, _, h, _, rd in tr.pending])
+            lls.append(transition_log_likelihoods(p, np.array([tr.pending[0][2]] + [x[3] for x in tr.pending]),
+                                                  np.array([x[1] for x in tr.pending]),
+                                                  np.array([x[0] for x in tr.pending]), own,
+                                                  np.full(own.size, tr.goal_y), tr.pending[0][4].lane_width,
+                                                  self.settings.length))
+        for i in range(max((len(tr.pending) for tr in tracks), default=0)):
+            rows = [n for n, tr in enumerate(tracks) if len(tr.pending) > i]
+            post = filter_each(np.array([tracks[n].posterior for n in rows]), np.array([lls[n][i] for n in rows]),
+                               np.array([tracks[n].pending[i][0] for n in rows]), p.switch_rate)
+            for n, q in zip(rows, post):
+                tracks[n].posterior = q
+        for tr in tracks:
+            tr.pending.clear()
 
     def due(self, t: float) -> bool:
         """Whether a replan is due at ``t`` (every ply, ``actions.ply_dt``)."""
@@ -265,28 +297,35 @@ class InteractionPlanner:
         t, robot, humans, keys = self._inputs(t, robot_state, human_states, human_ids)
         road = self._road_of(road)
         self._ensure_goal(road, robot[1], goal_lane)
-        self.observe(t, robot, humans, road, keys)
+        states = [human_road_state(h) for h in humans]
+        self._observe(t, robot, states, keys, road)
         notes: list[str] = []
         r0 = robot_road_state(robot)
         targets = self._targets(road, r0[1])
         committed = self._committed if self._committed is not None else (0.0, targets[0])
         seq, accel, ytgt = candidate_commands(lib, committed, targets)
         traj = rollout(lib, r0, accel, ytgt)
-        states = np.array([human_road_state(h) for h in humans]).reshape(-1, 4)
-        cars = select_cars(r0, states, keys, self._designated, road, targets, st)
+        cars = select_cars(r0, np.array(states).reshape(-1, 4), keys, self._designated, road, targets, st)
         tracks = constant_velocity(np.array([hs for _, hs in cars.predicted]), lib.n_steps, lib.dt,
                                    (min(road.lane_y), max(road.lane_y)))
         tree = (lib.n_actions, lib.n_plies, lib.steps_per_ply)
         base, hit_cars = candidate_reward(st.reward, traj, road, road.lane_y[self._goal_lane], targets[0], lib.dt,
                                           committed[0], tracks, st.length, st.width, tree)
-        returns, collided = base[None, :], hit_cars[None, :]
+        returns, collided = np.empty((st.n_samples, base.size)), np.empty((st.n_samples, base.size), dtype=bool)
+        returns[:], collided[:] = base, hit_cars
         posterior, source = {}, "none"
         for n, (key, hs) in enumerate(cars.sampled):
             post, src = self._intent(key, notes)
             if n == 0:
                 posterior, source = dict(zip(INTENTS, (float(x) for x in post))), src
             inter, hit = self._score_sampled(key, hs, post, traj, road, first=n == 0)
-            returns, collided = returns + inter, collided | hit
+            if st.n_samples % len(inter):  # joint sample j takes the car's sample j mod its count
+                rows = np.arange(st.n_samples) % len(inter)
+                returns += inter[rows]
+                collided |= hit[rows]
+            else:
+                np.add(returns.reshape(-1, *inter.shape), inter, out=returns.reshape(-1, *inter.shape))
+                np.logical_or(collided.reshape(-1, *hit.shape), hit, out=collided.reshape(-1, *hit.shape))
         if cars.ignored:
             notes.append(f"ignored (out of range): {cars.ignored!r}")
 
@@ -323,6 +362,7 @@ class InteractionPlanner:
         """Intent posterior of the tracked car ``key`` and its source ('filter' or 'prior')."""
         st, tr = self.settings, self._tracks[key]
         if tr.n_transitions >= st.min_transitions:
+            self._filter([tr])
             return tr.posterior, "filter"
         notes.append(f"human {key!r}: {tr.n_transitions} observed transition(s) < {st.min_transitions}; "
                      f"intent prior used")
@@ -330,16 +370,14 @@ class InteractionPlanner:
         return st.human.prior_array(), "prior"
 
     def _score_sampled(self, key, hs, post, traj, road: WeavingRoad, first: bool):
-        """Interaction reward and collided flags (S, C) of the sampled car ``key`` at road state ``hs``: its
-        own draw of samples (``traffic_samples`` of them, repeated, for a car that is not a designated
+        """Interaction reward and collided flags (n, C) of the sampled car ``key`` at road state ``hs``: its
+        own draw of n samples (``n_samples``, or ``traffic_samples`` for a car that is not a designated
         human); the crossover bonus only for the ``first`` (interacting) car."""
         st, lib = self.settings, self.settings.actions
         human = self._designated is None or key in self._designated
         n = st.n_samples if human else min(st.traffic_samples, st.n_samples)
         samples = draw_samples(self._rng, post, n, lib.n_steps, st.human)
         lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
-        cross = crossover_weight(st.reward, traj, road) if first else np.zeros(traj.s.shape)
-        inter, hit = score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length,
-                                       st.width, lib.dt, (lib.n_actions, lib.n_plies, lib.steps_per_ply), st.reward)
-        rows = np.arange(st.n_samples) % n
-        return (inter, hit) if n == st.n_samples else (inter[rows], hit[rows])
+        cross = crossover_weight(st.reward, traj, road) if first else None
+        return score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length, st.width,
+                                 lib.dt, st.reward)
