@@ -23,6 +23,13 @@ next QP infeasible).
 The sparsity pattern is fixed at construction.  ``qp_layout.Layout`` maps every block to its slice of the
 constraint/cost triplet lists and every row group to its row range; the values are refilled in place
 each step by one compiled kernel and passed to ``OSQP.update`` in CSC order (never rebuilt).
+
+Preconditioning (``MPCSettings.osqp_steer_reach``): OSQP solves for z' = S^-1 z (P' = S P S, q' = S q,
+A' = A S), S = 1 except on the steering of u_0 .. u_{n_hji_steps-1}, where it is the slew reach over one
+period in normalised units, delta_rate_max period / delta_scale.  The QP is the same; only ADMM's geometry
+changes.  An 8-D HJI row's steering coefficient (g_7 / tau_j) is ~50x its Fx one in normalised units, so
+with the row and the slew box of delta_0 both active the feasible set is a wedge of ~1 degree, where ADMM
+crept (200-iteration cap on the median such step); in units of the reach the wedge opens to ~60 degrees.
 """
 
 from __future__ import annotations
@@ -229,6 +236,13 @@ class TrackingQP:
         """OSQP setups so far (1 after the first step: every later step updates in place)."""
         self.n_updates = 0
         self._x_warm = np.zeros(lay.n_var)
+        z_scale = np.ones(lay.n_var)
+        if s.osqp_steer_reach:
+            z_scale[lay.var_u:lay.var_u + NU * s.n_hji_steps:NU] = params.delta_rate_max * s.period / s.delta_scale
+        self._z_scale = z_scale
+        """S of the preconditioning (module docstring): OSQP's variables are z / S."""
+        self._a_mult = z_scale[self._ca[lay.a_order]]
+        self._p_mult = z_scale[self._rp[lay.p_order]] * z_scale[self._cp[lay.p_order]]
         self._dualgap = int(settings.osqp_check_dualgap)
         """OSQP's check_dualgap for the assembled step (``osqp_check_dualgap`` or, with HJI rows, ``_hji``)."""
 
@@ -272,17 +286,18 @@ class TrackingQP:
             s = self.settings
             self._solver = osqp.OSQP()
             self.n_setups += 1
-            self._solver.setup(_csc(self._rp, self._cp, self._p_vals, lay.p_order, (lay.n_var, lay.n_var)),
-                               self._q, _csc(self._ra, self._ca, self._a_vals, lay.a_order, (lay.n_con, lay.n_var)),
-                               self._l, self._u, verbose=False, warm_starting=True, polishing=False,
+            self._solver.setup(_csc(self._rp, self._cp, self._p_vals * self._z_scale[self._rp] * self._z_scale[self._cp],
+                                    lay.p_order, (lay.n_var, lay.n_var)), self._q * self._z_scale,
+                               _csc(self._ra, self._ca, self._a_vals * self._z_scale[self._ca], lay.a_order,
+                                    (lay.n_con, lay.n_var)), self._l, self._u, verbose=False, warm_starting=True, polishing=False,
                                eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
                                rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
                                adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5,
                                check_dualgap=self._dualgap)
         else:
             self.n_updates += 1
-            self._solver.update(q=self._q, l=self._l, u=self._u, Px=self._p_vals[lay.p_order],
-                                Ax=self._a_vals[lay.a_order])
+            self._solver.update(q=self._q * self._z_scale, l=self._l, u=self._u,
+                                Px=self._p_vals[lay.p_order] * self._p_mult, Ax=self._a_vals[lay.a_order] * self._a_mult)
             if self._solver.settings.check_dualgap != self._dualgap:
                 self._solver.update_settings(check_dualgap=self._dualgap)
 
@@ -293,6 +308,7 @@ class TrackingQP:
         x[:] = 0.0
         x[lay.var_q:lay.var_u] = q_warm.reshape(-1)
         x[lay.var_u:lay.var_env_slack] = (u_warm / self._scale).reshape(-1)
+        x /= self._z_scale
         if reset_dual:
             self._solver.warm_start(x=x, y=np.zeros(lay.n_con))
         else:
@@ -301,7 +317,7 @@ class TrackingQP:
         if res.info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C: stop, never a hold step
             raise KeyboardInterrupt("OSQP solve interrupted by SIGINT")
         status = res.info.status
-        z = res.x
+        z = None if res.x is None else res.x * self._z_scale
         usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER
                                            and res.info.prim_res <= self.settings.accept_prim_res)
         ok = usable and z is not None and bool(np.isfinite(z).all())

@@ -82,6 +82,10 @@ class MPCSettings:
     osqp_alpha: float = 1.6
     osqp_scaling: int = 5
     """Ruiz equilibration passes (OSQP redoes them, and refactorises, on every matrix update)."""
+    osqp_steer_reach: bool = True
+    """Precondition the QP for OSQP: the steering of the inputs that carry HJI rows in units of its slew reach
+    over one period (``qp`` module docstring; 8-D swerve: 200 -> 80 median iterations on the steps with HJI
+    rows, the first input 20x closer to the exact QP solution; 7-D: unchanged)."""
     osqp_adaptive_rho_interval: int = 50
     """Iterations between rho updates (fixed, so that runs are deterministic)."""
     osqp_check_dualgap: bool = True
