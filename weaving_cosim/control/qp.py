@@ -279,25 +279,36 @@ class TrackingQP:
         np.minimum(self._u[rows], upper, out=self._u[rows])
 
     def push(self) -> None:
-        """Hand the assembled data to OSQP: setup on the first call, in-place ``update`` afterwards, with
-        OSQP's duality-gap test set for the step (``MPCSettings.osqp_check_dualgap`` / ``_hji``)."""
+        """Hand the assembled data to OSQP: setup on the first call, in-place update afterwards, with
+        OSQP's duality-gap test set for the step (``MPCSettings.osqp_check_dualgap`` / ``_hji``).
+
+        After the setup the updates and solves call the extension object behind ``osqp.OSQP`` (osqp 1.x,
+        its ``_solver``) directly: the wrapper's copies, bound clipping and result namespace cost about
+        40 us a step, 10 % of a typical step."""
         lay = self.layout
         if self._solver is None:
             s = self.settings
             self._solver = osqp.OSQP()
             self.n_setups += 1
-            self._solver.setup(_csc(self._rp, self._cp, self._p_vals * self._z_scale[self._rp] * self._z_scale[self._cp],
-                                    lay.p_order, (lay.n_var, lay.n_var)), self._q * self._z_scale,
-                               _csc(self._ra, self._ca, self._a_vals * self._z_scale[self._ca], lay.a_order,
-                                    (lay.n_con, lay.n_var)), self._l, self._u, verbose=False, warm_starting=True, polishing=False,
-                               eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter,
-                               rho=s.osqp_rho, alpha=s.osqp_alpha, scaling=int(s.osqp_scaling),
-                               adaptive_rho_interval=s.osqp_adaptive_rho_interval, check_termination=5,
-                               check_dualgap=self._dualgap)
+            zs = self._z_scale
+            self._solver.setup(_csc(self._rp, self._cp, self._p_vals * zs[self._rp] * zs[self._cp], lay.p_order,
+                                    (lay.n_var, lay.n_var)), self._q * zs,
+                               _csc(self._ra, self._ca, self._a_vals * zs[self._ca], lay.a_order,
+                                    (lay.n_con, lay.n_var)), self._l, self._u, verbose=False, warm_starting=True,
+                               polishing=False, eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel,
+                               max_iter=s.osqp_max_iter, rho=s.osqp_rho, alpha=s.osqp_alpha,
+                               scaling=int(s.osqp_scaling), adaptive_rho_interval=s.osqp_adaptive_rho_interval,
+                               check_termination=5, check_dualgap=self._dualgap)
+            self._ext = self._solver._solver
+            self._infinity = float(osqp.constant("OSQP_INFTY"))
+            self._l_osqp, self._u_osqp = np.empty(lay.n_con), np.empty(lay.n_con)
         else:
             self.n_updates += 1
-            self._solver.update(q=self._q * self._z_scale, l=self._l, u=self._u,
-                                Px=self._p_vals[lay.p_order] * self._p_mult, Ax=self._a_vals[lay.a_order] * self._a_mult)
+            np.maximum(self._l, -self._infinity, out=self._l_osqp)  # OSQP's update takes bounds within +-OSQP_INFTY
+            np.minimum(self._u, self._infinity, out=self._u_osqp)
+            self._ext.update_data_vec(q=self._q * self._z_scale, l=self._l_osqp, u=self._u_osqp)
+            self._ext.update_data_mat(P_x=self._p_vals[lay.p_order] * self._p_mult, P_i=None,
+                                      A_x=self._a_vals[lay.a_order] * self._a_mult, A_i=None)
             if self._solver.settings.check_dualgap != self._dualgap:
                 self._solver.update_settings(check_dualgap=self._dualgap)
 
@@ -309,22 +320,19 @@ class TrackingQP:
         x[lay.var_q:lay.var_u] = q_warm.reshape(-1)
         x[lay.var_u:lay.var_env_slack] = (u_warm / self._scale).reshape(-1)
         x /= self._z_scale
-        if reset_dual:
-            self._solver.warm_start(x=x, y=np.zeros(lay.n_con))
-        else:
-            self._solver.warm_start(x=x)
-        res = self._solver.solve(raise_error=False)
-        if res.info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C: stop, never a hold step
+        self._ext.warm_start(x, np.zeros(lay.n_con) if reset_dual else None)
+        self._ext.solve()
+        info = self._ext.info
+        if info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C: stop, never a hold step
             raise KeyboardInterrupt("OSQP solve interrupted by SIGINT")
-        status = res.info.status
-        z = None if res.x is None else res.x * self._z_scale
-        usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER
-                                           and res.info.prim_res <= self.settings.accept_prim_res)
-        ok = usable and z is not None and bool(np.isfinite(z).all())
+        status = info.status
+        z = self._ext.solution.x * self._z_scale
+        usable = status in OSQP_SOLVED or (status == OSQP_MAX_ITER and info.prim_res <= self.settings.accept_prim_res)
+        ok = usable and bool(np.isfinite(z).all())
         if not ok:
             z = np.full(lay.n_var, np.nan)
         n = lay.n_steps
-        return QPSolution(status=status, iterations=int(res.info.iter), solve_time=float(res.info.solve_time),
+        return QPSolution(status=status, iterations=int(info.iter), solve_time=float(info.solve_time),
                           q=z[lay.var_q:lay.var_u].reshape(n + 1, NQ),
                           u=z[lay.var_u:lay.var_env_slack].reshape(n + 1, NU) * self._scale,
                           env_slack=z[lay.var_env_slack:lay.var_hji_slack].reshape(n, 2),
