@@ -79,7 +79,11 @@ class MPCSettings:
     residual <= accept_prim_res."""
     accept_prim_res: float = 0.05
     osqp_rho: float = 0.1
-    osqp_alpha: float = 1.6
+    osqp_alpha: float = 1.4
+    """ADMM relaxation.  Over eight closed loops (lane changes and an arc tracked, the swerve on the analytic,
+    coarse and slew-medium V, the worst-case human on slew-medium; 4,100 steps) with the steering
+    preconditioned: 1.4 -> 45 mean iterations on steps without HJI rows (1.6: 62), 70 with them (1.6: 76),
+    15 capped solves (1.6: 41), no hold step (1.6: 14)."""
     osqp_scaling: int = 5
     """Ruiz equilibration passes (OSQP redoes them, and refactorises, on every matrix update)."""
     osqp_steer_reach: bool = True
