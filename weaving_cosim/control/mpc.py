@@ -37,13 +37,13 @@ from numba import njit
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from ..vehicles.low_speed import POWER_SPEED_FLOOR
-from .inputs import (as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans, model_states,
+from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
                      unverified_avoidance, value_dim)
 from .qp import TrackingQP
-from .safety import capped_rows_kernel, slew_step_rows, step_rows, worst_case_rows_kernel
+from .safety import safety_rows_kernel
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
-from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
+from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory, tracking_errors_kernel
 from .viability import speed_cap, ux_face
 
 @njit(cache=True)
@@ -219,7 +219,7 @@ class TrackingMPC:
         s = self.settings
         tau = node_times(t, s)
         extended = traj.sample_into(tau, self._ref)
-        ds, e, dpsi = traj.tracking_errors(robot[0], robot[1], robot[2], t)
+        ds, e, dpsi = tracking_errors_kernel(traj.data, robot[0], robot[1], robot[2], t)  # robot, t checked
         q_now = np.array([ds, robot[3], robot[4], robot[5], dpsi, e])
         ref = self._ref
         if self._u_applied is None:
@@ -351,18 +351,12 @@ class SafeMPC(TrackingMPC):
         idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
         self._slot_humans = idx
         vf, p = self.value_function, self.params
-        grad = np.asarray(query.gradient, dtype=float)[idx]
-        xr = model_states(x_rel[idx, :7])
-        m = np.empty((idx.size, 2))
-        b = np.empty(idx.size)
-        worst_case_rows_kernel(xr, np.ascontiguousarray(grad[:, :7]), u_prev, self._vf_params, self._vf_limits,
-                               bool(vf.steer_terms), m, b)
-        rows = (slew_step_rows(m, b, grad[:, 7], float(u_prev[0]), self._tau) if self._slew
-                else step_rows(m, b, self._tau.size))
         shortfall = np.empty(idx.size)
-        capped_rows_kernel(*rows, u_prev, self._reach, p.delta_max, p.fx_min,
-                           p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)), self.settings.hji_reach_fraction,
-                           self._hji_m, self._hji_lower, shortfall)
+        safety_rows_kernel(np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float),
+                           idx, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), self._slew, self._tau,
+                           self._reach, p.delta_max, p.fx_min,
+                           p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)),
+                           self.settings.hji_reach_fraction, MODEL_UX_FLOOR, self._hji_m, self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         constrained[idx] = True
         return constrained

@@ -66,14 +66,37 @@ def step_rows(m, b, n_j):
     return np.repeat(m[:, None, :], n_j, axis=1), np.repeat(-b[:, None], n_j, axis=1)
 
 
+@njit(cache=True)
+def _slew_row(m0, m1, b, g7, delta0, tau_j):
+    """(M_delta, M_Fx, need) of the 8-D row at rate time tau_j from the 7-D (M, b) (module docstring)."""
+    rate_coef = g7 / tau_j
+    return rate_coef, m1, -(b + m0 * delta0) + rate_coef * delta0
+
+
+@njit(cache=True)
+def _slew_rows_kernel(m, b, g7, delta0, tau, mj, need):
+    for i in range(m.shape[0]):
+        for j in range(tau.shape[0]):
+            mj[i, j, 0], mj[i, j, 1], need[i, j] = _slew_row(m[i, 0], m[i, 1], b[i], g7[i], delta0, tau[j])
+
+
 def slew_step_rows(m, b, g7, delta0, tau):
     """The 8-D rows (module docstring) from the 7-D (M, b) at steering angle ``delta0``, dV/d delta ``g7``
     (k,) and the rate times ``tau`` (n_j,): (M_ij (k, n_j, 2), need_ij (k, n_j))."""
-    rate_coef = g7[:, None] / tau[None, :]
-    mj = np.empty((m.shape[0], tau.size, 2))
-    mj[:, :, 0] = rate_coef
-    mj[:, :, 1] = m[:, 1:2]
-    return mj, -(b + m[:, 0] * delta0)[:, None] + rate_coef * delta0
+    m, b, g7, tau = (np.ascontiguousarray(a, dtype=float) for a in (m, b, g7, tau))
+    mj, need = np.empty((m.shape[0], tau.size, 2)), np.empty((m.shape[0], tau.size))
+    _slew_rows_kernel(m, b, g7, float(delta0), tau, mj, need)
+    return mj, need
+
+
+@njit(cache=True)
+def _capped(m_d, m_f, need, u_r, reach_j, d_max, fx_min, fx_hi, fraction):
+    """The capped bound of one row (``capped_rows_kernel``)."""
+    now = m_d * u_r[0] + m_f * u_r[1]
+    best_f = max(m_f * fx_min, m_f * fx_hi)
+    d_lo = max(-d_max, u_r[0] - reach_j)
+    d_hi = min(d_max, u_r[0] + reach_j)
+    return min(need, now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
 
 
 @njit(cache=True)
@@ -90,16 +113,43 @@ def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_ro
     for i in range(m.shape[0]):
         short = 0.0
         for j in range(n_j):
-            m_d, m_f = m[i, j, 0], m[i, j, 1]
-            now = m_d * u_r[0] + m_f * u_r[1]
-            best_f = max(m_f * fx_min, m_f * fx_hi)
-            d_lo = max(-d_max, u_r[0] - reach[j])
-            d_hi = min(d_max, u_r[0] + reach[j])
-            low = min(need[i, j], now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
+            low = _capped(m[i, j, 0], m[i, j, 1], need[i, j], u_r, reach[j], d_max, fx_min, fx_hi, fraction)
+            m_rows[n_j * i + j, 0] = m[i, j, 0]
+            m_rows[n_j * i + j, 1] = m[i, j, 1]
+            lower_rows[n_j * i + j] = low
+            short = max(short, need[i, j] - low)
+        shortfall[i] = short
+
+
+@njit(cache=True)
+def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, reach, d_max, fx_min, fx_hi, fraction,
+                       ux_floor, m_rows, lower_rows, shortfall):
+    """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
+    ``slew_step_rows`` (``slew``: 8-D, dV/d delta = grad[:, 7], delta0 = u_r[0]) of ``worst_case_rows_kernel``
+    at x_rel[:, :7] with Ux >= ``ux_floor`` (``inputs.model_states``); slot i holds human idx[i]."""
+    n_j = reach.shape[0]
+    jac = np.empty((3, 5))
+    x = np.empty(7)
+    g = np.empty(7)
+    for i in range(idx.shape[0]):
+        h = idx[i]
+        for c in range(7):
+            x[c] = x_rel[h, c]
+            g[c] = grad[h, c]
+        x[3] = max(x[3], ux_floor)
+        omega, accel = human_input_kernel(g[2], g[5], x[5], lim)
+        m0, m1, b = _row(x, g, omega, accel, u_r, p, steer_terms, jac)
+        short = 0.0
+        for j in range(n_j):
+            if slew:
+                m_d, m_f, need = _slew_row(m0, m1, b, grad[h, 7], u_r[0], tau[j])
+            else:
+                m_d, m_f, need = m0, m1, -b
+            low = _capped(m_d, m_f, need, u_r, reach[j], d_max, fx_min, fx_hi, fraction)
             m_rows[n_j * i + j, 0] = m_d
             m_rows[n_j * i + j, 1] = m_f
             lower_rows[n_j * i + j] = low
-            short = max(short, need[i, j] - low)
+            short = max(short, need - low)
         shortfall[i] = short
 
 

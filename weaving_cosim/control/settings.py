@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..validation import check_number_fields
 
@@ -130,13 +131,19 @@ class MPCSettings:
         return int(self.n_short + self.n_long)
 
 
+@njit(cache=True)
+def _node_times_kernel(t, n_short, dt_short, n_long, dt_long, tau):
+    for k in range(n_short + 1):
+        tau[k] = t + dt_short * k
+    first = dt_long * math.ceil((tau[n_short] + dt_short) / dt_long - 1e-9)
+    for k in range(n_long):
+        tau[n_short + 1 + k] = first + dt_long * k
+
+
 def node_times(t: float, settings: MPCSettings) -> np.ndarray:
     """Horizon node times tau_0 .. tau_N [s]: t, n_short steps of dt_short, then n_long steps ending on
     multiples of dt_long (the first long step lies in [dt_short, dt_long + dt_short))."""
     s = settings
     tau = np.empty(s.n_steps + 1)
-    tau[: s.n_short + 1] = t + s.dt_short * np.arange(s.n_short + 1)
-    end_short = tau[s.n_short]
-    first = s.dt_long * math.ceil((end_short + s.dt_short) / s.dt_long - 1e-9)
-    tau[s.n_short + 1:] = first + s.dt_long * np.arange(s.n_long)
+    _node_times_kernel(float(t), s.n_short, s.dt_short, s.n_long, s.dt_long, tau)
     return tau
