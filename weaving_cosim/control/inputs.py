@@ -13,10 +13,13 @@ width) for a box other than the one V was solved for."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ..reachability.game import optimal_robot_input
-from ..reachability.off_grid import UNVERIFIED, usable
+from ..reachability.off_grid import LABELS, UNVERIFIED, usable
 from ..reachability.pairs import evaluate_pairs, with_steering
 from ..reachability.relative_dynamics import relative_state
 from ..reachability.slew_game import DELTA_AXIS, slew_optimal_robot_input
@@ -98,10 +101,43 @@ def evaluate_humans(value_function, robot: np.ndarray, humans: np.ndarray, delta
                           delta if value_dim(value_function) == 8 else None)
 
 
+USABLE_CODES = usable(np.arange(len(LABELS)))
+"""``off_grid.usable`` per status code (index), for the compiled test."""
+
+
+@njit(cache=True)
+def _critical_kernel(values, status, usable_codes, eps, mask):
+    for i in range(values.shape[0]):
+        s = status[i]
+        mask[i] = (0 <= s < usable_codes.shape[0] and usable_codes[s] and math.isfinite(values[i])
+                   and values[i] <= eps)
+
+
 def critical_mask(values, status, eps: float) -> np.ndarray:
     """Per human: V usable (``off_grid.usable`` of the status codes), finite and <= eps."""
     values = np.asarray(values, dtype=float)
-    return usable(status) & np.isfinite(values) & (values <= eps)
+    mask = np.empty(values.shape, dtype=np.bool_)
+    _critical_kernel(values.reshape(-1), np.asarray(status).reshape(-1).astype(np.int64), USABLE_CODES, float(eps),
+                     mask.reshape(-1))
+    return mask
+
+
+@njit(cache=True)
+def _most_critical_kernel(values, mask, n_max):
+    idx = np.flatnonzero(mask)
+    for a in range(1, idx.size):  # stable insertion sort by value (a handful of humans)
+        i = idx[a]
+        b = a
+        while b > 0 and values[idx[b - 1]] > values[i]:
+            idx[b] = idx[b - 1]
+            b -= 1
+        idx[b] = i
+    return idx[:n_max].copy()
+
+
+def most_critical(values, mask, n_max: int) -> np.ndarray:
+    """Indices of the (at most ``n_max``) humans in ``mask`` in order of increasing V (ties: by index)."""
+    return _most_critical_kernel(np.asarray(values, dtype=float), np.asarray(mask, dtype=np.bool_), int(n_max))
 
 
 def critical(query, eps: float) -> bool:

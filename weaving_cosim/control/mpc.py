@@ -38,7 +38,7 @@ from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from ..vehicles.low_speed import POWER_SPEED_FLOOR
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
-                     unverified_avoidance, value_dim)
+                     most_critical, unverified_avoidance, value_dim)
 from .qp import TrackingQP
 from .safety import safety_rows_kernel
 from .settings import MPCSettings, node_times
@@ -347,8 +347,7 @@ class SafeMPC(TrackingMPC):
         constrained = np.zeros(n_h, dtype=bool)
         if not critical.any():
             return constrained
-        idx = np.flatnonzero(critical)
-        idx = idx[np.argsort(values[idx], kind="stable")][: self.settings.max_humans]
+        idx = most_critical(values, critical, self.settings.max_humans)
         self._slot_humans = idx
         vf, p = self.value_function, self.params
         shortfall = np.empty(idx.size)
