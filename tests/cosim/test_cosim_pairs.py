@@ -48,11 +48,11 @@ def check_squeeze(vf_path, eps: float) -> tuple:
     return one, pairwise
 
 
-@pytest.mark.xfail(strict=True, reason="the 7-D game ignores the steering slew limit (issues #13/#14): on the coarse "
-                   "grid the squeeze is chaotic (a 2e-5 rad steering difference at 3.9 s, from the low-speed plant "
-                   "merge, turned no contact into a collision with 'left' while its rows bound at the slew limit); "
-                   "the paper-grid version (slow) passes")
 def test_two_humans_squeeze_the_robot(coarse):
+    """On the coarse grid the squeeze is chaotic (the 7-D game ignores the steering slew limit, issues #13/#14):
+    a 2e-5 rad steering difference at 3.9 s once turned no contact into a collision with 'left' while its rows
+    bound at the slew limit (a strict xfail until the QP's steering preconditioning, ``control.qp``, after
+    which the pairwise run keeps clear); the paper-grid version (slow) passes too."""
     path, _ = coarse
     one, _ = check_squeeze(path, COARSE_EPS)
     assert one.summary["collided"]
