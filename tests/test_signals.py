@@ -34,7 +34,8 @@ main = threading.main_thread().ident
 def interrupt_inside_osqp():
     while True:
         frame = sys._current_frames().get(main)
-        if frame is not None and frame.f_code.co_name == "solve" and "osqp" in frame.f_code.co_filename:
+        name = frame.f_code.co_filename if frame is not None else ""  # OSQP's wrapper, or qp.py calling its extension
+        if frame is not None and frame.f_code.co_name == "solve" and ("osqp" in name or name.endswith("qp.py")):
             time.sleep(0.3)
             os.kill(os.getpid(), signal.SIGINT)
             return
