@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..validation import check_number_fields
 
@@ -79,9 +80,17 @@ class MPCSettings:
     residual <= accept_prim_res."""
     accept_prim_res: float = 0.05
     osqp_rho: float = 0.1
-    osqp_alpha: float = 1.6
+    osqp_alpha: float = 1.4
+    """ADMM relaxation.  Over eight closed loops (lane changes and an arc tracked, the swerve on the analytic,
+    coarse and slew-medium V, the worst-case human on slew-medium; 4,100 steps) with the steering
+    preconditioned: 1.4 -> 45 mean iterations on steps without HJI rows (1.6: 62), 70 with them (1.6: 76),
+    15 capped solves (1.6: 41), no hold step (1.6: 14)."""
     osqp_scaling: int = 5
     """Ruiz equilibration passes (OSQP redoes them, and refactorises, on every matrix update)."""
+    osqp_steer_reach: bool = True
+    """Precondition the QP for OSQP: the steering of the inputs that carry HJI rows in units of its slew reach
+    over one period (``qp`` module docstring; 8-D swerve: 200 -> 80 median iterations on the steps with HJI
+    rows, the first input 20x closer to the exact QP solution; 7-D: unchanged)."""
     osqp_adaptive_rho_interval: int = 50
     """Iterations between rho updates (fixed, so that runs are deterministic)."""
     osqp_check_dualgap: bool = True
@@ -122,13 +131,19 @@ class MPCSettings:
         return int(self.n_short + self.n_long)
 
 
+@njit(cache=True)
+def _node_times_kernel(t, n_short, dt_short, n_long, dt_long, tau):
+    for k in range(n_short + 1):
+        tau[k] = t + dt_short * k
+    first = dt_long * math.ceil((tau[n_short] + dt_short) / dt_long - 1e-9)
+    for k in range(n_long):
+        tau[n_short + 1 + k] = first + dt_long * k
+
+
 def node_times(t: float, settings: MPCSettings) -> np.ndarray:
     """Horizon node times tau_0 .. tau_N [s]: t, n_short steps of dt_short, then n_long steps ending on
     multiples of dt_long (the first long step lies in [dt_short, dt_long + dt_short))."""
     s = settings
     tau = np.empty(s.n_steps + 1)
-    tau[: s.n_short + 1] = t + s.dt_short * np.arange(s.n_short + 1)
-    end_short = tau[s.n_short]
-    first = s.dt_long * math.ceil((end_short + s.dt_short) / s.dt_long - 1e-9)
-    tau[s.n_short + 1:] = first + s.dt_long * np.arange(s.n_long)
+    _node_times_kernel(float(t), s.n_short, s.dt_short, s.n_long, s.dt_long, tau)
     return tau
