@@ -4,7 +4,9 @@ should never collide), collisions among those with their Wilson 95 % interval an
 min box distance, off-road runs, unverified steps and the safety layer's active fraction.
 
 Usage: python benchmarks/highway_sweep_table.py BATCH_DIR [BATCH_DIR ...]
-(several folders: e.g. one sweep run in chunks of seeds; a case id found twice is counted once).
+(several folders: e.g. one sweep run in chunks of seeds; a case id found twice is counted once).  Only
+seeds whose every (controller, human) cell is done enter the table (``--all-seeds``: every done run), so
+that the controllers are compared on the same draws even when a batch stopped part-way.
 
 V(x0) is the logged V of the designated human at t = 0 (``<id>_V`` of the first log row) and its grid
 status (``<id>_grid``).  "min V (trusted)" is over the steps whose V the controllers may use (in the grid
@@ -67,6 +69,13 @@ def rows(batches) -> pd.DataFrame:
     if not out:
         raise SystemExit(f"no finished case in {', '.join(map(str, batches))}")
     return pd.DataFrame(list(out.values()))
+
+
+def complete_seeds(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the seeds that every (controller, behaviour) cell of ``df`` holds."""
+    cells = df.groupby(["controller", "behaviour"]).seed.apply(frozenset)
+    keep = frozenset.intersection(*cells)
+    return df[df.seed.isin(keep)]
 
 
 def _rate(k: int, n: int) -> str:
@@ -132,8 +141,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("batch", nargs="+", help="batch output folder(s)")
     ap.add_argument("--csv", help="also write the per-run rows to this CSV file")
+    ap.add_argument("--all-seeds", action="store_true", help="every done run, not only the complete seeds")
     args = ap.parse_args()
     df = rows(args.batch)
+    if not args.all_seeds:
+        full = complete_seeds(df)
+        if len(full) < len(df):
+            print(f"left out {len(df) - len(full)} runs of seeds not done in every cell "
+                  f"({sorted(set(df.seed) - set(full.seed))}; --all-seeds keeps them)")
+        df = full
     print(table(df))
     print(checks(df))
     if args.csv:
