@@ -42,6 +42,7 @@ Example::
     position = 250.0
     speed = 8.0
     behaviour = "careless"         # sumo | careless | aggressive | adversarial (registry: cosim.humans)
+    max_speed = 12.0               # m/s, never exceeded (0, the default: the top of V's v_H axis; not for 'sumo')
     params = { drift_time = 3.0, lateral_speed = 1.0 }
     [[traffic]]                    # scripted SUMO traffic (cosim.scripted): SUMO drives it, the safety
     id = "cutter"                  # layer sees it only through the context subscription
@@ -125,7 +126,11 @@ START_SCHEMA: dict[str, Any] = {
 }
 """The keys of a human's and a scripted traffic car's start (``[[humans]]``, ``[[traffic]]``)."""
 
-HUMAN_SCHEMA: dict[str, Any] = {**START_SCHEMA, "behaviour": Str("sumo", BEHAVIOURS)}
+HUMAN_SCHEMA: dict[str, Any] = {
+    **START_SCHEMA,
+    "behaviour": Str("sumo", BEHAVIOURS),
+    "max_speed": Num(0.0, 0.0, TOP_SPEED, "m/s (0: the top of the value function's v_H axis, cosim.humans)"),
+}
 
 TRAFFIC_SCHEMA: dict[str, Any] = {
     **START_SCHEMA,
@@ -202,6 +207,9 @@ class HumanConfig:
     route: tuple[str, ...]
     params: tuple[tuple[str, float], ...]
     """Behaviour parameters as sorted (name, value) pairs (``param(name)`` reads one)."""
+    max_speed: float = 0.0
+    """Top speed [m/s] of a plugin-driven human (``cosim.humans.TopSpeed``); 0: the top of the value
+    function's v_H axis (``cosim.setup.human_max_speed``)."""
 
     def param(self, name: str) -> float:
         return dict(self.params)[name]
@@ -268,6 +276,12 @@ def _parse_human(d: Any, source: str, index: int) -> HumanConfig:
         raise ValueError(f"{source}: key 'humans.{index}' must be a table, got {d!r}")
     base = parse_table({k: v for k, v in d.items() if k != "params"}, HUMAN_SCHEMA, source, prefix)
     params = parse_table(d.get("params", {}), BEHAVIOURS[base["behaviour"]].params, source, prefix + "params.")
+    if base["max_speed"] > 0 and base["behaviour"] == "sumo":
+        raise ValueError(f"{source}: key '{prefix}max_speed' applies to the plugin-driven behaviours; a 'sumo' "
+                         "human keeps SUMO's speeds (lane speed limit x speedFactor): remove the key")
+    if base["max_speed"] > 0 and base["speed"] > base["max_speed"]:
+        raise ValueError(f"{source}: key '{prefix}speed' = {base['speed']:g} m/s lies above key '{prefix}max_speed' "
+                         f"= {base['max_speed']:g} m/s (the human's top speed)")
     return HumanConfig(**base, params=tuple(sorted(params.items())))
 
 

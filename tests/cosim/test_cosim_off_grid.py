@@ -54,14 +54,19 @@ def test_crawling_car_ahead_is_clamped_never_a_silent_inf(coarse):
 
 
 def test_run_warns_about_unverified_steps(coarse, tmp_path, capsys):
-    """Robot at 15 m/s (3 m/s beyond V's 12 m/s Ux face, more than one 2.75 m/s spacing) with a human beside:
-    unverified, the fallback applied on every such step, counted, and ``run`` prints a warning."""
+    """Robot at 15 m/s (3 m/s beyond V's 12 m/s Ux face, more than one 2.75 m/s spacing) with a human beside
+    (``max_speed`` 15 m/s, above V's v_H axis: one warning): unverified, the fallback applied on every such
+    step, counted, and ``run`` prints a warning."""
     path, _ = coarse
-    d = scenario(path, robot_speed=15.0, human={"edge": "in_left", "position": 252.0, "speed": 15.0}, duration=1.0)
+    d = scenario(path, robot_speed=15.0, human={"edge": "in_left", "position": 252.0, "speed": 15.0,
+                                                "max_speed": 15.0}, duration=1.0)
     toml = tmp_path / "fast.toml"
     toml.write_text(_toml(d))
     out = tmp_path / "out"
-    assert main(["run", str(toml), "--out", str(out), "--no-progress"]) == 0
+    with pytest.warns(UserWarning) as record:
+        assert main(["run", str(toml), "--out", str(out), "--no-progress"]) == 0
+    above = [w for w in record if "humans.0.max_speed" in str(w.message)]
+    assert len(above) == 1 and "above the value function's v_H axis (up to 12 m/s)" in str(above[0].message)
     captured = capsys.readouterr()
     assert "WARNING: on " in captured.err and "unverified" in captured.err
     log = pd.read_parquet(out / "log.parquet")

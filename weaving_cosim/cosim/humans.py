@@ -13,7 +13,18 @@ writes the pose back into SUMO, so the surrounding traffic reacts to it:
   the value function's grid it pursues the robot like ``aggressive``; farther away it keeps its lane.
 
 Lateral tracking: heading target psi_d = clip(k_y (y_t - y), +-asin(v_lat / v)), omega = k_psi (psi_d - psi),
-a = k_v (v_d - v); every input is projected into ``HumanLimits`` (``Unicycle.clip_control``).
+a = k_v (v_d - v); every input is projected into ``HumanLimits`` (``Unicycle.clip_control``), then capped by
+the human's top speed (``TopSpeed``).
+
+Top speed ``humans.N.max_speed`` [m/s] (``setup.human_max_speed``; default the top of the value function's
+v_H axis: 12 m/s on the paper grid, a banded value function's top band's top, else ``bands.TOP_SPEED``):
+a <= max(max_speed - v, 0) / dt, so no controller step of length dt ends above it (v' = v + a dt, the
+acceleration held over the step); braking is never limited.  The vehicle games give the v_H faces of V's box
+the speed-saturation (Neumann) boundary (``VehicleGame.boundary``): the human V was solved against cannot
+leave its speed box, so with the cap the adversarial human plays the worst case of that same game instead
+of driving out of the model (off the grid its pairs are clamped, then unverified: ``reachability.off_grid``).
+``sumo`` humans and scripted/background traffic keep SUMO's speeds (lane limit x speedFactor:
+``vtypes.add.xml``, the ``human`` type 1.0, ``car`` at most 1.1, so up to 12.1 m/s on the 11 m/s networks).
 
 Registry: each behaviour is one class in ``BEHAVIOURS`` (``@behaviour``) declaring its ``name``, its
 ``humans.N.params`` specs (``params``, validated by ``scenario``) and ``build``; adding one is one class.
@@ -165,6 +176,23 @@ def make_behaviour(cfg, road: WeavingRoad, own_lane: int, worst_case: Callable |
     if cfg.behaviour not in BEHAVIOURS:
         raise ValueError(f"{where}: unknown behaviour {cfg.behaviour!r} (one of {', '.join(BEHAVIOURS)})")
     return BEHAVIOURS[cfg.behaviour].build(cfg, road, own_lane, worst_case, where)
+
+
+@dataclass(frozen=True)
+class TopSpeed:
+    """A behaviour's ``policy`` whose input keeps the human at or below ``max_speed`` [m/s] over steps of
+    ``dt`` [s]: (omega, a) projected into ``HumanLimits`` (``clip_human``), then a <= max(max_speed - v, 0) / dt
+    (module doc).  Lowering a >= 0 keeps the input in that set, so the loop's own projection leaves it as is."""
+
+    policy: object
+    max_speed: float
+    dt: float
+
+    def control(self, t, human, robot, road: WeavingRoad, memory: dict) -> np.ndarray:
+        v = float(human[3])
+        u = clip_human(self.policy.control(t, human, robot, road, memory), v)
+        u[1] = min(u[1], max(self.max_speed - v, 0.0) / self.dt)
+        return u
 
 
 def clip_human(u, v: float) -> np.ndarray:

@@ -1,10 +1,12 @@
 """Preparing a run before SUMO starts: everything that can be checked (network, demand, lanes, start poses and
-their overlap, routes, behaviour parameters against the road, value function, controller) is checked here,
-with errors naming the scenario file and key, and the run's objects are built (``RunSetup``).
+their overlap, routes, behaviour parameters against the road, value function, controller, the humans' top
+speeds) is checked here, with errors naming the scenario file and key, and the run's objects are built
+(``RunSetup``).
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +21,8 @@ from .sumo_io import SumoOptions, demand_file
 
 @dataclass
 class Agent:
-    """A human car in the run: config, behaviour policy (None: SUMO drives it), state, filter."""
+    """A human car in the run: config, behaviour policy capped at its top speed (``humans.TopSpeed``; None:
+    SUMO drives it), state, filter."""
 
     cfg: object
     policy: object
@@ -123,8 +126,49 @@ def check_start_overlap(scenario: Scenario, robot_pose, human_poses, traffic_pos
                                  f"(boxes {-d:.2f} m into each other): move one of them")
 
 
-def _agents(scenario: Scenario, road, human_poses, worst_case) -> list[Agent]:
-    from .humans import make_behaviour
+def value_speed_top(value_function) -> float | None:
+    """Top [m/s] of the value function's v_H axis: its grid's, a banded one's top band's; None without a grid
+    (none, or the analytic stand-in, whose formula is defined at any speed)."""
+    from ..reachability.banded import BandedValueFunction, TrackedBands
+    from ..reachability.bands import VH_AXIS
+    from ..reachability.value_function import ValueFunction
+
+    if isinstance(value_function, TrackedBands):
+        value_function = value_function.banded
+    if isinstance(value_function, BandedValueFunction):
+        return value_function.speed_range[1]
+    if isinstance(value_function, ValueFunction) and value_function.grid.ndim > VH_AXIS:
+        return float(value_function.grid.hi[VH_AXIS])
+    return None
+
+
+def human_max_speed(scenario: Scenario, i: int, value_function) -> float:
+    """The top speed [m/s] of ``humans.i`` (``humans.TopSpeed``): key ``humans.i.max_speed``, or (0) the top
+    of the value function's v_H axis (``value_speed_top``), or ``bands.TOP_SPEED`` without one.  ValueError
+    naming the key when the start speed lies above it; one warning when an explicit one lies above V's axis."""
+    from ..reachability.bands import TOP_SPEED
+
+    h = scenario.humans[i]
+    where, top = f"{scenario.source}: humans.{i} ({h.id})", value_speed_top(value_function)
+    if h.max_speed > 0:
+        if top is not None and h.max_speed > top:
+            warnings.warn(f"{where}: key 'humans.{i}.max_speed' = {h.max_speed:g} m/s lies above the value "
+                          f"function's v_H axis (up to {top:g} m/s): above {top:g} m/s this human's pairs are "
+                          "clamped, then unverified (reachability.off_grid)", stacklevel=2)
+        return h.max_speed
+    if top is None:
+        max_speed, why = TOP_SPEED, "the top speed band's top (no grid value function)"
+    else:
+        max_speed, why = top, "the top of the value function's v_H axis"
+    if h.speed > max_speed:
+        raise ValueError(f"{where}: key 'humans.{i}.speed' = {h.speed:g} m/s lies above the human's top speed "
+                         f"{max_speed:g} m/s (key 'humans.{i}.max_speed' unset: {why}); lower the speed, or set "
+                         f"'humans.{i}.max_speed' (above the v_H axis its pairs are clamped, then unverified)")
+    return max_speed
+
+
+def _agents(scenario: Scenario, road, human_poses, worst_case, value_function) -> list[Agent]:
+    from .humans import TopSpeed, make_behaviour
 
     agents = []
     for i, (h, pose) in enumerate(zip(scenario.humans, human_poses)):
@@ -132,6 +176,8 @@ def _agents(scenario: Scenario, road, human_poses, worst_case) -> list[Agent]:
         kf = (PositionKalmanFilter(state, scenario.perception.noise_std, scenario.perception.process_noise)
               if scenario.perception.noise_std > 0 else None)
         policy = make_behaviour(h, road, road.lane_at(pose[1]), worst_case, f"{scenario.source}: humans.{i}")
+        if policy is not None:
+            policy = TopSpeed(policy, human_max_speed(scenario, i, value_function), scenario.robot.control_dt)
         agents.append(Agent(h, policy, state, {}, kf))
     return agents
 
@@ -153,7 +199,7 @@ def prepare(scenario: Scenario, controller=None, planner=None, value_function=No
     if planner is None and scenario.robot.planner == "interaction":
         planner = make_planner(scenario, netmap.road)
     worst_case = worst_case_policy(value_function) if value_function is not None else None
-    agents = _agents(scenario, netmap.road, human_poses, worst_case)
+    agents = _agents(scenario, netmap.road, human_poses, worst_case, value_function)
     reference = fixed_reference(scenario, netmap, robot_pose)
     controller.set_reference(reference)
     sc = scenario.sumo
