@@ -126,7 +126,7 @@ def test_start_speed_above_the_default_top_speed_is_an_error(coarse):
 def test_bad_max_speed_names_the_file_and_key(tmp_path, value, message):
     path = tmp_path / "bad.toml"
     text = {str: f'"{value}"', float: "nan" if isinstance(value, float) and math.isnan(value) else repr(value)}
-    path.write_text(TOML.format(max_speed=text[type(value)]))
+    path.write_text(TOML.replace("MAX", text[type(value)]))
     with pytest.raises(ValueError, match=message) as err:
         load_scenario(path)
     assert str(path) in str(err.value)
@@ -167,22 +167,7 @@ def test_pursuing_human_stops_at_the_value_functions_top_speed(coarse, behaviour
         np.testing.assert_allclose(v, np.minimum(8.0 + X1_HUMAN.a_drive_max * t, 12.0), rtol=0, atol=1e-6)
 
 
-TOML = """
-duration = 1.0
-[sumo]
-network = "merge"
-[robot]
-edge = "in_right"
-lane = 0
-position = 250.0
-speed = 8.0
-goal_lane = 1
-[[humans]]
-id = "human"
-edge = "in_left"
-lane = 0
-position = 250.0
-speed = 8.0
-behaviour = "careless"
-max_speed = {max_speed}
-"""
+TOML = ('duration = 1.0\nsumo = { network = "merge" }\n'
+        'robot = { edge = "in_right", lane = 0, position = 250.0, speed = 8.0, goal_lane = 1 }\n'
+        'humans = [{ id = "human", edge = "in_left", lane = 0, position = 250.0, speed = 8.0, behaviour = "careless", '
+        'max_speed = MAX }]\n')
