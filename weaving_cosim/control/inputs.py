@@ -82,9 +82,19 @@ def query_states(value_function, robot: np.ndarray, humans: np.ndarray, delta: f
 
 
 def model_states(x_rel) -> np.ndarray:
-    """A contiguous copy of ``x_rel`` with Ux >= ``MODEL_UX_FLOOR`` (where the games' model is read)."""
+    """A contiguous copy of ``x_rel`` with Ux >= ``MODEL_UX_FLOOR`` (where the games' model is read).  A
+    state below the floor is read as the same motion at the floor's speed: Ux, Uy and r scaled by
+    MODEL_UX_FLOOR / Ux, so the slip angles atan((Uy + a r) / Ux), atan((Uy - b r) / Ux) and the path
+    curvature r / Ux are kept (raising Ux alone made the dynamic model read slip the plant did not have:
+    at 0.92 m/s with full steering lock it gave dr = -1.6 rad/s^2, and the HJI row counted that spurious
+    yaw as a gain of +0.3 m/s in V while V fell at 0.27 m/s)."""
     x = np.array(x_rel, dtype=float, order="C")
-    np.maximum(x[..., 3], MODEL_UX_FLOOR, out=x[..., 3])
+    ux = x[..., 3]
+    slow = (ux < MODEL_UX_FLOOR) & (ux > 0.0)
+    scale = np.where(slow, MODEL_UX_FLOOR / np.where(slow, ux, 1.0), 1.0)
+    x[..., 4] *= scale
+    x[..., 6] *= scale
+    np.maximum(ux, MODEL_UX_FLOOR, out=ux)
     return x
 
 
