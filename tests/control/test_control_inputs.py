@@ -49,3 +49,26 @@ def test_model_state_reads_no_spurious_yaw_from_the_dynamic_model():
     raised[3] = MODEL_UX_FLOOR
     _, _, dr_raised = body_accel(raised[3], raised[4], raised[6], -X1.delta_max, 0.0, p, True)
     assert abs(dr_raised) > 1.0
+
+
+def test_plant_accel_jacobian_is_the_low_speed_models_own():
+    """``safety.plant_accel_jacobian``: (dUx, dUy, dr) exactly the plant's ``low_speed_accel`` and its input
+    columns its central differences, in the kinematic band, the blend and the dynamic range."""
+    from weaving_cosim.control.safety import plant_accel_jacobian
+    from weaving_cosim.vehicles.low_speed import LowSpeedSettings, low_speed_accel
+
+    p, ls = X1.packed(), LowSpeedSettings().packed()
+    rng = np.random.default_rng(3)
+    for ux in (0.0, 0.4, 0.92, 1.6, 2.5, 3.0, 7.0):
+        for _ in range(10):
+            uy, r = rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)
+            u = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-12000.0, 4000.0)])
+            jac = np.zeros((3, 5))
+            f = plant_accel_jacobian(ux, uy, r, u[0], u[1], p, True, ls, jac)
+            np.testing.assert_array_equal(f, low_speed_accel(ux, uy, r, u[0], u[1], p, True, ls))
+            for j, h in ((0, 1e-6), (1, 1e-2)):
+                d = np.zeros(2)
+                d[j] = h
+                fd = (np.array(low_speed_accel(ux, uy, r, *(u + d), p, True, ls))
+                      - np.array(low_speed_accel(ux, uy, r, *(u - d), p, True, ls))) / (2 * h)
+                np.testing.assert_allclose(jac[:, 3 + j], fd, rtol=1e-5, atol=1e-8)
