@@ -1,4 +1,5 @@
-"""``control.inputs.model_states``: where the games' model is read for a robot below V's lower Ux face."""
+"""Where the models are read for a robot below V's lower Ux face: the game's (``control.inputs.model_states``,
+for the avoidance input) and the plant's (``control.safety.plant_accel_jacobian``, for the HJI rows)."""
 
 import math
 
@@ -38,8 +39,7 @@ def test_model_state_below_the_face_is_the_same_motion_at_the_face_speed():
 def test_model_state_reads_no_spurious_yaw_from_the_dynamic_model():
     """The kinematic circle at 0.92 m/s, full lock, read by the dynamic bicycle at the face speed: with Uy, r
     scaled the slips are zero, so the tires give only the small centripetal mismatch (dr = a Fxf sin(delta)
-    / Izz with Fx = 0: 0); raising Ux alone gave |dr| = 1.6 rad/s^2 (issue 14: counted by the HJI row as a
-    gain in V the plant never had)."""
+    / Izz with Fx = 0: 0); raising Ux alone gave |dr| = 1.6 rad/s^2 (issue 14: a yaw the plant never had)."""
     x = kinematic_state(0.92, -X1.delta_max)
     p = X1.packed()
     m = model_states(x)

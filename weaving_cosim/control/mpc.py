@@ -45,7 +45,7 @@ from .safety import capped_rows_kernel, slew_step_rows, step_rows, worst_case_ro
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory
-from .viability import speed_cap, speed_floor, ux_box
+from .viability import speed_cap, ux_face
 
 @njit(cache=True)
 def shift_kernel(tau_prev, q_prev, u_prev, tau, qbar, ubar):
@@ -181,9 +181,9 @@ class TrackingMPC:
         """(control, mode) after the unverified-human rule.  Tracking-only: unchanged (V is only monitored)."""
         return u_cmd, mode
 
-    def _viability(self, tau, x_rel, query, ux_now):
-        """(floor, cap) (N,) on Ux for this step (``viability``), each or None.  Tracking-only: (None, None)."""
-        return None, None
+    def _viability(self, tau, query):
+        """The speed cap (N,) of the module docstring for this step, or None.  Tracking-only: None."""
+        return None
 
     # ---------------------------------------------------------------- step
     def step(self, robot_state, humans=(), t: float = 0.0):
@@ -198,8 +198,7 @@ class TrackingMPC:
         x_rel, query = self._evaluation = evaluate_humans(self.value_function, robot, hum, u_prev[0])
         constrained = self._safety_rows(x_rel, query, u_prev)
         t_safe = time.perf_counter()
-        sol, status, iters, t_asm, t_upd = self._solve(tau, q_now, u_prev, constrained,
-                                                       self._viability(tau, x_rel, query, q_now[1]))
+        sol, status, iters, t_asm, t_upd = self._solve(tau, q_now, u_prev, constrained, self._viability(tau, query))
         t_solve = time.perf_counter()
         ok = sol is not None and sol.ok
         u_cmd, mode = self._command(sol if ok else None, tau, u_prev, status, x_rel, query, t)
@@ -238,16 +237,13 @@ class TrackingMPC:
         np.maximum(self._qbar[:, 1], max(s.ux_min, s.ux_linearise), out=self._qbar[:, 1])
         return tau, extended, (ds, e, dpsi), q_now, self._u_applied
 
-    def _solve(self, tau, q_now, u_prev, constrained, speed_bounds=(None, None)):
+    def _solve(self, tau, q_now, u_prev, constrained, speed_cap=None):
         """Assemble, update and solve the QP: (solution or None, status, iterations, t_assembled, t_updated)."""
         s = self.settings
         ok = self._qp.assemble(tau, self._ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower,
                                s.w_prox_hji if constrained.any() else s.w_prox)
-        floor, cap = speed_bounds
-        if floor is not None:
-            self._qp.floor_speed(floor)
-        if cap is not None:
-            self._qp.cap_speed(cap)
+        if speed_cap is not None:
+            self._qp.cap_speed(speed_cap)
         t_asm = time.perf_counter()
         if not ok:
             return None, "not solved", 0, t_asm, t_asm
@@ -335,7 +331,7 @@ class SafeMPC(TrackingMPC):
         self._low_speed = LowSpeedSettings().packed()
         self._vf_limits = value_function.human_limits.packed()
         self._slew = value_dim(value_function) == 8
-        self._ux_box = ux_box(value_function) or (None, None)
+        self._ux_face = ux_face(value_function)
         # steering reach by step j: the slew rate over tau_j = period + j dt_short from the applied steering
         self._tau = self.settings.period + self.settings.dt_short * np.arange(self.settings.n_hji_steps)
         self._reach = self.params.delta_rate_max * self._tau
@@ -372,12 +368,10 @@ class SafeMPC(TrackingMPC):
         constrained[idx] = True
         return constrained
 
-    def _viability(self, tau, x_rel, query, ux_now):
+    def _viability(self, tau, query):
         if query is None:
-            return None, None
-        s, (lo, hi) = self.settings, self._ux_box
-        floor = speed_floor(lo, s, tau, ux_now, x_rel, critical_mask(query.value, query.status, s.eps))
-        return floor, speed_cap(hi, s, tau, self._qbar[0, 1], self._ref[:, I_V].max(), query.status)
+            return None
+        return speed_cap(self._ux_face, self.settings, tau, self._qbar[0, 1], self._ref[:, I_V].max(), query.status)
 
     def _unverified(self, u_cmd, mode, x_rel, query):
         """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``)."""

@@ -264,11 +264,6 @@ class TrackingQP:
         rows = slice(*self.layout.rows["ux"])
         np.minimum(self._u[rows], upper, out=self._u[rows])
 
-    def floor_speed(self, lower: np.ndarray) -> None:
-        """After ``assemble``: Ux_k >= max(ux_min, lower[k - 1]) for k = 1..N (the "ux" rows)."""
-        rows = slice(*self.layout.rows["ux"])
-        np.maximum(self._l[rows], lower, out=self._l[rows])
-
     def push(self) -> None:
         """Hand the assembled data to OSQP: setup on the first call, in-place ``update`` afterwards, with
         OSQP's duality-gap test set for the step (``MPCSettings.osqp_check_dualgap`` / ``_hji``)."""
