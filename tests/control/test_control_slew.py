@@ -132,3 +132,40 @@ def test_safe_mpc_against_the_worst_case_human_on_the_slew_medium_value_function
     assert values[0] > settings.eps
     assert res.series("constrained")[:, 0].any()
     assert dist.min() > 0.0, (dist.min(), values.min())
+
+
+@pytest.mark.slow
+def test_safe_mpc_survives_the_adversarial_cut_in_that_cornered_it_at_the_speed_floor():
+    """Issue 14, acceptance seed 1 without SUMO: the human 2.66 m ahead and 3.7 m left at 6.99 m/s plays the
+    adversarial behaviour's policy (``cosim.components.worst_case_policy``: the worst case of the 8-D
+    slew-medium V at the robot's steering angle), the robot at 7.76 m/s, eps = 0.4.  With the HJI rows on
+    the game's model (no steering terms, the dynamic bicycle read at Ux >= 1 m/s) the robot braked to
+    0.9 m/s at full lock while V fell at 0.2-0.3 m/s under a satisfied row, and was hit (measured: box
+    distance -0.79 m by 6 s); on the robot's own model it stops and the cars stay apart (measured: 0.80 m)."""
+    from weaving_cosim.control import simulate_closed_loop
+    from weaving_cosim.cosim.components import worst_case_policy
+    from weaving_cosim.reachability import build_value_function, terminal_value
+
+    vf = ValueFunction.load(build_value_function("slew-medium", progress=False))
+    settings = MPCSettings(eps=0.4)
+    robot0 = [0.0, 0.0, 0.0, 7.756, 0.0, 0.0]
+    ctrl = SafeMPC(vf, NominalTrajectory.arc(robot0[3], 0.0, 12.0), settings=settings)
+    policy, seen = worst_case_policy(vf), {}
+
+    def observed_step(robot, humans, t, step=ctrl.step):
+        seen["robot"], seen["delta"] = np.asarray(robot, float).copy(), ctrl.applied_control
+        return step(robot, humans, t)
+
+    def adversarial(t, h):
+        u = policy(seen["robot"], h[0], 0.0 if seen["delta"] is None else seen["delta"][0])
+        return np.zeros((1, 2)) if u is None else np.asarray(u, dtype=float).reshape(1, 2)
+
+    ctrl.step = observed_step
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = simulate_closed_loop(ctrl, robot0, [[2.662, 3.7, 0.0, 6.989]], duration=6.0, human_policy=adversarial)
+    dist = terminal_value(relative_state(res.robot, res.humans[:, 0]))
+    assert res.series("values")[0, 0] > settings.eps
+    assert res.series("constrained")[:, 0].any()
+    assert dist.min() > 0.0, dist.min()
