@@ -1,5 +1,5 @@
-"""Where the models are read for a robot below V's lower Ux face: the game's (``control.inputs.model_states``,
-for the avoidance input) and the plant's (``control.safety.plant_accel_jacobian``, for the HJI rows)."""
+"""``control.inputs.model_states``: where the dynamic bicycle is read for a robot below V's lower Ux face (the HJI
+rows, the avoidance input)."""
 
 import math
 
@@ -39,7 +39,8 @@ def test_model_state_below_the_face_is_the_same_motion_at_the_face_speed():
 def test_model_state_reads_no_spurious_yaw_from_the_dynamic_model():
     """The kinematic circle at 0.92 m/s, full lock, read by the dynamic bicycle at the face speed: with Uy, r
     scaled the slips are zero, so the tires give only the small centripetal mismatch (dr = a Fxf sin(delta)
-    / Izz with Fx = 0: 0); raising Ux alone gave |dr| = 1.6 rad/s^2 (issue 14: a yaw the plant never had)."""
+    / Izz with Fx = 0: 0); raising Ux alone gave |dr| = 1.6 rad/s^2 (issue 14: counted by the HJI row as a
+    gain in V the plant never had)."""
     x = kinematic_state(0.92, -X1.delta_max)
     p = X1.packed()
     m = model_states(x)
@@ -50,25 +51,3 @@ def test_model_state_reads_no_spurious_yaw_from_the_dynamic_model():
     _, _, dr_raised = body_accel(raised[3], raised[4], raised[6], -X1.delta_max, 0.0, p, True)
     assert abs(dr_raised) > 1.0
 
-
-def test_plant_accel_jacobian_is_the_low_speed_models_own():
-    """``safety.plant_accel_jacobian``: (dUx, dUy, dr) exactly the plant's ``low_speed_accel`` and its input
-    columns its central differences, in the kinematic band, the blend and the dynamic range."""
-    from weaving_cosim.control.safety import plant_accel_jacobian
-    from weaving_cosim.vehicles.low_speed import LowSpeedSettings, low_speed_accel
-
-    p, ls = X1.packed(), LowSpeedSettings().packed()
-    rng = np.random.default_rng(3)
-    for ux in (0.0, 0.4, 0.92, 1.6, 2.5, 3.0, 7.0):
-        for _ in range(10):
-            uy, r = rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)
-            u = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-12000.0, 4000.0)])
-            jac = np.zeros((3, 5))
-            f = plant_accel_jacobian(ux, uy, r, u[0], u[1], p, True, ls, jac)
-            np.testing.assert_array_equal(f, low_speed_accel(ux, uy, r, u[0], u[1], p, True, ls))
-            for j, h in ((0, 1e-6), (1, 1e-2)):
-                d = np.zeros(2)
-                d[j] = h
-                fd = (np.array(low_speed_accel(ux, uy, r, *(u + d), p, True, ls))
-                      - np.array(low_speed_accel(ux, uy, r, *(u - d), p, True, ls))) / (2 * h)
-                np.testing.assert_allclose(jac[:, 3 + j], fd, rtol=1e-5, atol=1e-8)

@@ -94,7 +94,6 @@ def test_worst_case_rows_kernel_uses_the_games_worst_case_human():
     from weaving_cosim.control.safety import worst_case_rows_kernel
     from weaving_cosim.reachability.game import worst_case_human_input
     from weaving_cosim.vehicles import X1_HUMAN
-    from weaving_cosim.vehicles.low_speed import LowSpeedSettings
     rng = np.random.default_rng(4)
     x = np.column_stack([rng.uniform(-10, 10, 30), rng.uniform(-4, 4, 30), rng.uniform(-1, 1, 30),
                          rng.uniform(3, 12, 30), rng.uniform(-1, 1, 30), rng.uniform(3, 12, 30),
@@ -102,7 +101,7 @@ def test_worst_case_rows_kernel_uses_the_games_worst_case_human():
     g = rng.normal(size=(30, 7))
     ur = np.array([0.05, -2000.0])
     m, b = np.empty((30, 2)), np.empty(30)
-    worst_case_rows_kernel(x, g, ur, X1.packed(), X1_HUMAN.packed(), False, LowSpeedSettings().packed(), m, b)
+    worst_case_rows_kernel(x, g, ur, X1.packed(), X1_HUMAN.packed(), False, m, b)
     m_ref, b_ref = hji_constraint(x, g, ur, worst_case_human_input(g, x, X1_HUMAN), X1, False)
     np.testing.assert_array_equal(m, m_ref)
     np.testing.assert_array_equal(b, b_ref)

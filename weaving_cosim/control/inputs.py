@@ -22,9 +22,8 @@ from ..reachability.relative_dynamics import relative_state
 from ..reachability.slew_game import DELTA_AXIS, slew_optimal_robot_input
 
 MODEL_UX_FLOOR = 1.0
-"""[m/s] The games' (dynamic bicycle) model is read at Ux >= this (the grids' lowest Ux node) for the
-avoidance input; V is read at the true state (``model_states``; the HJI rows read the robot's own model,
-which covers Ux down to 0: ``safety``)."""
+"""[m/s] The dynamic bicycle is read at Ux >= this (the grids' lowest Ux node) for the HJI rows and the
+avoidance input; V is read at the true state (``model_states``)."""
 VALUE_DIMS = (7, 8)
 """State dimensions a controller's value function may have: the 7-D game's, the 8-D slew game's."""
 
@@ -87,8 +86,8 @@ def model_states(x_rel) -> np.ndarray:
     state below the floor is read as the same motion at the floor's speed: Ux, Uy and r scaled by
     MODEL_UX_FLOOR / Ux, so the slip angles atan((Uy + a r) / Ux), atan((Uy - b r) / Ux) and the path
     curvature r / Ux are kept (raising Ux alone made the dynamic model read slip the plant did not have:
-    at 0.92 m/s with full steering lock it gave dr = -1.6 rad/s^2, which the HJI row, then read there,
-    counted as a gain of +0.3 m/s in V while V fell at 0.27 m/s)."""
+    at 0.92 m/s with full steering lock it gave dr = -1.6 rad/s^2, which the HJI row counted as a gain
+    of +0.3 m/s in V while V fell at 0.27 m/s)."""
     x = np.array(x_rel, dtype=float, order="C")
     ux = x[..., 3]
     slow = (ux < MODEL_UX_FLOOR) & (ux > 0.0)

@@ -19,9 +19,9 @@ Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot be
 Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
 this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
 low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is linearised at Ux >=
-``ux_linearise``, the HJI rows read the robot's own (plant's) model at the true state (``safety``), the
-avoidance inputs the game's model at Ux >= ``inputs.MODEL_UX_FLOOR`` (V's lowest Ux node), and V is read at
-the true state (below the face: ``off_grid``'s clamped value).
+``ux_linearise``, the HJI rows (on the robot's own model, ``safety``) and the avoidance inputs (on the game's)
+read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (V's lowest Ux node; ``inputs.model_states``)
+while V itself is read at the true state (below the face: ``off_grid``'s clamped value).
 
 Viability (``SafeMPC``): a speed cap keeps the robot inside V's Ux box while a human is near (``viability``).
 """
@@ -37,8 +37,8 @@ from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from ..vehicles.low_speed import POWER_SPEED_FLOOR, LowSpeedSettings
-from .inputs import (as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
+from ..vehicles.low_speed import POWER_SPEED_FLOOR
+from .inputs import (as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans, model_states,
                      unverified_avoidance, value_dim)
 from .qp import TrackingQP
 from .safety import capped_rows_kernel, slew_step_rows, step_rows, worst_case_rows_kernel
@@ -328,7 +328,6 @@ class SafeMPC(TrackingMPC):
             raise ValueError("value_function.human_limits must be the HumanLimits the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
         self._plant = self.params.packed()  # the HJI rows read the robot's own model (``safety``)
-        self._low_speed = LowSpeedSettings().packed()
         self._vf_limits = value_function.human_limits.packed()
         self._slew = value_dim(value_function) == 8
         self._ux_face = ux_face(value_function)
@@ -356,8 +355,8 @@ class SafeMPC(TrackingMPC):
         grad = np.asarray(query.gradient, dtype=float)[idx]
         m = np.empty((idx.size, 2))
         b = np.empty(idx.size)
-        worst_case_rows_kernel(np.ascontiguousarray(x_rel[idx, :7]), np.ascontiguousarray(grad[:, :7]), u_prev,
-                               self._plant, self._vf_limits, bool(self.settings.steer_terms), self._low_speed, m, b)
+        worst_case_rows_kernel(model_states(x_rel[idx, :7]), np.ascontiguousarray(grad[:, :7]), u_prev, self._plant,
+                               self._vf_limits, bool(self.settings.steer_terms), m, b)
         rows = (slew_step_rows(m, b, grad[:, 7], float(u_prev[0]), self._tau) if self._slew
                 else step_rows(m, b, self._tau.size))
         shortfall = np.empty(idx.size)

@@ -5,17 +5,16 @@ At the current relative state x and applied robot control u_R, with the worst-ca
     M = grad V . df/du_R (x, u_R, u_H*),     b = grad V . f(x, u_R, u_H*) - M u_R,
 
 and the MPC adds M u_j + b >= -sigma_HJI.  u_R enters the relative dynamics only through the robot's
-body accelerations (dUx, dUy, dr), so M = (dV/dUx, dV/dUy, dV/dr) . d(dUx, dUy, dr)/d(delta, Fx).
+body accelerations (dUx, dUy, dr), so M = (dV/dUx, dV/dUy, dV/dr) . d(dUx, dUy, dr)/d(delta, Fx), taken
+from the exact Jacobian of the model given (params, steer_terms).
 
-f is the robot's own model, the plant's (``plant_accel_jacobian``: ``vehicles.low_speed``, the dynamic
-bicycle with the cos/sin(delta) terms, blended into the kinematic bicycle below 3 m/s, read at the true Ux
-down to 0), not the game's: the row asks that V not fall along the motion the robot will really make.  The
-games were solved on the dynamic bicycle without the steering terms (the paper's model), and their V's
-gradient read through that model credited the robot with gains the plant does not make (issue 14: braking
-at -11.6 kN with 0.22 rad of steering, the front brake force turned with the wheels pushes the nose back
-against the turn; the game's model misses it and over the first 1.2 s of the adversarial seed the row
-held while V fell at 0.2-0.3 m/s, into a collision; with the plant's model the row kept V at 0.34-0.37 m).
-At >= 3 m/s and with ``steer_terms = False`` the model is the game's exactly.
+SafeMPC passes the robot's own model (its ``params`` and ``MPCSettings.steer_terms``: the dynamic bicycle
+with the cos/sin(delta) terms, as the plant), not the game's: the row asks that V not fall along the
+motion the robot will really make.  The games were solved without the steering terms (the paper's model),
+and V's gradient read through that model credited the robot with gains the plant does not make (issue
+14: braking at -11.6 kN with 0.22 rad of steering, the front brake force, turned with the wheels, pushes
+the nose back against the turn; over the first 1.2 s of the adversarial acceptance seed 1 the game-model
+row held while V fell at 0.2-0.3 m/s, into a collision; with the robot's model the row kept V at 0.34-0.37).
 
 On the 8-D slew game's V (``reachability.slew_game``: x = (x_rel, delta), u_R = (delta_dot, Fx)) the row is
 grad V . f8 = g_7 delta_dot + g_0..6 . f(x, delta, Fx, u_H*) >= -sigma_HJI at the state's steering angle
@@ -27,80 +26,47 @@ delta_0) / tau_j, so row j is (g_7 / tau_j) delta_j + M_Fx Fx_j >= -b_7 + g_7 de
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ..reachability.game import human_input_kernel
+from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
-from ..vehicles.low_speed import LowSpeedSettings, blend_weight, kinematic_accel
-from ..vehicles.params import P_A, P_B, P_DRAG0, P_M, X1, VehicleParams
+from ..vehicles.params import X1, VehicleParams
 from .linearize import body_accel_jacobian
 
 
 @njit(cache=True)
-def plant_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, ls, jac):
-    """(dUx, dUy, dr) of ``vehicles.low_speed.low_speed_accel`` (``ls`` its ``LowSpeedSettings.packed()``);
-    writes d(dUx, dUy, dr)/d(delta, Fx) into jac[:, 3:5]: w J_dyn + (1 - w) J_kin, the blend weight w(Ux)
-    not depending on the inputs, with J_kin of the relaxed kinematic bicycle (curv = tan(delta) / L)
-
-        d/dFx    = (1, b curv, curv) / m         (0 while held at a standstill),
-        d/ddelta = (0, b, 1) sec^2(delta) / L (dUx_k + max(Ux, 0) / tau)."""
-    w = blend_weight(ux, ls[0], ls[1])
-    if w >= 1.0:
-        return body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac)
-    kx, ky, kr = kinematic_accel(ux, uy, r, delta, fx, p, ls[2])
-    wheelbase = p[P_A] + p[P_B]
-    curv = math.tan(delta) / wheelbase
-    sec2 = (1.0 + math.tan(delta) ** 2) / wheelbase
-    held = ux <= 0.0 and fx - p[P_DRAG0] < 0.0
-    dfx = 0.0 if held else 1.0 / p[P_M]
-    dd = sec2 * (kx + max(ux, 0.0) / ls[2])
-    k_d = (0.0, p[P_B] * dd, dd)
-    k_f = (dfx, p[P_B] * curv * dfx, curv * dfx)
-    if w <= 0.0:
-        for i in range(3):
-            jac[i, 3] = k_d[i]
-            jac[i, 4] = k_f[i]
-        return kx, ky, kr
-    dx, dy, dr = body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac)
-    for i in range(3):
-        jac[i, 3] = w * jac[i, 3] + (1.0 - w) * k_d[i]
-        jac[i, 4] = w * jac[i, 4] + (1.0 - w) * k_f[i]
-    return w * dx + (1.0 - w) * kx, w * dy + (1.0 - w) * ky, w * dr + (1.0 - w) * kr
-
-
-@njit(cache=True)
-def _row(x, g, omega, accel, u_r, p, steer_terms, ls, jac):
+def _row(x, g, omega, accel, u_r, p, steer_terms, jac):
     """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel)."""
-    dux, duy, dr = plant_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, ls, jac)
-    f0 = x[5] * math.cos(x[2]) - x[3] + x[1] * x[6]
-    f1 = x[5] * math.sin(x[2]) - x[4] - x[0] * x[6]
+    f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1], omega, accel, p,
+                                 steer_terms)
+    body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
     m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
     m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
-    gf = g[0] * f0 + g[1] * f1 + g[2] * (omega - x[6]) + g[3] * dux + g[4] * duy + g[5] * accel + g[6] * dr
+    gf = 0.0
+    for i in range(7):
+        gf += g[i] * f[i]
     return m0, m1, gf - m0 * u_r[0] - m1 * u_r[1]
 
 
 @njit(cache=True)
-def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, ls, m_out, b_out):
+def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
     """M (k, 2) and b (k,) for k (state, gradient, human input) triples and one robot control u_r (2,)."""
-    jac = np.zeros((3, 5))
+    jac = np.empty((3, 5))
     for k in range(x_rel.shape[0]):
-        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, ls,
-                                                  jac)
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, jac)
 
 
 @njit(cache=True)
-def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, ls, m_out, b_out):
+def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
     """As ``hji_rows_kernel`` with u_H* = ``reachability.game.human_input_kernel`` (the kernel behind
     ``worst_case_human_input``); ``lim`` is ``HumanLimits.packed()``."""
-    jac = np.zeros((3, 5))
+    jac = np.empty((3, 5))
     for k in range(x_rel.shape[0]):
         g = grad[k]
         omega, accel = human_input_kernel(g[2], g[5], x_rel[k, 5], lim)
-        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, ls, jac)
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac)
 
 
 def step_rows(m, b, n_j):
@@ -145,11 +111,9 @@ def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_ro
         shortfall[i] = short
 
 
-def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False,
-                   low_speed: LowSpeedSettings = LowSpeedSettings()):
+def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):
     """(M (k, 2), b (k,)) of the linearised constraint for states ``x_rel`` (k, 7), gradients ``grad``
-    (k, 7), worst-case human inputs ``u_h`` (k, 2) and the applied robot control ``u_r`` (delta, Fx), on
-    the robot model ``params``, ``steer_terms``, ``low_speed`` (``plant_accel_jacobian``)."""
+    (k, 7), worst-case human inputs ``u_h`` (k, 2) and the applied robot control ``u_r`` (delta, Fx)."""
     x = np.ascontiguousarray(as_batch(x_rel, "relative state x_rel", 7).reshape(-1, 7))
     g = np.ascontiguousarray(as_batch(grad, "value gradient", 7).reshape(-1, 7))
     uh = np.ascontiguousarray(as_batch(u_h, "human input u_H", 2).reshape(-1, 2))
@@ -157,9 +121,9 @@ def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_term
     if not (x.shape[0] == g.shape[0] == uh.shape[0]):
         raise ValueError(f"x_rel, grad and u_h need the same number of rows, got {x.shape[0]}, {g.shape[0]}, "
                          f"{uh.shape[0]}")
-    if (x[:, 3] < 0).any():
-        raise ValueError("relative state Ux must be >= 0 m/s (the robot does not reverse)")
+    if (x[:, 3] <= 0).any():
+        raise ValueError("relative state Ux must be > 0 m/s")
     m = np.empty((x.shape[0], 2))
     b = np.empty(x.shape[0])
-    hji_rows_kernel(x, g, uh, ur, params.packed(), bool(steer_terms), low_speed.packed(), m, b)
+    hji_rows_kernel(x, g, uh, ur, params.packed(), bool(steer_terms), m, b)
     return m, b
