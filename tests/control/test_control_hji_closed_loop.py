@@ -17,6 +17,7 @@ import pytest
 
 from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, SwitchingController, simulate_closed_loop
 from weaving_cosim.control import avoidance_input
+from weaving_cosim.control.inputs import model_states
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability import relative_state, terminal_value, worst_case_human_input
 from weaving_cosim.reachability.off_grid import UNVERIFIED
@@ -82,7 +83,7 @@ def run(controller, vf, human0, behaviour, duration):
 def hji_row_residuals(res, x_rel, vf, settings):
     """Per constrained step: M u_0 + b + sigma_HJI + shortfall + tol (>= 0 when the row holds), with M, b
     recomputed from the step's state, the worst-case human of its gradient and the control applied the
-    step before (``safety.hji_constraint`` on the robot's own model, as SafeMPC reads it); tol = the primal residual the controller accepts plus OSQP's
+    step before (``safety.hji_constraint`` on the robot's own model at ``inputs.model_states``, as SafeMPC reads it); tol = the primal residual the controller accepts plus OSQP's
     relative tolerance on the row's value."""
     out = []
     for i, info in enumerate(res.infos):
@@ -90,7 +91,7 @@ def hji_row_residuals(res, x_rel, vf, settings):
             continue
         q = vf.evaluate(x_rel[i])
         u_h = worst_case_human_input(q.gradient, x_rel[i])
-        m, b = hji_constraint(x_rel[i], q.gradient, res.controls[i - 1], u_h, X1, settings.steer_terms)
+        m, b = hji_constraint(model_states(x_rel[i]), q.gradient, res.controls[i - 1], u_h, X1, settings.steer_terms)
         row = float(m[0] @ res.controls[i] + b[0])
         tol = settings.accept_prim_res + settings.osqp_eps_rel * abs(float(m[0] @ res.controls[i]))
         out.append(row + info.hji_slack[0] + info.hji_shortfall[0] + tol)
