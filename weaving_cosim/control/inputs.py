@@ -25,8 +25,8 @@ from ..reachability.relative_dynamics import relative_state
 from ..reachability.slew_game import DELTA_AXIS, slew_optimal_robot_input
 
 MODEL_UX_FLOOR = 1.0
-"""[m/s] The games' (dynamic bicycle) model is read at Ux >= this (the grids' lowest Ux node) for the HJI
-rows and the avoidance input; V is read at the true state (``model_states``)."""
+"""[m/s] The dynamic bicycle is read at Ux >= this (the grids' lowest Ux node) for the HJI rows and the
+avoidance input; V is read at the true state (``model_states``)."""
 VALUE_DIMS = (7, 8)
 """State dimensions a controller's value function may have: the 7-D game's, the 8-D slew game's."""
 
@@ -85,9 +85,19 @@ def query_states(value_function, robot: np.ndarray, humans: np.ndarray, delta: f
 
 
 def model_states(x_rel) -> np.ndarray:
-    """A contiguous copy of ``x_rel`` with Ux >= ``MODEL_UX_FLOOR`` (where the games' model is read)."""
+    """A contiguous copy of ``x_rel`` with Ux >= ``MODEL_UX_FLOOR`` (where the games' model is read).  A
+    state below the floor is read as the same motion at the floor's speed: Ux, Uy and r scaled by
+    MODEL_UX_FLOOR / Ux, so the slip angles atan((Uy + a r) / Ux), atan((Uy - b r) / Ux) and the path
+    curvature r / Ux are kept (raising Ux alone made the dynamic model read slip the plant did not have:
+    at 0.92 m/s with full steering lock it gave dr = -1.6 rad/s^2, which the HJI row counted as a gain
+    of +0.3 m/s in V while V fell at 0.27 m/s)."""
     x = np.array(x_rel, dtype=float, order="C")
-    np.maximum(x[..., 3], MODEL_UX_FLOOR, out=x[..., 3])
+    ux = x[..., 3]
+    slow = (ux < MODEL_UX_FLOOR) & (ux > 0.0)
+    scale = np.where(slow, MODEL_UX_FLOOR / np.where(slow, ux, 1.0), 1.0)
+    x[..., 4] *= scale
+    x[..., 6] *= scale
+    np.maximum(ux, MODEL_UX_FLOOR, out=ux)
     return x
 
 

@@ -19,8 +19,9 @@ Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot be
 Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
 this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
 low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is linearised at Ux >=
-``ux_linearise`` and the HJI rows and avoidance inputs read the game's model at Ux >= ``inputs.MODEL_UX_FLOOR``
-(V's lowest Ux node) while V itself is read at the true state (below the face: ``off_grid``'s clamped value).
+``ux_linearise``, the HJI rows (on the robot's own model, ``safety``) and the avoidance inputs (on the game's)
+read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (V's lowest Ux node; ``inputs.model_states``)
+while V itself is read at the true state (below the face: ``off_grid``'s clamped value).
 
 Viability (``SafeMPC``): a speed cap keeps the robot inside V's Ux box while a human is near (``viability``).
 """
@@ -326,7 +327,7 @@ class SafeMPC(TrackingMPC):
         if not isinstance(value_function.human_limits, HumanLimits):
             raise ValueError("value_function.human_limits must be the HumanLimits the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
-        self._vf_params = value_function.params.packed()
+        self._plant = self.params.packed()  # the HJI rows read the robot's own model (``safety``)
         self._vf_limits = value_function.human_limits.packed()
         self._slew = value_dim(value_function) == 8
         self._ux_face = ux_face(value_function)
@@ -349,10 +350,10 @@ class SafeMPC(TrackingMPC):
             return constrained
         idx = most_critical(values, critical, self.settings.max_humans)
         self._slot_humans = idx
-        vf, p = self.value_function, self.params
+        p = self.params
         shortfall = np.empty(idx.size)
         safety_rows_kernel(np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float),
-                           idx, u_prev, self._vf_params, self._vf_limits, bool(vf.steer_terms), self._slew, self._tau,
+                           idx, u_prev, self._plant, self._vf_limits, bool(self.settings.steer_terms), self._slew, self._tau,
                            self._reach, p.delta_max, p.fx_min,
                            p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)),
                            self.settings.hji_reach_fraction, MODEL_UX_FLOOR, self._hji_m, self._hji_lower, shortfall)

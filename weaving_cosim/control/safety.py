@@ -6,7 +6,15 @@ At the current relative state x and applied robot control u_R, with the worst-ca
 
 and the MPC adds M u_j + b >= -sigma_HJI.  u_R enters the relative dynamics only through the robot's
 body accelerations (dUx, dUy, dr), so M = (dV/dUx, dV/dUy, dV/dr) . d(dUx, dUy, dr)/d(delta, Fx), taken
-from the exact Jacobian of the same model (params, steer_terms) the value function was solved with.
+from the exact Jacobian of the model given (params, steer_terms).
+
+SafeMPC passes the robot's own model (its ``params`` and ``MPCSettings.steer_terms``: the dynamic bicycle
+with the cos/sin(delta) terms, as the plant), not the game's: the row asks that V not fall along the
+motion the robot will really make.  The games were solved without the steering terms (the paper's model),
+and V's gradient read through that model credited the robot with gains the plant does not make (issue
+14: braking at -11.6 kN with 0.22 rad of steering, the front brake force, turned with the wheels, pushes
+the nose back against the turn; over the first 1.2 s of the adversarial acceptance seed 1 the game-model
+row held while V fell at 0.2-0.3 m/s, into a collision; with the robot's model the row kept V at 0.34-0.37).
 
 On the 8-D slew game's V (``reachability.slew_game``: x = (x_rel, delta), u_R = (delta_dot, Fx)) the row is
 grad V . f8 = g_7 delta_dot + g_0..6 . f(x, delta, Fx, u_H*) >= -sigma_HJI at the state's steering angle
@@ -126,7 +134,8 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
                        ux_floor, m_rows, lower_rows, shortfall):
     """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
     ``slew_step_rows`` (``slew``: 8-D, dV/d delta = grad[:, 7], delta0 = u_r[0]) of ``worst_case_rows_kernel``
-    at x_rel[:, :7] with Ux >= ``ux_floor`` (``inputs.model_states``); slot i holds human idx[i]."""
+    at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together);
+    slot i holds human idx[i]."""
     n_j = reach.shape[0]
     jac = np.empty((3, 5))
     x = np.empty(7)
@@ -136,7 +145,11 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
         for c in range(7):
             x[c] = x_rel[h, c]
             g[c] = grad[h, c]
-        x[3] = max(x[3], ux_floor)
+        if x[3] < ux_floor:  # the same motion at the floor's speed (``inputs.model_states``)
+            scale = ux_floor / x[3] if x[3] > 0.0 else 1.0
+            x[4] *= scale
+            x[6] *= scale
+            x[3] = ux_floor
         omega, accel = human_input_kernel(g[2], g[5], x[5], lim)
         m0, m1, b = _row(x, g, omega, accel, u_r, p, steer_terms, jac)
         short = 0.0
