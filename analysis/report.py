@@ -16,6 +16,9 @@ import base64
 import html
 import io
 import json
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -208,16 +211,29 @@ ANIMATION_STEP = 0.2
 """Seconds of simulation between the frames of the report's animations (``weaving_cosim.animation``)."""
 
 
+def _gif_of(job) -> bytes:
+    """GIF bytes of one (log, road, traffic) animation (a module-level function: it runs in a pool)."""
+    from weaving_cosim.animation import animation_gif_bytes
+
+    log, road, traffic = job
+    return animation_gif_bytes(log, road, every=ANIMATION_STEP, traffic=traffic)
+
+
 def _animations_html(logs: dict[str, pd.DataFrame], road, out: Path, traffic: dict[str, pd.DataFrame]) -> list[str]:
     """The showcase case animated per controller (``traffic``: its traffic tables, ``runlog.read_traffic``):
     GIFs in ``figures/animation_<controller>.gif`` and embedded in the page."""
-    from weaving_cosim.animation import animation_gif_bytes
     from weaving_cosim.atomic import atomic_write_bytes
 
     parts = ["<h3>Animation of the showcase case</h3><p>Boxes: robot, humans, traffic (grey); dotted: the plan; "
              "the gauge shows min V and the marker when the safety layer is active.</p>"]
-    for controller, log in logs.items():
-        gif = animation_gif_bytes(log, road, every=ANIMATION_STEP, traffic=traffic.get(controller))
+    jobs = [(log, road, traffic.get(controller)) for controller, log in logs.items()]
+    workers = min(len(jobs), os.cpu_count() or 1)
+    if workers > 1:  # one GIF per process (matplotlib's drawing is the report's cost: ~8 s per GIF)
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            gifs = list(pool.map(_gif_of, jobs))
+    else:
+        gifs = [_gif_of(job) for job in jobs]
+    for controller, gif in zip(logs, gifs):
         atomic_write_bytes(out / "figures" / f"animation_{controller}.gif", gif)
         parts.append(f"<p>{html.escape(CONTROLLER_LABEL.get(controller, controller))}</p>"
                      f"<img src='data:image/gif;base64,{base64.b64encode(gif).decode()}'/>")
