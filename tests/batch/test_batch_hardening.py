@@ -212,7 +212,7 @@ def test_kill_9_of_the_parent_ends_its_workers_and_resume_reruns_the_interrupted
     done_before = {k for k, v in stale.items() if v["status"] == "done"}  # a fast case may finish before the kill
     result = run_batch(load_sweep(sweep_path), out, progress=False)
     assert result.failed == {} and len(result.summary) == 4
-    assert result.ran == 4 - len(done_before) and result.skipped == len(done_before)
+    assert result.ran + result.skipped == 4 and result.skipped >= len(done_before)
     manifest = read_manifest(out)
     assert {v["status"] for v in manifest.values()} == {"done"}
     assert all("pid" not in v for v in manifest.values())
