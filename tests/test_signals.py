@@ -103,6 +103,39 @@ def test_run_stops_and_writes_nothing(tmp_path, sig):
     assert not out.exists() or not list(out.iterdir())
 
 
+def thread_masks(pid: int) -> dict[int, tuple[int, str]]:
+    """Thread id -> (its blocked-signal mask, its system call line), from ``/proc``."""
+    masks = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        status = dict(line.split(":\t", 1) for line in (task / "status").read_text().splitlines() if ":\t" in line)
+        masks[int(task.name)] = (int(status["SigBlk"], 16), (task / "syscall").read_text())
+    return masks
+
+
+RT_SIGTIMEDWAIT = {"x86_64": 128, "aarch64": 137}.get(os.uname().machine)
+
+
+@pytest.mark.skipif(RT_SIGTIMEDWAIT is None or not Path("/proc/self/task").exists(),
+                    reason="reads thread masks and system calls from /proc (Linux x86_64 / aarch64)")
+def test_no_thread_of_a_run_can_take_sigint_but_the_relay(tmp_path):
+    """Every thread of a running ``run`` (numpy's, Arrow's, the main one) blocks SIGINT but the relay, which
+    waits for it in ``sigwait`` (the kernel lists the waited signals as unblocked meanwhile); so OSQP's
+    handler, installed during each solve, can never catch a Ctrl-C and drop it (it did: exit 0)."""
+    proc = spawn(["-m", "weaving_cosim.cli", "run", str(scenario_file(tmp_path)), "--controller", "safe",
+                  "--duration", "120", "--no-progress", "--out", str(tmp_path / "out")])
+    try:
+        time.sleep(5.0)
+        assert proc.poll() is None
+        masks = thread_masks(proc.pid)
+        takers = [tid for tid, (mask, _) in masks.items() if not mask & (1 << (signal.SIGINT - 1))]
+        assert len(masks) >= 3 and len(takers) == 1 and takers[0] != proc.pid, masks
+        assert masks[takers[0]][1].split()[0] == str(RT_SIGTIMEDWAIT), masks
+        assert_stopped(*stop(proc, signal.SIGINT), signal.SIGINT, "run")
+    finally:
+        proc.kill()
+        proc.communicate()
+
+
 def wait_running(out: Path, proc: subprocess.Popen, n: int = 2) -> dict:
     deadline = time.time() + 120
     while time.time() < deadline:

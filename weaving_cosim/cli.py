@@ -16,7 +16,7 @@ import pkgutil
 import sys
 
 from . import __version__, commands
-from .interrupt import exit_code, handle_sigterm
+from .interrupt import exit_code, handle_sigterm, sigint_to_main_thread
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        with handle_sigterm():
+        with handle_sigterm(), sigint_to_main_thread():
             return int(args.func(args) or 0)
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (``Terminated``)
         code = exit_code(exc)

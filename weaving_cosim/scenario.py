@@ -15,6 +15,7 @@ Example::
     duration = 20.0                # s
     seed = 1
     backend = "sumo"               # sumo | highway-env (the same network's lanes, cosim.highway_backend)
+    end_on_collision = false       # end the run at the first contact (ended = "collision")
     [sumo]
     network = "merge"              # sumo_scenarios/networks/<network>/
     demand = "none"                # none | low | medium | high  (sumo_scenarios/demand/<network>_<demand>.rou.xml)
@@ -83,6 +84,7 @@ SCHEMA: dict[str, Any] = {
     "duration": Num(REQUIRED, 0.0, 3600.0, "s", open_lo=True),
     "seed": Num(0, 0, 2**31 - 1, integer=True),
     "backend": Str("sumo", BACKENDS),
+    "end_on_collision": Bool(False),
     "sumo": {
         "network": Str(REQUIRED),
         "demand": Str("none", DEMANDS),
@@ -245,6 +247,9 @@ class Scenario:
     humans: tuple[HumanConfig, ...]
     backend: str = "sumo"
     traffic: tuple[TrafficConfig, ...] = ()
+    end_on_collision: bool = False
+    """End the run at the first contact of the robot's box with any car's (``ended = "collision"``): neither
+    SUMO nor the plugin models a crash, so what follows a contact is boxes passing through each other."""
     source: str = field(default="<dict>", compare=False)
 
     @property
@@ -375,7 +380,7 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     return Scenario(name=top["name"] or Path(source).stem, duration=top["duration"], seed=top["seed"], sumo=sumo,
                     robot=robot, value_function=ValueFunctionConfig(**top["value_function"]),
                     perception=PerceptionConfig(**top["perception"]), humans=humans, backend=top["backend"],
-                    traffic=traffic, source=source)
+                    traffic=traffic, end_on_collision=top["end_on_collision"], source=source)
 
 
 def read_toml(path: str | Path, what: str) -> dict:

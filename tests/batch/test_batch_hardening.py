@@ -192,7 +192,7 @@ def wait_for(predicate, proc: subprocess.Popen, limit: float = 120.0):
 
 
 def test_kill_9_of_the_parent_ends_its_workers_and_resume_reruns_the_interrupted_cases(tmp_path):
-    sweep_path, out = fast_sweep(tmp_path, seeds=4, durations=(6.0,)), tmp_path / "out"
+    sweep_path, out = fast_sweep(tmp_path, seeds=4, durations=(20.0,)), tmp_path / "out"
     proc = start_batch(sweep_path, out)
     try:
         running = wait_for(lambda: running_entries(out) if len(running_entries(out)) == 2 else None, proc)
@@ -209,14 +209,19 @@ def test_kill_9_of_the_parent_ends_its_workers_and_resume_reruns_the_interrupted
     assert not processes_mentioning(str(out))
     stale = read_manifest(out)
     assert {k for k, v in stale.items() if v["status"] == "running"} == set(running)
-    done_before = {k for k, v in stale.items() if v["status"] == "done"}  # a fast case may finish before the kill
+    store = ResultStore(out)
+    # a case can write its results between the manifest read and the kill (the first server's case runs
+    # while the second server starts): complete results are kept, whatever the manifest says
+    complete = {k for k in stale if store.check_case(k) is None}
+    interrupted = set(running) - complete
+    assert interrupted, "no case was still running at the kill"
     result = run_batch(load_sweep(sweep_path), out, progress=False)
     assert result.failed == {} and len(result.summary) == 4
-    assert result.ran + result.skipped == 4 and result.skipped >= len(done_before)
+    assert result.skipped == len(complete) and result.ran == 4 - len(complete)
     manifest = read_manifest(out)
     assert {v["status"] for v in manifest.values()} == {"done"}
     assert all("pid" not in v for v in manifest.values())
-    assert all(manifest[k]["attempts"] == 2 for k in running)
+    assert all(manifest[k]["attempts"] == 2 for k in interrupted)
     assert not leftovers(out)
 
 

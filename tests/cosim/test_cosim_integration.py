@@ -120,6 +120,22 @@ def test_forced_collision_detected_by_us_and_sumo():
     assert abs(first_sumo - s["collision_time"]) <= 0.25
 
 
+def test_end_on_collision_stops_the_run_at_the_first_contact():
+    """The same crash with ``end_on_collision``: the log ends at the first step with a negative distance
+    (the contact step logged), ``ended = "collision"``, the same contact time as the full run's."""
+    d = weave_dict(edge="main_in", lane=0, position=300.0, goal_lane=1, speed=10.0)
+    d["sumo"]["demand"] = "none"
+    d.update(duration=8.0, end_on_collision=True)
+    d["humans"] = [{"id": "slow", "edge": "main_in", "lane": 0, "position": 330.0, "speed": 4.0,
+                    "behaviour": "careless", "params": {"drift_time": 1000.0}}]
+    res = run_scenario(scenario_from_dict(d, "crash.toml"), controller=PathFollower(speed=10.0))
+    s, log = res.summary, res.log
+    assert s["ended"] == "collision" and s["collided"] and s["collision_with"] == "slow"
+    assert s["collision_time"] == pytest.approx((30.0 - X1.length) / 6.0, abs=0.15)
+    assert log["t"].iloc[-1] == s["collision_time"] and s["sim_time"] < 5.0
+    assert (log["slow_dist"].iloc[:-1] >= 0.0).all() and log["slow_dist"].iloc[-1] < 0.0
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda d: d["sumo"].update(network="ring"), "key 'sumo.network' must be one of 'highway', 'merge', 'weave', got 'ring'"),
     (lambda d: d["robot"].update(edge="nowhere"), "edge 'nowhere' is not in network"),

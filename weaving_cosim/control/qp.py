@@ -34,8 +34,6 @@ crept (200-iteration cap on the median such step); in units of the reach the wed
 
 from __future__ import annotations
 
-import signal
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -204,15 +202,6 @@ class QPSolution:
     finite."""
 
 
-def _block_sigint() -> bool:
-    """Block SIGINT in the calling thread if it is the main thread (whose handler raises KeyboardInterrupt);
-    whether it did."""
-    if threading.current_thread() is not threading.main_thread():
-        return False
-    signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT,))
-    return True
-
-
 class TrackingQP:
     """The MPC QP in one OSQP instance, set up on the first ``update`` and updated in place afterwards."""
 
@@ -332,21 +321,9 @@ class TrackingQP:
         x[lay.var_u:lay.var_env_slack] = (u_warm / self._scale).reshape(-1)
         x /= self._z_scale
         self._ext.warm_start(x, np.zeros(lay.n_con) if reset_dual else None)
-        # OSQP swaps in its own SIGINT handler during a solve and checks it only between ADMM iterations: a
-        # Ctrl-C landing after its last check was lost (the run went on to the end).  The calling thread
-        # blocks SIGINT for the solve instead, so the signal stays pending and Python's handler raises when
-        # it is unblocked; one delivered to another thread still reaches OSQP's handler (status SIGINT).
-        blocked = _block_sigint()
-        try:
-            self._ext.solve()
-        finally:
-            if blocked:
-                try:
-                    signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT,))
-                except KeyboardInterrupt:
-                    raise KeyboardInterrupt("OSQP solve interrupted by SIGINT") from None
+        self._ext.solve()
         info = self._ext.info
-        if info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C: stop, never a hold step
+        if info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C (``interrupt``): stop, never a hold
             raise KeyboardInterrupt("OSQP solve interrupted by SIGINT")
         status = info.status
         z = self._ext.solution.x * self._z_scale

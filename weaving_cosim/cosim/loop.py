@@ -12,7 +12,8 @@ truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_
 One controller step is: read the world (perceive), plan (every SUMO step, when due), control, check, log,
 advance; after the last of a SUMO step the poses go to SUMO and SUMO steps (``_Run``).  The log's columns
 and the summary keys are those of ``weaving_cosim.runlog``.  The run ends at the duration, when the robot
-passes the end of its route's last edge (``ended = "end_of_road"``) or leaves SUMO.
+passes the end of its route's last edge (``ended = "end_of_road"``), leaves SUMO, or (``end_on_collision``)
+at the first contact (``ended = "collision"``).
 """
 
 from __future__ import annotations
@@ -238,7 +239,8 @@ class _Run:
                 ag.state = unicycle_rk4_step(ag.state, float(uh[0]), float(uh[1]), self.dt_c)
                 ag.state[3] = max(ag.state[3], 0.0)
 
-    def controller_step(self, k: int, t: float, tau: float) -> None:
+    def controller_step(self, k: int, t: float, tau: float) -> bool:
+        """One control step (perceive, plan, control, check, log, integrate); False when the run must end."""
         tick = time.perf_counter()
         humans_true, seen = self.perceive(k, tau)
         tick = self.timer.add("perception", tick)
@@ -254,8 +256,12 @@ class _Run:
         dists = self.check()
         self.log(k, t, u, info, control_time, dists, humans_true, seen)
         tick = self.timer.add("checks", tick)
+        if self.setup.scenario.end_on_collision and bool((dists < 0.0).any()):
+            self.ended = "collision"
+            return False
         self.advance(t, u[0], u[1])
         self.timer.add("dynamics", tick)
+        return True
 
     def sync(self) -> bool:
         """Poses to SUMO, one SUMO step, read the world back; False when the run must end."""
@@ -287,9 +293,8 @@ class _Run:
         t_loop = time.perf_counter()
         for step in range(n_steps):
             t_step = step * sc.sumo.step_length
-            for k in range(n_sub):
-                self.controller_step(k, t_step + k * self.dt_c, k * self.dt_c)
-            if not self.sync():
+            if not all(self.controller_step(k, t_step + k * self.dt_c, k * self.dt_c) for k in range(n_sub)) \
+                    or not self.sync():
                 break
             if bar is not None:
                 bar.update()

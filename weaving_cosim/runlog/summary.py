@@ -20,7 +20,8 @@ mean_longitudinal_deviation [m], peak_steering_rate [rad/s], peak_lateral_accel 
 section), time_off_road [s] (total), control_time_median / _p99 [s].
 
 Run (``summarize``): scenario, controller, ended ("duration", "end_of_road": the robot passed the end of its
-route's last edge, "robot left the network"), weave_completed / weave_time (the robot's centre within 0.5 m
+route's last edge, "robot left the network", "collision": the first contact with ``end_on_collision``, the
+contact step logged, SUMO's own check not reached), weave_completed / weave_time (the robot's centre within 0.5 m
 of the goal lane's centre line inside the weaving section; the first such t), off_road / off_road_time
 (the first step off the road), max_pose_error [m], sim_time [s], steps, max_vehicles (context range),
 max_vehicles_sumo, wall_time / wall_time_total [s], real_time_factor, and time_<part> [s] of the loop.
