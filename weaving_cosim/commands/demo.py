@@ -11,13 +11,13 @@ DEMO_SWEEP = Path(__file__).resolve().parents[2] / "sumo_scenarios" / "sweeps" /
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="run the demo sweep (3 controllers x 2 human behaviours x seeds) and report",
+    p = sub.add_parser("demo", help="run the demo sweep (3 controllers x 3 human behaviours x seeds) and report",
                        description="Build what the demo needs (SUMO network, the default HJI value function, "
                                    "cached), run sumo_scenarios/sweeps/demo.toml on local workers and write the "
                                    "HTML safety report. Rerunning resumes the batch.")
     p.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--seeds", type=int, default=None, help="number of seeds per case (default: the sweep's, 3)")
+    p.add_argument("--seeds", type=int, default=None, help="number of seeds per case (default: the sweep file's count)")
     p.add_argument("--force", action="store_true", help="overwrite a folder holding another sweep's results")
     add_cache_dir_argument(p)
     p.set_defaults(func=run)
