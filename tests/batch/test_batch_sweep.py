@@ -72,3 +72,19 @@ def test_the_multi_agent_sweeps_expand():
     assert len(multi.cases) == 3 * 2 * 5
     assert {dict(c.overrides)["robot.mpc.max_humans"] for c in multi.cases} == {1, 4}
     assert len(load_sweep(root / "weave_success.toml").cases) == 50
+
+
+def test_a_robot_mpc_key_the_base_does_not_set_can_be_swept(tmp_path):
+    """``robot.mpc.NAME`` is any ``[robot.mpc]`` key (an ``MPCSettings`` field), set or not in the base;
+    its values reach the case's scenario and are checked by ``MPCSettings``."""
+    sweep = load_sweep(write_sweep(tmp_path, 'seeds = [1, 2]\n[parameters]\n"robot.mpc.n_hji_steps" = [3, 6]\n'
+                                   '[random]\n"robot.mpc.w_hji" = { dist = "uniform", low = 400.0, high = 600.0 }\n'))
+    scenarios = [sweep.scenario(c) for c in sweep.cases]
+    assert sorted(dict(s.robot.mpc)["n_hji_steps"] for s in scenarios) == [3, 3, 6, 6]
+    assert all(400.0 <= dict(s.robot.mpc)["w_hji"] <= 600.0 for s in scenarios)
+    with pytest.raises(ValueError, match=r"'parameters.\"robot.mpc.n_hji_step\"' is not a key"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.n_hji_step" = [3]\n'))
+    with pytest.raises(ValueError, match=r"robot\.mpc\.n_hji_steps"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.n_hji_steps" = [-2]\n'))
+    with pytest.raises(ValueError, match=r"'parameters.\"robot.mpc.eps\"' is not a key"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.eps" = [0.1]\n'))

@@ -90,12 +90,25 @@ def case_id(overrides: tuple[tuple[str, Any], ...], seed: int, draws: tuple[tupl
 BEHAVIOUR_PARAM_NAMES = frozenset(name for params in BEHAVIOUR_PARAMS.values() for name in params)
 
 
+def mpc_keys() -> frozenset[str]:
+    """The keys a ``[robot.mpc]`` table may hold: ``MPCSettings`` fields but those the scenario sets."""
+    from dataclasses import fields
+
+    from ..control.settings import MPCSettings
+    from ..scenario import MPC_FROM_SCENARIO
+
+    return frozenset(f.name for f in fields(MPCSettings)) - set(MPC_FROM_SCENARIO)
+
+
 def _lookup(d: Any, key: str) -> tuple[Any, str | int]:
     """(container, last part) of dotted ``key`` in nested dict/list ``d``; KeyError if absent.
 
     ``humans.N.params.NAME`` may be absent when NAME is a parameter of some behaviour (a sweep may switch
-    the behaviour and set its parameters; the scenario validation then checks the pair)."""
+    the behaviour and set its parameters; the scenario validation then checks the pair), and
+    ``robot.mpc.NAME`` when NAME is a ``[robot.mpc]`` key (``mpc_keys``; the table is created)."""
     parts = key.split(".")
+    if len(parts) == 3 and parts[:2] == ["robot", "mpc"] and parts[2] in mpc_keys():
+        return d["robot"].setdefault("mpc", {}), parts[2]
     node = d
     for part in parts[:-1]:
         node = node[int(part)] if isinstance(node, list) else node[part]
