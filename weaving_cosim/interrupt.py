@@ -18,10 +18,12 @@ import contextlib
 import signal
 import threading
 
-_WAKE = signal.SIGRTMIN + 6
+_RT = getattr(signal, "SIGRTMIN", None)
+"""The first real-time signal; None where there are none (macOS): there ``sigint_to_main_thread`` is a no-op."""
+_WAKE = None if _RT is None else _RT + 6
 """Sent by the relay to the main thread, whose handler raises ``KeyboardInterrupt`` (a signal, unlike
 ``_thread.interrupt_main``, also ends a blocking call such as a sleep or a wait)."""
-_STOP = signal.SIGRTMIN + 7
+_STOP = None if _RT is None else _RT + 7
 """Sent to the relay to end it."""
 
 
@@ -53,13 +55,13 @@ def handle_sigterm():
 
 @contextlib.contextmanager
 def sigint_to_main_thread():
-    """While active (main thread, Python's default SIGINT handler; elsewhere a no-op): SIGINT is blocked in
-    every thread (threads started meanwhile inherit the mask), and a relay thread takes it with ``sigwait``
-    and raises ``KeyboardInterrupt`` in the main thread through ``_WAKE``.  No SIGINT handler a C library
+    """While active (main thread, Python's default SIGINT handler, real-time signals; else a no-op): SIGINT
+    is blocked in every thread (threads started meanwhile inherit the mask), and a relay thread takes it
+    with ``sigwait`` and raises ``KeyboardInterrupt`` in the main thread through ``_WAKE``.  No SIGINT handler a C library
     installs (OSQP's, during each solve) can then catch a Ctrl-C and drop it; the main thread sees it
     within one call into compiled code.  Child processes inherit the blocked SIGINT: the batch runner
     stops its workers with SIGTERM / SIGKILL.  A SIGINT still pending at exit is delivered then."""
-    if threading.current_thread() is not threading.main_thread() or \
+    if _RT is None or threading.current_thread() is not threading.main_thread() or \
             signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield
         return
