@@ -57,10 +57,11 @@ def handle_sigterm():
 def sigint_to_main_thread():
     """While active (main thread, Python's default SIGINT handler, real-time signals; else a no-op): SIGINT
     is blocked in every thread (threads started meanwhile inherit the mask), and a relay thread takes it
-    with ``sigwait`` and raises ``KeyboardInterrupt`` in the main thread through ``_WAKE``.  No SIGINT handler a C library
-    installs (OSQP's, during each solve) can then catch a Ctrl-C and drop it; the main thread sees it
-    within one call into compiled code.  Child processes inherit the blocked SIGINT: the batch runner
-    stops its workers with SIGTERM / SIGKILL.  A SIGINT still pending at exit is delivered then."""
+    with ``sigwait`` and raises ``KeyboardInterrupt`` in the main thread through ``_WAKE``.  No SIGINT
+    handler a C library installs (OSQP's, during each solve) can then catch a Ctrl-C and drop it; the main
+    thread sees it within one call into compiled code.  Child processes inherit the blocked SIGINT: the
+    batch runner stops its workers with SIGTERM / SIGKILL.  A SIGINT still pending at exit is delivered
+    then."""
     if _RT is None or threading.current_thread() is not threading.main_thread() or \
             signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield
