@@ -28,6 +28,7 @@ or in ``[random]``, not both.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -90,6 +91,7 @@ def case_id(overrides: tuple[tuple[str, Any], ...], seed: int, draws: tuple[tupl
 BEHAVIOUR_PARAM_NAMES = frozenset(name for params in BEHAVIOUR_PARAMS.values() for name in params)
 
 
+@functools.cache
 def mpc_keys() -> frozenset[str]:
     """The keys a ``[robot.mpc]`` table may hold: ``MPCSettings`` fields but those the scenario sets."""
     from dataclasses import fields
