@@ -172,6 +172,42 @@ def test_a_locked_case_is_not_run_and_a_complete_one_is_not_rerun(tmp_path, monk
     assert not (d / "summary.json").exists()
 
 
+class LateWorker:
+    """Test double of a worker process that writes complete results just as its timeout runs out."""
+
+    pid = 0
+
+    def __init__(self, case_dir: Path) -> None:
+        self.case_dir = case_dir
+
+    def wait(self, timeout=None):
+        if timeout is None:
+            return -signal.SIGKILL
+        (self.case_dir / "log.parquet").write_bytes(b"a log")
+        (self.case_dir / "summary.json").write_text("{}")
+        raise subprocess.TimeoutExpired("worker", timeout)
+
+    def kill(self) -> None:
+        pass
+
+
+class LateWorkers(runner.WorkerSet):
+    def start(self, case_dir, lock_fd, stderr, on_start=None):
+        return LateWorker(Path(case_dir))
+
+
+def test_a_case_that_timed_out_keeps_no_result_even_one_written_at_the_deadline(tmp_path):
+    """The verdict and the folder agree: a timed-out case is failed and holds no result, so a resume reruns
+    it (a fast case could finish as the runner killed it, and the resume then skipped it as done)."""
+    sweep = load_sweep(fast_sweep(tmp_path, seeds=1))
+    case = sweep.cases[0]
+    d = ResultStore(tmp_path / "out").case_dir(case.case_id)
+    d.mkdir(parents=True)
+    outcome = execute_case(str(d), case_spec(sweep, case), timeout=0.3, workers=LateWorkers())
+    assert outcome["status"] == "failed" and "timed out after 0.3 s" in outcome["error"]
+    assert not (d / "summary.json").exists() and not (d / "log.parquet").exists()
+
+
 # --- crashes: workers die with the parent, the manifest is made true on resume -------------------------
 
 def start_batch(sweep_path: Path, out: Path, workers: int = 2) -> subprocess.Popen:
