@@ -69,7 +69,8 @@ def test_killed_batch_resumes_to_the_full_result_set(tmp_path):
 
 
 def test_timeout_is_recorded_as_failure_then_corrupted_log_is_rerun(tmp_path):
-    sweep = load_sweep(make_sweep(tmp_path, seeds=2))
+    # 30 s of driving, about 2 s of wall time: a 4 s case started warm (fork server) can finish inside 0.3 s
+    sweep = load_sweep(make_sweep(tmp_path, seeds=2, duration=30.0))
     out = tmp_path / "out"
     first = run_batch(sweep, out, workers=2, timeout=0.3, progress=False)
     assert len(first.failed) == 2 and all("timed out" in e for e in first.failed.values())
