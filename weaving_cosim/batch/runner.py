@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from ..atomic import atomic_write_json
 from .lock import LockedError, describe
-from .store import ResultStore, case_lock, check_case_dir, remove_temporaries
+from .store import ResultStore, case_lock, check_case_dir, discard_results, remove_temporaries
 from .sweep import Sweep, case_dict
 from .forkserver import ForkServer, available as fork_servers_available
 from .worker import worker_command
@@ -178,7 +178,7 @@ def execute_case(case_dir: str, spec: dict, timeout: float | None, workers: Work
         if check_case_dir(d) is None and _read_json(d / "case.json") == _as_written(spec):
             return _outcome(t0, "done")
         atomic_write_json(d / "case.json", spec)
-        _discard_results(d)
+        discard_results(d)
         return _run_worker(d, lock.fd, timeout, workers, on_start, t0)
     finally:
         lock.release()
@@ -194,7 +194,7 @@ def _run_worker(d: Path, lock_fd: int, timeout, workers: WorkerSet, on_start, t0
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-            _discard_results(d)  # one that finished as it was killed: the verdict "failed" stands, and reruns
+            discard_results(d)  # one that finished as it was killed: the verdict "failed" stands, and reruns
             return _outcome(t0, "failed", f"timed out after {timeout:g} s")
         finally:
             workers.finished(proc)
@@ -206,12 +206,6 @@ def _run_worker(d: Path, lock_fd: int, timeout, workers: WorkerSet, on_start, t0
         return _outcome(t0, "failed", f"killed by signal {signal.Signals(-code).name}")
     lines = (d / "stderr.txt").read_text(errors="replace").strip().splitlines()
     return _outcome(t0, "failed", f"exit code {code}: {lines[-1] if lines else 'no error output'}")
-
-
-def _discard_results(d: Path) -> None:
-    """Remove the case folder's results, the summary (which marks them complete) first."""
-    for name in ("summary.json", "log.parquet"):
-        (d / name).unlink(missing_ok=True)
 
 
 def _outcome(t0: float, status: str, error: str = "") -> dict:

@@ -72,6 +72,12 @@ def check_case_dir(d: Path) -> str | None:
     return None
 
 
+def discard_results(d: Path) -> None:
+    """Remove case folder ``d``'s results, the summary (which marks them complete, ``check_case_dir``) first."""
+    for name in ("summary.json", "log.parquet"):
+        (d / name).unlink(missing_ok=True)
+
+
 class ResultStore:
     """The output folder of one sweep (see the module docstring)."""
 
