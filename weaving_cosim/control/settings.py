@@ -51,9 +51,12 @@ class MPCSettings:
     ux_max: float = 40.0
     """Speed bounds [m/s] (the paper's test track used 15 m/s; highway speeds need more).  ux_min = 0: the
     robot may stop (the plant's low-speed form, ``vehicles.low_speed``, does not reverse)."""
-    viability_margin: float = 0.5
+    viability_margin: float = 0.0
     """Viability (``SafeMPC``): Ux is kept this far [m/s] below the value function's upper Ux face while a
-    human is within its position extent."""
+    human is within its position extent.  0: the face itself.  The games saturate both speeds at their faces
+    (Neumann), so V credits the robot with driving at the face; a margin takes that speed away, and a human
+    at its own top speed (the v_H face, ``humans.N.max_speed``) then closes from behind at the margin's rate
+    until it hits (issue 14: 0.5 m/s made rear-end chases of the acceptance sweep collide from V(x0) = 4.4)."""
     viability_decel: float = 2.0
     """... by a speed cap that starts at the robot's speed and falls at this rate [m/s^2] to the face less
     the margin (reachable by braking, so the QP stays feasible)."""
