@@ -1,6 +1,7 @@
 """The acceptance sweep's table (issue #14): per controller and value function, the runs, the runs that
 started with V(x0) > eps (summary ``safe_start``), collisions among them with the Wilson 95 % interval,
-the fraction of them with min V >= -0.05 m, mean lateral deviation from the plan and intervention fraction;
+the fraction of them with min V >= -0.05 m (and with min V on the grid >= -0.05 m: summary ``min_V_in_grid``, the
+steps with no clamped or unverified pair), mean lateral deviation from the plan and intervention fraction;
 and the same per human behaviour.
 
 Usage: python benchmarks/acceptance_table.py BATCH_DIR [BATCH_DIR ...]
@@ -31,6 +32,7 @@ def runs(folder: Path) -> pd.DataFrame:
                      "value_function": overrides.get("value_function.path", "?"),
                      "behaviour": s.get("humans.0.behaviour", "?"), "collided": bool(s["collided"]),
                      "safe_start": bool(s.get("safe_start")), "min_V": s["min_V"],
+                     "min_V_in_grid": s.get("min_V_in_grid"),
                      "lateral": s["mean_lateral_deviation"], "intervention": s["intervention_fraction"]})
     df = pd.DataFrame(rows)
     if df.empty:
@@ -48,6 +50,8 @@ def table(df: pd.DataFrame, by: list[str]) -> pd.DataFrame:
                     "V(x0) > eps": len(ok), "collided among them": f"{int(ok['collided'].sum())} [{100 * lo:.0f}-"
                                                                  f"{100 * hi:.0f} %]" if len(ok) else "-",
                     "min V >= -0.05 among them": f"{(ok['min_V'].fillna(-1e9) >= MIN_V_FLOOR).mean():.2f}"
+                    if len(ok) else "-",
+                    "on the grid": f"{(ok['min_V_in_grid'].astype(float).fillna(-1e9) >= MIN_V_FLOOR).mean():.2f}"
                     if len(ok) else "-",
                     "mean lateral deviation [m]": round(float(g["lateral"].mean()), 3),
                     "intervention fraction": round(float(g["intervention"].mean()), 3)})

@@ -71,6 +71,17 @@ def test_initial_value_and_safe_start_come_from_the_first_step_over_all_pairs():
     assert no_value["initial_V"] is None and no_value["safe_start"] is None
 
 
+def test_min_v_in_grid_leaves_out_the_steps_with_a_clamped_or_unverified_pair():
+    log = pd.DataFrame({"t": [0.0, 0.1, 0.2, 0.3], "ux": 8.0, "uy": 0.0, "min_dist": 2.0, "nearest": "h",
+                        "h_x": 0.0, "h_y": 0.0, "h_psi": 0.0, "h_v": 8.0, "h_V": [0.9, -4.5, 0.3, 0.6],
+                        "h_grid": ["in grid", "clamped", "in grid", "in grid"],
+                        "pair_min_V": [0.9, -4.5, 0.3, -0.2], "pair_clamped": 0, "pair_unverified": [0, 0, 0, 1]})
+    out = outcome(log)
+    assert out["min_V"] == pytest.approx(-4.5)  # the conservative off-grid reading counts in min V
+    assert out["min_V_in_grid"] == pytest.approx(0.3)  # the human's clamped step and the unverified pair's are out
+    assert outcome(log.assign(h_grid="clamped"))["min_V_in_grid"] is None
+
+
 def test_run_statistics_uses_the_road_edges_and_the_given_width():
     t = np.arange(0, 1, 0.1)
     log = pd.DataFrame({"t": t, "x": 5.0, "y": -1.0, "psi": 0.0, "ux": 8.0, "uy": 0.0, "r": 0.0, "delta": 0.0,

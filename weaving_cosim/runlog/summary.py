@@ -4,7 +4,9 @@ Outcome: collided (a step with min_dist < 0), collision_time [s], collision_spee
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
 (SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
 humans' ``<id>_V``; None without a value function or while every pair was beyond the grid's position extent),
-min_distance [m], initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
+min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from the grid itself, without
+the off-grid correction, which reads two stopped cars as V ~ -4.5 m; None without such a step), min_distance [m],
+initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
 safe_start (initial_V > eps: the runs the safety promise covers; None without a value function), clamped_steps / unverified_steps (steps on which some pair's true relative state was
 "clamped" / "unverified": ``<id>_grid`` of the humans, ``pair_clamped`` / ``pair_unverified`` of all pairs;
 ``reachability.off_grid``), traffic_collisions (traffic vehicles the robot's box overlapped, counted once
@@ -52,16 +54,19 @@ def min_value(log: pd.DataFrame, ids=None) -> pd.Series:
     return log[cols].min(axis=1, skipna=True)
 
 
-def grid_steps(log: pd.DataFrame, label: str, ids=None) -> int:
-    """Steps on which some human's ``<id>_grid`` is ``label`` or, where logged, some pair's (``pair_<label>``)."""
+def grid_mask(log: pd.DataFrame, label: str, ids=None) -> pd.Series:
+    """Per step: some human's ``<id>_grid`` is ``label`` or, where logged, some pair's (``pair_<label>``)."""
     cols = [c for c in (human_column(h, "grid") for h in (human_ids(log) if ids is None else ids)) if c in log.columns]
-    if not len(log):
-        return 0
     hit = (log[cols] == label).any(axis=1) if cols else pd.Series(False, index=log.index)
     count = f"pair_{label}"
     if count in log.columns:
         hit |= log[count].fillna(0).astype(float) > 0
-    return int(hit.sum())
+    return hit
+
+
+def grid_steps(log: pd.DataFrame, label: str, ids=None) -> int:
+    """Steps on which some human's or pair's state was ``label`` (``grid_mask``)."""
+    return int(grid_mask(log, label, ids).sum()) if len(log) else 0
 
 
 def traffic_outcome(log: pd.DataFrame) -> dict:
@@ -103,12 +108,17 @@ def outcome(log: pd.DataFrame, ids=None, eps: float | None = None) -> dict:
     hit = log[log["min_dist"] < 0] if len(log) else log
     v_all = min_value(log, ids).to_numpy(dtype=float) if len(log) else np.empty(0)
     v_first = float(v_all[0]) if len(v_all) and np.isfinite(v_all[0]) else None
+    on_grid = np.ones(len(v_all), bool)
+    if len(log):
+        on_grid = ~(grid_mask(log, "clamped", ids) | grid_mask(log, "unverified", ids)).to_numpy()
+    v_grid = v_all[on_grid & np.isfinite(v_all)]
     return {"collided": bool(len(hit)),
             "collision_time": float(hit["t"].iloc[0]) if len(hit) else None,
             "collision_speed": float(math.hypot(hit["ux"].iloc[0], hit["uy"].iloc[0])) if len(hit) else None,
             "collision_with": str(hit["nearest"].iloc[0]) if len(hit) and "nearest" in hit else None,
             "sumo_collision": bool(log["sumo_collision"].any()) if "sumo_collision" in log and len(log) else False,
             "min_V": float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None,
+            "min_V_in_grid": float(v_grid.min()) if len(v_grid) else None,
             "initial_V": v_first, "safe_start": None if v_first is None or eps is None else bool(v_first > eps),
             "min_distance": float(log["min_dist"].min()) if len(log) else None,
             "clamped_steps": grid_steps(log, "clamped", ids), "unverified_steps": grid_steps(log, "unverified", ids),
