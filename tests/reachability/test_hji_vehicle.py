@@ -14,6 +14,7 @@ from weaving_cosim.reachability.game import solve_game
 from weaving_cosim.reachability.solver import SolverSettings, solve
 from weaving_cosim.reachability.symmetry import MIRROR, asymmetry, foldable, half_grid, unfold
 from weaving_cosim.reachability.vehicle_game import robot_support, robot_table
+from weaving_cosim.reachability.slew_game import SlewGame
 from weaving_cosim.vehicles import X1
 from weaving_cosim.vehicles.integrate import rk4
 
@@ -269,7 +270,12 @@ def test_build_inputs_are_validated(tmp_path):
         build_value_function("coarse", game="x", cache_dir=tmp_path)
     assert cache_path("coarse", cache_dir=tmp_path) != cache_path("paper", cache_dir=tmp_path)
     assert cache_path("coarse", VehicleGame(steer_terms=True), cache_dir=tmp_path) != cache_path("coarse", cache_dir=tmp_path)
-    assert set(PRESETS) == {"coarse", "medium", "paper", "slew-coarse", "slew-medium", "slew-paper"}
+    assert set(PRESETS) == {"coarse", "medium", "paper", "slew-coarse", "slew-medium", "slew-medium-steer", "slew-paper"}
+    # a preset's steer_terms picks its default game: slew-medium-steer is slew-medium's grid and solver with the
+    # cos/sin(delta) terms kept, the same inputs as an explicit SlewGame(steer_terms=True)
+    steer = cache_path("slew-medium-steer", cache_dir=tmp_path).name.split("-")[-1]
+    assert steer == cache_path("slew-medium", SlewGame(steer_terms=True), cache_dir=tmp_path).name.split("-")[-1]
+    assert steer != cache_path("slew-medium", cache_dir=tmp_path).name.split("-")[-1]
     assert PRESETS["paper"].grid.size == 9_979_281 and PRESETS["slew-paper"].grid.size == 9_979_281 * 7
 
 

@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     b = hsub.add_parser("build", help="solve the game and write the cache file (skipped if cached)")
     b.add_argument("--preset", default="paper",
-                   help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-paper (8-D slew "
+                   help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-medium-steer, slew-paper (8-D slew "
                         "game, steering angle as a state; default paper), or a speed-band set: bands-cheap, bands-paper, "
                         "bands-slew-cheap (reachability.bands; one cached file per band)")
     b.add_argument("--shape", default=None,
@@ -93,7 +93,8 @@ def run_build(args: argparse.Namespace) -> int:
     settings = _settings(args, base)
     cache_dir = resolve_cache_dir(args.cache_dir)
     name, grid, _ = resolve(target, settings)
-    game = type(game_for(grid))(steer_terms=args.steer_terms)
+    preset_game = game_for(grid, preset=name)
+    game = type(preset_game)(steer_terms=args.steer_terms or preset_game.steer_terms)
     path = cache_path(target, game, settings, cache_dir)
     cached = path.exists() and not args.force
     if cached:

@@ -62,6 +62,8 @@ class Preset:
     grid: Grid
     settings: SolverSettings
     note: str
+    steer_terms: bool = False
+    """The preset's game keeps the cos/sin(delta) terms of the bicycle (the plant's model; the paper's dropped them)."""
 
 
 PRESETS = {
@@ -75,6 +77,10 @@ PRESETS = {
                           "8-D slew game, the coarse 7-D axes plus 5 steering nodes (1,771,875 nodes), ENO2/RK2 to 2 s"),
     "slew-medium": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7)), SolverSettings(horizon=3.0, tol=1e-3),
                           "8-D slew game, the medium 7-D axes plus 7 steering nodes (13,042,575 nodes), ENO2/RK2 to 3 s"),
+    "slew-medium-steer": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7)), SolverSettings(horizon=3.0, tol=1e-3),
+                                "slew-medium with the cos/sin(delta) terms kept (the plant's bicycle): the merge "
+                                "scenarios' V (issue 14: 1 collision in 65 safe adversarial starts against 5 in 70)",
+                                steer_terms=True),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }
@@ -126,11 +132,12 @@ def resolve(preset_or_grid, settings: SolverSettings | None) -> tuple[str, Grid,
     return "custom", grid, settings or SolverSettings()
 
 
-def game_for(grid: Grid, game: VehicleGame | None = None) -> VehicleGame:
-    """``game``, or the default game of the grid's dimension (7: ``VehicleGame``, 8: ``SlewGame``), checked
-    against the grid."""
+def game_for(grid: Grid, game: VehicleGame | None = None, preset: str | None = None) -> VehicleGame:
+    """``game``, or the default game of the grid's dimension (7: ``VehicleGame``, 8: ``SlewGame``; with the
+    ``steer_terms`` of ``preset`` when that names one of ``PRESETS``), checked against the grid."""
     if game is None:
-        game = SlewGame() if grid.ndim == 8 else VehicleGame()
+        steer = PRESETS[preset].steer_terms if preset in PRESETS else False
+        game = SlewGame(steer_terms=steer) if grid.ndim == 8 else VehicleGame(steer_terms=steer)
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
     if game.ndim != grid.ndim:
@@ -152,7 +159,8 @@ def cache_path(preset_or_grid="paper", game: VehicleGame | None = None, settings
     """The cache file of these inputs in ``cache_dir`` (None: the folder of ``weaving_cosim.cache_dir``), named
     ``<name>-<key>.npz`` (``name`` None: the preset's, or 'custom')."""
     resolved, grid, settings = resolve(preset_or_grid, settings)
-    return resolve_cache_dir(cache_dir) / f"{name or resolved}-{cache_key(grid, game_for(grid, game), settings)}.npz"
+    game = game_for(grid, game, resolved)
+    return resolve_cache_dir(cache_dir) / f"{name or resolved}-{cache_key(grid, game, settings)}.npz"
 
 
 def check_cached(path: Path, grid: Grid) -> Path:
@@ -177,7 +185,7 @@ def build_value_function(preset_or_grid="paper", game: VehicleGame | None = None
     the file (``cache_path``)."""
     resolved, grid, settings = resolve(preset_or_grid, settings)
     name = name or resolved
-    game = game_for(grid, game)
+    game = game_for(grid, game, resolved)
     path = cache_path(grid, game, settings, cache_dir, name)
     if path.exists() and not force:
         return check_cached(path, grid)
@@ -204,8 +212,8 @@ def load_value_function(preset_or_grid="paper", game: VehicleGame | None = None,
                         settings: SolverSettings | None = None, cache_dir=None, out_of_grid: str = "conservative",
                         progress: bool = True, interpolation: str = "multilinear") -> ValueFunction:
     """``open_value_function(build_value_function(...), game)``."""
-    _, grid, settings = resolve(preset_or_grid, settings)
-    game = game_for(grid, game)
+    resolved, grid, settings = resolve(preset_or_grid, settings)
+    game = game_for(grid, game, resolved)
     return open_value_function(build_value_function(preset_or_grid, game, settings, cache_dir, progress), game,
                                out_of_grid, interpolation)
 
