@@ -43,7 +43,8 @@ def test_crawling_car_ahead_is_clamped_never_a_silent_inf(coarse):
     grid = log["human_grid"]
     assert set(grid) <= {"far", "clamped"} and (grid == "clamped").any()
     assert np.isfinite(log.loc[grid == "clamped", "human_V"]).all()
-    assert np.isinf(log.loc[grid == "far", "human_V"]).all()
+    far = log.loc[grid == "far", "human_V"]  # beyond the x extent: V at the face plus the distance beyond it
+    assert np.isfinite(far).all() and (far.diff().dropna() <= 1e-9).all()  # closing in: V falls, never +inf
     assert s["clamped_steps"] == int((grid == "clamped").sum()) and s["unverified_steps"] == 0
     assert s["min_V"] is not None and s["min_V"] < 0.71
     assert log["ctrl_n_constraint_rows"].gt(0).any() and log["ux"].iloc[-1] < 4.0  # braked

@@ -43,15 +43,33 @@ def test_classification_and_the_conservative_value(coarse):
     for query in (q, c, inf):  # every policy classifies the same way
         np.testing.assert_array_equal(query.status, expected)
     far = expected == FAR
-    assert np.isinf(q.value[far]).all() and (q.gradient[far] == 0).all()
     assert np.isinf(inf.value[expected != IN_GRID]).all()
     # clamped / unverified: V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|, gradient of the clamped point
     off = ~far
     lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
     beyond = np.abs(x - np.clip(x, lo, hi))
-    np.testing.assert_allclose(q.value[off], c.value[off] - beyond[off] @ axis_slopes(vf.values, vf.grid), atol=1e-5)
-    np.testing.assert_array_equal(q.gradient[off], c.gradient[off])
-    assert np.isfinite(q.value[off]).all() and (q.value[off] <= c.value[off]).all()
+    slopes = axis_slopes(vf.values, vf.grid)
+    np.testing.assert_allclose(q.value[off], c.value[off] - beyond[off] @ slopes, atol=1e-5)
+    np.testing.assert_array_equal(q.gradient, c.gradient)
+    assert np.isfinite(q.value).all() and (q.value[off] <= c.value[off]).all()
+    # far: V(clamp(x)) + the position distance beyond the box, less the other axes' corrections (v_H = 0 here)
+    sep = np.hypot(beyond[:, 0], beyond[:, 1])
+    np.testing.assert_allclose(q.value[far], c.value[far] + sep[far] - beyond[far, 2:] @ slopes[2:], atol=1e-5)
+    np.testing.assert_allclose(sep[far], [5.0, 1.0])
+
+
+def test_a_car_closing_in_from_beyond_the_box_reads_a_finite_v_that_falls_to_the_face(coarse):
+    """Far is not +inf: a human 1-3 m beyond the y face heading at the robot reads V(face) + distance, so V
+    falls continuously as it closes (no jump from +inf to the box's value on entry) and the HJI row can act
+    before it enters; the same car parallel, two lanes over, stays above the demo's eps."""
+    _, vf = coarse
+    ys = np.array([8.0, 7.0, 6.0, 5.5, 5.0, 4.9])
+    closing = vf.evaluate(np.array([with_axis(y_rel=y, psi_rel=-0.5) for y in ys]))
+    assert (closing.status[:-2] == FAR).all() and closing.status[-1] == IN_GRID
+    assert np.all(np.diff(closing.value) < 0) and np.isfinite(closing.value).all()
+    assert abs(closing.value[-2] - closing.value[-1]) < 0.5  # continuous across the face
+    parallel = vf.evaluate(with_axis(y_rel=7.4))
+    assert parallel.status == FAR and parallel.value > 0.8
 
 
 def test_axis_slopes_are_the_interpolants_lipschitz_constants():

@@ -36,9 +36,9 @@ def test_one_call_matches_relative_state_and_evaluate(coarse):
     np.testing.assert_array_equal(q.status, ref.status)
     np.testing.assert_allclose(q.value, ref.value, atol=1e-9)
     np.testing.assert_allclose(q.gradient, ref.gradient, atol=1e-9)
-    # every class occurs, and only FAR (beyond x_rel / y_rel) reads +inf
+    # every class occurs, and none reads +inf under the conservative policy (FAR: V at the box + the distance)
     assert {IN_GRID, FAR, CLAMPED, UNVERIFIED} <= set(q.status.tolist())
-    assert np.isinf(q.value[q.status == FAR]).all() and np.isfinite(q.value[q.status != FAR]).all()
+    assert np.isfinite(q.value).all()
 
 
 def test_other_value_functions_go_through_evaluate():

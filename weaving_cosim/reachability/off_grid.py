@@ -4,7 +4,7 @@ Every query is classified per axis (``classify``), whatever the policy:
 
 - ``IN_GRID``: inside the box.
 - ``FAR``: beyond a face of a position axis (``FAR_AXES``: x_rel, y_rel): the cars are farther apart than
-  the grid reaches; V = +inf (no constraint) is right there.
+  the grid reaches.
 - ``CLAMPED``: inside the position extent, beyond a face of another axis (psi_rel, Ux, Uy, v_H, r) by at
   most its trust margin: one node spacing, and for the heading no farther than |psi_rel| = pi/2
   (``HEADING_LIMIT``; beyond it the human drives across or against the robot's direction, which the
@@ -18,7 +18,17 @@ The ``"conservative"`` policy (``conservative_values``) reads a clamped state as
 with L_i = max over the grid of |V(node + e_i) - V(node)| / h_i (``axis_slopes``): the exact Lipschitz
 constant of the multilinear interpolant along axis i (its slope along i is a convex combination of those
 node difference quotients), so the correction holds as long as V beyond the face is no steeper than it is
-anywhere on the grid.  The gradient is that of the clamped point, so the HJI row still acts.  An
+anywhere on the grid.  The gradient is that of the clamped point, so the HJI row still acts.  A ``FAR``
+state reads
+
+    V(x) = V(clamp(x)) + d - sum_{i not position} L_i |x_i - clamp(x_i)|,   d = |(x_rel, y_rel) - clamp|,
+
+the clamped value plus the separation the box leaves out: moving the human by d moves each of its future
+positions by d (up to the robot's rotation terms), so V(x) <= V(clamp(x)) + d, the most the clamped state
+allows.  It is an estimate, not a bound, but finite: a car closing in from beyond the box brings the HJI row
+on before it enters (issue 14: with +inf there, the seventh session's aggressive humans re-entered the box at
+V < -1 m a few steps after reading +inf, three of the acceptance sweep's collisions), while a car one lane
+farther than the box (y_rel > 5 m, parallel) reads about 1.5 m, above eps.  An
 ``UNVERIFIED`` state gets the same finite number for the log, but the controllers do not trust it: they
 apply the avoidance fallback for it (``control.inputs.unverified_avoidance``) and count it.  The ``"inf"``
 policy (the paper's released code) reads every off-grid state as +inf, ``"clamp"`` as V(clamp(x)); both
@@ -86,18 +96,17 @@ def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray
     far = (off & far_axis).any(axis=1)
     unverified = ~far & (off & (beyond > margins)).any(axis=1)
     status = np.where(far, FAR, np.where(unverified, UNVERIFIED, np.where(off.any(axis=1), CLAMPED, IN_GRID)))
-    beyond[:, far_axis] = 0.0
     return status.astype(np.int8), np.where(off, beyond, 0.0)
 
 
-def conservative_values(clamped_value: np.ndarray, gradient: np.ndarray, status: np.ndarray, beyond: np.ndarray,
-                        slopes: np.ndarray) -> np.ndarray:
-    """V of the ``"conservative"`` policy from the clamped interpolation (module docstring); sets the gradient
-    of ``FAR`` states to 0 in place."""
-    value = clamped_value - beyond @ slopes
+def conservative_values(clamped_value: np.ndarray, status: np.ndarray, beyond: np.ndarray, slopes: np.ndarray,
+                        grid: Grid) -> np.ndarray:
+    """V of the ``"conservative"`` policy from the clamped interpolation and ``classify``'s ``beyond``
+    (module docstring)."""
+    far_axis = np.array([n in FAR_AXES for n in grid.names], dtype=bool)
+    value = clamped_value - beyond[:, ~far_axis] @ slopes[~far_axis]
     far = status == FAR
-    value[far] = math.inf
-    gradient[far] = 0.0
+    value[far] += np.sqrt((beyond[far][:, far_axis] ** 2).sum(axis=1))
     return value
 
 
@@ -107,6 +116,7 @@ def labels(status) -> list[str]:
 
 
 def usable(status) -> np.ndarray:
-    """Whether V at these states may be used as is by the controllers (in the grid, or clamped)."""
+    """Whether V at these states may be used as is by the controllers (in the grid, clamped, or far: there
+    V is finite only under the ``"conservative"`` policy)."""
     s = np.asarray(status)
-    return (s == IN_GRID) | (s == CLAMPED)
+    return (s == IN_GRID) | (s == CLAMPED) | (s == FAR)

@@ -6,8 +6,8 @@ The gradient is taken from the grid: central differences of V at the nodes (one-
 faces), computed at the query cell's corners on the fly (no gradient table: loading the paper grid's V is
 a read, not a 300 MB computation) and interpolated multilinearly like V itself, so it is continuous and
 agrees with the slope of the interpolated V to the grid's resolution.  Outside the grid box the policy
-(``off_grid``) is ``"conservative"`` (the default: +inf only beyond the position extent, else the clamped
-value less a Lipschitz correction, and states beyond a trust margin flagged unverified), ``"inf"`` (V =
+(``off_grid``) is ``"conservative"`` (the default: beyond the position extent the clamped value plus the separation
+left out, else the clamped value less a Lipschitz correction, and states beyond a trust margin flagged unverified), ``"inf"`` (V =
 +inf, gradient 0: no constraint) or ``"clamp"`` (the query moved to the nearest point of the box);
 ``status`` classifies every query whatever the policy.  Periodic axes wrap.  Any number of axes: the 7-D
 vehicle game's V and the 8-D slew game's (``slew_game``, gradient entry 7 = dV/d delta) alike.
@@ -177,7 +177,7 @@ class ValueFunction:
             slopes, margins = self._off_grid_model()
             status, beyond = off_grid.classify(flat, self.grid, margins)
             if self.out_of_grid == "conservative":
-                value = off_grid.conservative_values(value, grad, status, beyond, slopes)
+                value = off_grid.conservative_values(value, status, beyond, slopes, self.grid)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
 
     @property
