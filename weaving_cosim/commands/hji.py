@@ -14,9 +14,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     b = hsub.add_parser("build", help="solve the game and write the cache file (skipped if cached)")
     b.add_argument("--preset", default="paper",
-                   help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-medium-steer, slew-paper (8-D slew "
-                        "game, steering angle as a state; default paper), or a speed-band set: bands-cheap, bands-paper, "
-                        "bands-slew-cheap (reachability.bands; one cached file per band)")
+                   help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-medium-steer "
+                        "(its game with the cos/sin(delta) terms), slew-paper (8-D slew game, steering angle as a "
+                        "state; default paper), or a speed-band set: bands-cheap, bands-paper, bands-slew-cheap "
+                        "(reachability.bands; one cached file per band)")
     b.add_argument("--shape", default=None,
                    help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5, or 8 for the slew game "
                         "(the last over the steering range) (overrides --preset)")

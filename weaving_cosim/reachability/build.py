@@ -63,7 +63,7 @@ class Preset:
     settings: SolverSettings
     note: str
     steer_terms: bool = False
-    """The preset's game keeps the cos/sin(delta) terms of the bicycle (the plant's model; the paper's dropped them)."""
+    """The preset's game keeps the bicycle's cos/sin(delta) terms (the plant's model; the paper's dropped them)."""
 
 
 PRESETS = {

@@ -7,7 +7,8 @@ For vehicles j with global state (x, y, psi, v) and box length L_j x width W_j, 
     V_j     = V(x_rel_j) - r_j,   r_j = hypot(max(L_j - L_H, 0) / 2, max(W_j - W_H, 0) / 2)
 
 with V the value function's multilinear interpolation and its out-of-grid rule (``off_grid``: beyond the
-x_rel / y_rel extent the clamped value plus the separation left out, clamped with the conservative correction or flagged unverified otherwise),
+x_rel / y_rel extent the clamped value plus the separation left out, clamped with the conservative correction
+or flagged unverified otherwise),
 and L_H x W_H the human box V was solved for (``VehicleGame.human_size``, the file's ``dynamics.human_size``).
 The size correction r_j keeps V conservative for a car larger than that box: the larger box lies in the
 solved box grown by a disk of radius r_j, so its signed distance (the terminal value) is at least

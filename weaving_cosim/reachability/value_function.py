@@ -6,11 +6,12 @@ The gradient is taken from the grid: central differences of V at the nodes (one-
 faces), computed at the query cell's corners on the fly (no gradient table: loading the paper grid's V is
 a read, not a 300 MB computation) and interpolated multilinearly like V itself, so it is continuous and
 agrees with the slope of the interpolated V to the grid's resolution.  Outside the grid box the policy
-(``off_grid``) is ``"conservative"`` (the default: beyond the position extent the clamped value plus the separation
-left out, else the clamped value less a Lipschitz correction, and states beyond a trust margin flagged unverified), ``"inf"`` (V =
-+inf, gradient 0: no constraint) or ``"clamp"`` (the query moved to the nearest point of the box);
-``status`` classifies every query whatever the policy.  Periodic axes wrap.  Any number of axes: the 7-D
-vehicle game's V and the 8-D slew game's (``slew_game``, gradient entry 7 = dV/d delta) alike.
+(``off_grid``) is ``"conservative"`` (the default: beyond the position extent the clamped value plus the
+separation left out, else the clamped value less a Lipschitz correction, and states beyond a trust margin
+flagged unverified), ``"inf"`` (V = +inf, gradient 0: no constraint) or ``"clamp"`` (the query moved to the
+nearest point of the box); ``status`` classifies every query whatever the policy.  Periodic axes wrap.  Any
+number of axes: the 7-D vehicle game's V and the 8-D slew game's (``slew_game``, gradient entry 7 = dV/d delta)
+alike.
 """
 
 from __future__ import annotations

@@ -69,7 +69,8 @@ HUMAN_COLUMNS: tuple[Column, ...] = (
     Column("dist", "m", "signed box distance to the robot"),
     Column("V", "m", "value function at the true relative state (NaN without one; off its grid: see grid)"),
     Column("grid", "", "where that state lay against V's grid (reachability.off_grid.LABELS: 'in grid', 'far' "
-                       "(beyond the position extent: V at the box plus the distance beyond it), 'clamped' (conservative correction), 'unverified' (fallback); '' without V)"),
+                       "(beyond the position extent: V at the box plus the distance beyond it), 'clamped' "
+                       "(conservative correction), 'unverified' (fallback); '' without V)"),
 )
 """Per-human fields: column ``<id>_<field>``."""
 

@@ -3,9 +3,10 @@
 Outcome: collided (a step with min_dist < 0), collision_time [s], collision_speed (robot speed
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
 (SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
-humans' ``<id>_V``; None without a value function or while every pair was beyond the grid's position extent),
-min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from the grid itself, without
-the off-grid correction, which reads two stopped cars as V ~ -4.5 m; None without such a step), min_distance [m],
+humans' ``<id>_V``; None without a value function, or with the ``"inf"`` out-of-grid policy while every pair
+was off the grid), min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from
+the grid, far pairs as V at the box plus the distance beyond it, without the Lipschitz correction that reads two
+stopped cars as V ~ -4.5 m; None without such a step), min_distance [m],
 initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
 safe_start (initial_V > eps: the runs the safety promise covers; None without a value function), clamped_steps / unverified_steps (steps on which some pair's true relative state was
 "clamped" / "unverified": ``<id>_grid`` of the humans, ``pair_clamped`` / ``pair_unverified`` of all pairs;
