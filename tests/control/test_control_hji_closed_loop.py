@@ -180,7 +180,8 @@ def test_fallback_avoid_is_the_optimal_avoidance_input(coarse, settings):
 
 def test_human_leaving_through_the_lower_x_face(coarse, settings):
     """A slower human falls behind out of the grid (x_rel < -15 m): from that step on it is flagged out of
-    grid, V = +inf and unconstrained; inside, the same run is judged by V."""
+    grid (far), V rises with the distance beyond the face and no row is added; inside, the same run is judged
+    by V."""
     _, vf = coarse
     res, x_rel, dist = run(SafeMPC(vf, NominalTrajectory.arc(8.0, 0.0, 10.0), settings=settings), vf,
                            [-10.0, LANE, 0.0, 4.0], lambda vf, seen: (lambda t, h: np.zeros((1, 2))), 2.0)
@@ -188,7 +189,8 @@ def test_human_leaving_through_the_lower_x_face(coarse, settings):
     assert in_grid[0] and not in_grid[-1]
     np.testing.assert_array_equal(in_grid, (x_rel[:, 0] - vf.grid.lo[0]) / vf.grid.spacing[0] >= -1e-9)  # lower x face
     out = ~in_grid
-    assert np.isinf(res.series("values")[out, 0]).all() and not res.series("constrained")[out, 0].any()
+    far = res.series("values")[out, 0]  # V at the x face plus the distance beyond it: finite, rising, no row
+    assert np.isfinite(far).all() and (np.diff(far) > 0).all() and not res.series("constrained")[out, 0].any()
     assert dist.min() > 0.0
 
 

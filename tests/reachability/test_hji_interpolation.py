@@ -78,7 +78,7 @@ def test_interpolation_mode_is_validated_and_loaded(coarse):
 def test_vehicle_value_function_is_bounded_by_the_terminal_value(coarse):
     """The tube has V <= V0 at every state, so the conservative value is at most the exact box distance
     (the multilinear one is not: it overstates V0 near its kinks), and at most the multilinear value;
-    off the grid the policies act as before (+inf beyond x/y stays +inf)."""
+    off the grid the policies act as before (beyond x/y: V at the box plus the distance beyond it)."""
     _, vf = coarse
     cons = vf.with_interpolation("conservative")
     lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
@@ -89,7 +89,9 @@ def test_vehicle_value_function_is_bounded_by_the_terminal_value(coarse):
     assert (q.value <= v0 + 1e-6).all() and (q.value <= plain + 1e-9).all()
     far = np.array([[20.0, 0.0, 0.0, 8.0, 0.0, 8.0, 0.0], [0.0, 3.0, 0.0, 8.0, 0.0, 0.5, 0.0]])
     out = cons.evaluate(far)
-    assert out.value[0] == np.inf and np.isfinite(out.value[1]) and out.value[1] <= vf.value(far)[1]
+    beside = cons.with_out_of_grid("clamp").value(far[:1] - [5.0, 0, 0, 0, 0, 0, 0])[0]  # at the x face
+    assert out.value[0] == pytest.approx(beside + 5.0)
+    assert np.isfinite(out.value[1]) and out.value[1] <= vf.value(far)[1]
     assert cons.with_out_of_grid("inf").value(far)[1] == np.inf
 
 

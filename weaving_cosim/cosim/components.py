@@ -166,13 +166,14 @@ def make_planner(scenario, road):
 
 def worst_case_policy(value_function):
     """(robot (6,), human (4,), robot steering angle) -> u_H* = argmin_uH grad V . f
-    (``reachability.game.worst_case_human_input``; on an 8-D V at the robot's steering angle), or None where
-    V's gradient is not usable (``reachability.off_grid.usable``: far or unverified)."""
+    (``reachability.game.worst_case_human_input``; on an 8-D V at the robot's steering angle), or None off
+    the grid's box where its gradient is the clamped point's, not the state's (``reachability.off_grid``: far
+    or unverified; the adversarial behaviour then pursues)."""
     import numpy as np
 
     from ..control.inputs import query_states
     from ..reachability.game import worst_case_human_input
-    from ..reachability.off_grid import usable
+    from ..reachability.off_grid import FAR, usable
     from ..vehicles.params import X1_HUMAN
 
     limits = value_function.human_limits or X1_HUMAN
@@ -180,7 +181,7 @@ def worst_case_policy(value_function):
     def policy(robot, human, delta=0.0):
         x = query_states(value_function, np.asarray(robot, dtype=float), np.asarray(human, dtype=float)[None], delta)
         q = value_function.evaluate(x[0])
-        if not bool(usable(q.status)):
+        if int(q.status) == FAR or not bool(usable(q.status)):
             return None
         return worst_case_human_input(q.gradient[:7], x[0, :7], limits)
 
