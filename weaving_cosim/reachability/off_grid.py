@@ -82,6 +82,11 @@ def trust_margins(grid: Grid) -> np.ndarray:
     return out
 
 
+def position_axes(grid: Grid) -> np.ndarray:
+    """(ndim,) bool: the grid's ``FAR_AXES``."""
+    return np.array([n in FAR_AXES for n in grid.names], dtype=bool)
+
+
 def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(status (k,) int8, distance beyond the box per axis (k, ndim) >= 0) of states ``x`` (k, ndim)."""
     lo, hi = np.asarray(grid.lo), np.asarray(grid.hi)
@@ -92,7 +97,7 @@ def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray
     above[:, periodic] = 0.0
     beyond = below + above
     off = beyond > tol
-    far_axis = np.array([n in FAR_AXES for n in grid.names], dtype=bool)
+    far_axis = position_axes(grid)
     far = (off & far_axis).any(axis=1)
     unverified = ~far & (off & (beyond > margins)).any(axis=1)
     status = np.where(far, FAR, np.where(unverified, UNVERIFIED, np.where(off.any(axis=1), CLAMPED, IN_GRID)))
@@ -103,7 +108,7 @@ def conservative_values(clamped_value: np.ndarray, status: np.ndarray, beyond: n
                         grid: Grid) -> np.ndarray:
     """V of the ``"conservative"`` policy from the clamped interpolation and ``classify``'s ``beyond``
     (module docstring)."""
-    far_axis = np.array([n in FAR_AXES for n in grid.names], dtype=bool)
+    far_axis = position_axes(grid)
     value = clamped_value - beyond[:, ~far_axis] @ slopes[~far_axis]
     far = status == FAR
     value[far] += np.sqrt((beyond[far][:, far_axis] ** 2).sum(axis=1))
