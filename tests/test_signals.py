@@ -51,7 +51,8 @@ except KeyboardInterrupt as exc:
 
 
 def test_osqp_interrupt_becomes_keyboard_interrupt_not_a_hold_step():
-    proc = subprocess.run([sys.executable, "-c", OSQP_SCRIPT], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", OSQP_SCRIPT], capture_output=True, text=True, timeout=120,
+                          preexec_fn=terminal_sigint)
     assert "KeyboardInterrupt: OSQP solve interrupted by SIGINT" in proc.stdout, proc.stdout + proc.stderr
 
 
@@ -66,9 +67,17 @@ def scenario_file(tmp_path: Path) -> Path:
     return path
 
 
+def terminal_sigint() -> None:
+    """In the child before exec: SIGINT as a terminal's foreground command has it.  A shell's background job
+    (``cmd &`` without job control, e.g. a CI script started that way) ignores SIGINT, and an ignored signal
+    stays ignored across exec, so without this the command under test would never see the Ctrl-C."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT,))
+
+
 def spawn(args: list[str], **kw) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, **kw)
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, preexec_fn=terminal_sigint, **kw)
 
 
 def stop(proc: subprocess.Popen, sig: int, group: bool = False) -> tuple[int, str, float]:
