@@ -166,9 +166,9 @@ def make_planner(scenario, road):
 
 def worst_case_policy(value_function):
     """(robot (6,), human (4,), robot steering angle) -> u_H* = argmin_uH grad V . f
-    (``reachability.game.worst_case_human_input``; on an 8-D V at the robot's steering angle), or None off
-    the grid's box where its gradient is the clamped point's, not the state's (``reachability.off_grid``: far
-    or unverified; the adversarial behaviour then pursues)."""
+    (``reachability.game.worst_case_human_input``; on an 8-D V at the robot's steering angle), or None for a
+    pair beyond the position extent or unverified (``reachability.off_grid``: FAR, which the controllers may
+    use, or not ``usable``); the adversarial behaviour then pursues."""
     import numpy as np
 
     from ..control.inputs import query_states
