@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from ..cache_dir import add_cache_dir_argument
 
@@ -95,7 +96,7 @@ def run_build(args: argparse.Namespace) -> int:
     cache_dir = resolve_cache_dir(args.cache_dir)
     name, grid, _ = resolve(target, settings)
     preset_game = game_for(grid, preset=name)
-    game = type(preset_game)(steer_terms=args.steer_terms or preset_game.steer_terms)
+    game = dataclasses.replace(preset_game, steer_terms=args.steer_terms or preset_game.steer_terms)
     path = cache_path(target, game, settings, cache_dir)
     cached = path.exists() and not args.force
     if cached:

@@ -32,6 +32,7 @@ from numba import njit
 from ..reachability.game import human_input_kernel
 from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
+from ..vehicles.low_speed import NO_BLEND
 from ..vehicles.params import X1, VehicleParams
 from .linearize import body_accel_jacobian
 
@@ -40,7 +41,7 @@ from .linearize import body_accel_jacobian
 def _row(x, g, omega, accel, u_r, p, steer_terms, jac):
     """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel)."""
     f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1], omega, accel, p,
-                                 steer_terms)
+                                 steer_terms, NO_BLEND)
     body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
     m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
     m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]

@@ -11,8 +11,9 @@ so the robot is brought back below the face as fast as that braking (reachable: 
 (``qp.TrackingQP.cap_speed``), not a penalised slack: extra slack columns changed OSQP's equilibration and
 ADMM path on every step (the unmerged draft, branch ``safety-viability``: iteration-cap hold steps that
 violated the HJI row in the worst-case-ahead closed-loop test), and with every state inside the margin the
-QP here is the tracking QP unchanged.  No lower margin: the robot may brake below V's 1 m/s face to a stop
-(``vehicles.low_speed``); there ``off_grid``'s conservative clamp reads V.  The human's speed v_H is not
+QP here is the tracking QP unchanged.  No lower margin: the robot may brake to a stop (``vehicles.low_speed``); on a
+grid whose Ux axis starts at 0 (``slew-medium-stop``) V covers it, on the paper's box (from 1 m/s)
+``off_grid``'s conservative clamp reads V below the face.  The human's speed v_H is not
 the robot's to keep in the box: off that axis ``off_grid`` applies.
 """
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cache_dir import cache_dir as resolve_cache_dir
+from ..vehicles.low_speed import LowSpeedSettings
 from ..vehicles.params import X1
 from .cache_file import VERSION, write_value_file
 from .grid import Grid
@@ -48,12 +49,19 @@ def vehicle_grid(shape) -> Grid:
     return Grid(tuple(r[0] for r in RANGES), tuple(r[1] for r in RANGES), shape, (False,) * 7, AXIS_NAMES)
 
 
-def slew_grid(shape) -> Grid:
-    """The paper's box plus the steering axis ``DELTA_RANGE``, with the given 8 sizes (``SlewGame``)."""
+STANDSTILL_SPEEDS = (0.0, 12.0)
+"""Ux and v_H range [m/s] of the grids that cover stopped cars (``slew_grid(standstill=True)``)."""
+
+
+def slew_grid(shape, standstill: bool = False) -> Grid:
+    """The paper's box plus the steering axis ``DELTA_RANGE``, with the given 8 sizes (``SlewGame``); with
+    ``standstill`` the Ux and v_H axes span ``STANDSTILL_SPEEDS`` (for a game with the low-speed form)."""
     shape = tuple(shape)
     if len(shape) != 8:
         raise ValueError(f"the slew grid needs 8 sizes (x, y, psi, Ux, Uy, v_H, r, delta), got {len(shape)}: {shape}")
     ranges = RANGES + (DELTA_RANGE,)
+    if standstill:
+        ranges = ranges[:3] + (STANDSTILL_SPEEDS, ranges[4], STANDSTILL_SPEEDS) + ranges[6:]
     return Grid(tuple(r[0] for r in ranges), tuple(r[1] for r in ranges), shape, (False,) * 8, AXIS_NAMES + ("delta",))
 
 
@@ -64,6 +72,8 @@ class Preset:
     note: str
     steer_terms: bool = False
     """The preset's game keeps the bicycle's cos/sin(delta) terms (the plant's model; the paper's dropped them)."""
+    low_speed: LowSpeedSettings | None = None
+    """The preset's (8-D) game plays the plant's low-speed form (``SlewGame.low_speed``)."""
 
 
 PRESETS = {
@@ -81,13 +91,18 @@ PRESETS = {
                                 "slew-medium with the cos/sin(delta) terms kept (the plant's bicycle): the merge "
                                 "scenarios' V (issue 14: 1 collision in 65 safe adversarial starts against 5 in 70)",
                                 steer_terms=True),
+    "slew-medium-stop": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7), standstill=True),
+                               SolverSettings(horizon=3.0, tol=1e-3),
+                               "slew-medium-steer with Ux and v_H from 0 m/s and the plant's low-speed form of the "
+                               "robot (stopped and crawling cars on the grid, issue 14)",
+                               steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }
 
 _SOURCES = ("reachability/solver.py", "reachability/schemes.py", "reachability/vehicle_game.py",
             "reachability/game.py", "reachability/grid.py", "reachability/relative_dynamics.py", "reachability/symmetry.py",
-            "vehicles/bicycle.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
+            "vehicles/bicycle.py", "vehicles/low_speed.py", "vehicles/tires.py", "vehicles/params.py", "geometry.py")
 """The sources that determine V of every game."""
 _GAME_SOURCES = {"vehicle": (), "slew": ("reachability/slew_game.py",)}
 """The further sources of each game (``VehicleGame.name``)."""
@@ -134,10 +149,15 @@ def resolve(preset_or_grid, settings: SolverSettings | None) -> tuple[str, Grid,
 
 def game_for(grid: Grid, game: VehicleGame | None = None, preset: str | None = None) -> VehicleGame:
     """``game``, or the default game of the grid's dimension (7: ``VehicleGame``, 8: ``SlewGame``; with the
-    ``steer_terms`` of ``preset`` when that names one of ``PRESETS``), checked against the grid."""
+    ``steer_terms`` and ``low_speed`` of ``preset`` when that names one of ``PRESETS``), checked against the
+    grid."""
     if game is None:
-        steer = PRESETS[preset].steer_terms if preset in PRESETS else False
-        game = SlewGame(steer_terms=steer) if grid.ndim == 8 else VehicleGame(steer_terms=steer)
+        spec = PRESETS.get(preset) if preset is not None else None
+        steer = spec.steer_terms if spec is not None else False
+        if grid.ndim == 8:
+            game = SlewGame(steer_terms=steer, low_speed=spec.low_speed if spec is not None else None)
+        else:
+            game = VehicleGame(steer_terms=steer)
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
     if game.ndim != grid.ndim:
@@ -222,10 +242,16 @@ def open_value_function(path, game: VehicleGame | None = None, out_of_grid: str 
                         interpolation: str = "multilinear") -> ValueFunction:
     """``ValueFunction.load(path)`` checked against ``game`` (default ``VehicleGame()``): a 7-D file where the
     8-D ``SlewGame`` is expected, or the reverse, raises ValueError naming the file and both dimensions;
-    then the model (``params``, ``human_limits``, ``steer_terms``) must match the file's."""
+    then the model (``params``, ``human_limits``, ``steer_terms``, a slew game's ``low_speed``) must match the
+    file's."""
     game = VehicleGame() if game is None else game
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
-    return ValueFunction.load(path, out_of_grid, ndim=game.ndim, params=game.params,
-                              human_limits=game.human_limits, steer_terms=game.steer_terms,
-                              interpolation=interpolation)
+    vf = ValueFunction.load(path, out_of_grid, ndim=game.ndim, params=game.params,
+                            human_limits=game.human_limits, steer_terms=game.steer_terms,
+                            interpolation=interpolation)
+    have, want = vf.metadata.get("dynamics", {}).get("low_speed"), game.description().get("low_speed")
+    if have != want:
+        raise ValueError(f"value-function file {path} does not match the requested model: low_speed: file {have!r}, "
+                         f"expected {want!r}")
+    return vf

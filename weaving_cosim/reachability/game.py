@@ -31,7 +31,8 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch
-from ..vehicles.bicycle import body_accel, front_slip_tan
+from ..vehicles.bicycle import front_slip_tan
+from ..vehicles.low_speed import NO_BLEND, POWER_SPEED_FLOOR, blend_weight, kinematic_accel, low_speed_accel
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN,
                                P_G, P_H, P_IZZ, P_M, P_MU, P_P_MAX, X1, X1_HUMAN, HumanLimits, VehicleParams)
 from ..vehicles.tires import fiala_force_tan
@@ -109,9 +110,36 @@ def headroom_range(f1, f2, front, p):
 
 
 @njit(cache=True)
-def _robot_objective(p3, p4, p6, ux, uy, r, delta, fx, p, steer_terms):
-    dux, duy, dr = body_accel(ux, uy, r, delta, fx, p, steer_terms)
+def _robot_objective(p3, p4, p6, ux, uy, r, delta, fx, p, steer_terms, ls):
+    dux, duy, dr = low_speed_accel(ux, uy, r, delta, fx, p, steer_terms, ls)
     return p3 * dux + p4 * duy + p6 * dr
+
+
+@njit(cache=True)
+def _kinematic_objective(p3, p4, p6, ux, uy, r, delta, fx, p, ls):
+    dux, duy, dr = kinematic_accel(ux, uy, r, delta, fx, p, ls[2])
+    return p3 * dux + p4 * duy + p6 * dr
+
+
+@njit(cache=True)
+def _blended_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, steer_terms, ls):
+    """Upper bound over Fx in [f1, f2] of the low-speed form's objective w J_dyn + (1 - w) J_kin
+    (``vehicles.low_speed``; j1, j2 its end values): w times ``_interval_bound`` of J_dyn plus (1 - w) times
+    the maximum of J_kin, which is linear in Fx but for the no-reversing kink at Ux <= 0 (net force 0), so
+    its maximum lies at an end or the kink.  At w = 1 (no blend) exactly ``_interval_bound``."""
+    w = blend_weight(ux, ls[0], ls[1])
+    if w >= 1.0:
+        return _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, steer_terms)
+    kin = max(_kinematic_objective(p3, p4, p6, ux, uy, r, delta, f1, p, ls),
+              _kinematic_objective(p3, p4, p6, ux, uy, r, delta, f2, p, ls))
+    kink = p[P_DRAG0] + p[P_DRAG1] * max(ux, 0.0)
+    if ux <= 0.0 and f1 < kink < f2:
+        kin = max(kin, _kinematic_objective(p3, p4, p6, ux, uy, r, delta, kink, p, ls))
+    if w <= 0.0:
+        return kin
+    d1 = _robot_objective(p3, p4, p6, ux, uy, r, delta, f1, p, steer_terms, NO_BLEND)
+    d2 = _robot_objective(p3, p4, p6, ux, uy, r, delta, f2, p, steer_terms, NO_BLEND)
+    return w * _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, d1, d2, tf, tr, p, steer_terms) + (1.0 - w) * kin
 
 
 @njit(cache=True)
@@ -141,14 +169,18 @@ def _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, ste
 
 
 @njit(cache=True)
-def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
-    """max over Fx in [fx_min, min(fx_max, P/Ux)] of p3 dUx + p4 dUy + p6 dr at fixed delta.
+def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol, ls):
+    """max over Fx in [fx_min, min(fx_max, P / max(Ux, POWER_SPEED_FLOOR))] of p3 dUx + p4 dUy + p6 dr at fixed
+    delta, the accelerations of ``vehicles.low_speed.low_speed_accel`` with the packed blend ``ls``
+    (``NO_BLEND``: the dynamic bicycle).
 
     Returns (Fx*, objective at Fx*, certified gap >= true max - objective)."""
     f_lo = p[P_FX_MIN]
-    f_hi = min(p[P_FX_MAX], p[P_P_MAX] / ux)
-    tf = front_slip_tan(ux, uy, r, delta, p)
-    tr = (uy - p[P_B] * r) / ux
+    f_hi = min(p[P_FX_MAX], p[P_P_MAX] / max(ux, POWER_SPEED_FLOOR))
+    tf, tr = 0.0, 0.0  # slip tangents: only where the dynamic model enters (w > 0, so Ux > 0)
+    if blend_weight(ux, ls[0], ls[1]) > 0.0:
+        tf = front_slip_tan(ux, uy, r, delta, p)
+        tr = (uy - p[P_B] * r) / ux
     n_brake = (3 * FX_INTERVALS) // 4 if f_hi > 0.0 else FX_INTERVALS
     n_drive = FX_INTERVALS - n_brake
     cap = FX_INTERVALS + 2 * MAX_SPLITS
@@ -167,12 +199,12 @@ def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
     n = FX_INTERVALS
     best_f, best = f_lo, -math.inf
     for i in range(n):
-        jl[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, lo[i], p, steer_terms)
-        jh[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, hi[i], p, steer_terms)
+        jl[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, lo[i], p, steer_terms, ls)
+        jh[i] = _robot_objective(p3, p4, p6, ux, uy, r, delta, hi[i], p, steer_terms, ls)
         for f, val in ((lo[i], jl[i]), (hi[i], jh[i])):
             if val > best:
                 best, best_f = val, f
-        ub[i] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[i], hi[i], jl[i], jh[i], tf, tr, p, steer_terms)
+        ub[i] = _blended_bound(p3, p4, p6, ux, uy, r, delta, lo[i], hi[i], jl[i], jh[i], tf, tr, p, steer_terms, ls)
     for _ in range(MAX_SPLITS):
         j = 0
         for i in range(1, n):
@@ -181,13 +213,13 @@ def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
         if ub[j] - best <= tol:
             break
         mid = 0.5 * (lo[j] + hi[j])
-        val = _robot_objective(p3, p4, p6, ux, uy, r, delta, mid, p, steer_terms)
+        val = _robot_objective(p3, p4, p6, ux, uy, r, delta, mid, p, steer_terms, ls)
         if val > best:
             best, best_f = val, mid
         lo[n], hi[n], jl[n], jh[n] = mid, hi[j], val, jh[j]
         hi[j], jh[j] = mid, val
-        ub[j] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[j], hi[j], jl[j], jh[j], tf, tr, p, steer_terms)
-        ub[n] = _interval_bound(p3, p4, p6, ux, uy, r, delta, lo[n], hi[n], jl[n], jh[n], tf, tr, p, steer_terms)
+        ub[j] = _blended_bound(p3, p4, p6, ux, uy, r, delta, lo[j], hi[j], jl[j], jh[j], tf, tr, p, steer_terms, ls)
+        ub[n] = _blended_bound(p3, p4, p6, ux, uy, r, delta, lo[n], hi[n], jl[n], jh[n], tf, tr, p, steer_terms, ls)
         n += 1
     gap = -math.inf
     for i in range(n):
@@ -196,18 +228,19 @@ def fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol):
 
 
 @njit(cache=True)
-def robot_input_kernel(p3, p4, p6, ux, uy, r, p, delta_max, steer_terms, tol):
-    """argmax over (delta, Fx) of p3 dUx + p4 dUy + p6 dr; returns (delta, Fx, objective, gap)."""
+def robot_input_kernel(p3, p4, p6, ux, uy, r, p, delta_max, steer_terms, tol, ls):
+    """argmax over (delta, Fx) of p3 dUx + p4 dUy + p6 dr (the accelerations of ``fx_branch_and_bound``);
+    returns (delta, Fx, objective, gap)."""
     if not steer_terms:
         kf = p4 / p[P_M] + p6 * p[P_A] / p[P_IZZ]
         delta = 0.0 if kf == 0.0 else math.copysign(delta_max, kf)
-        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol)
+        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, delta, p, steer_terms, tol, ls)
         return delta, fx, val, gap
     best_d, best_f, best, best_gap = 0.0, 0.0, -math.inf, 0.0
     step = 2.0 * delta_max / (N_DELTA - 1)
     for i in range(N_DELTA):
         d = -delta_max + step * i
-        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d, p, steer_terms, tol)
+        fx, val, gap = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d, p, steer_terms, tol, ls)
         if val > best:
             best_d, best_f, best, best_gap = d, fx, val, gap
     a, b = max(best_d - step, -delta_max), min(best_d + step, delta_max)
@@ -215,8 +248,8 @@ def robot_input_kernel(p3, p4, p6, ux, uy, r, p, delta_max, steer_terms, tol):
     for _ in range(20):
         d1 = b - golden * (b - a)
         d2 = a + golden * (b - a)
-        f1, v1, g1 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d1, p, steer_terms, tol)
-        f2, v2, g2 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d2, p, steer_terms, tol)
+        f1, v1, g1 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d1, p, steer_terms, tol, ls)
+        f2, v2, g2 = fx_branch_and_bound(p3, p4, p6, ux, uy, r, d2, p, steer_terms, tol, ls)
         if v1 > best:
             best_d, best_f, best, best_gap = d1, f1, v1, g1
         if v2 > best:
@@ -238,10 +271,11 @@ def _game_kernel(g, x, p, lim, delta_max, steer_terms, tol):
         j = k if x.shape[0] > 1 else 0
         ux, uy, vh, r = x[j, 3], x[j, 4], x[j, 5], x[j, 6]
         delta, fx, _, gap = robot_input_kernel(g[i, 3], g[i, 4], g[i, 6], ux, uy, r, p, delta_max,
-                                               steer_terms, tol * (abs(g[i, 3]) + abs(g[i, 4]) + abs(g[i, 6])))
+                                               steer_terms, tol * (abs(g[i, 3]) + abs(g[i, 4]) + abs(g[i, 6])),
+                                               NO_BLEND)
         omega, a = human_input_kernel(g[i, 2], g[i, 5], vh, lim)
         f = relative_dynamics_scalar(x[j, 0], x[j, 1], x[j, 2], ux, uy, vh, r, delta, fx, omega, a, p,
-                                     steer_terms)
+                                     steer_terms, NO_BLEND)
         h = 0.0
         for c in range(7):
             h += g[i, c] * f[c]
@@ -263,8 +297,10 @@ class GameSolution:
     """Certified bound on (true max over u_R) - found max (steer_terms=False); sampled search otherwise."""
 
 
-def game_batches(grad, x, params, limits, tol, width: int, state: str) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
-    """Validated (batch shape, grad rows, state rows) of a point-wise game with ``width`` states."""
+def game_batches(grad, x, params, limits, tol, width: int, state: str,
+                 standstill: bool = False) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+    """Validated (batch shape, grad rows, state rows) of a point-wise game with ``width`` states (Ux > 0, or
+    >= 0 with ``standstill``: a game with the low-speed form)."""
     if not isinstance(params, VehicleParams):
         raise ValueError(f"params must be a VehicleParams, got {type(params).__name__}")
     if not isinstance(limits, HumanLimits):
@@ -274,9 +310,9 @@ def game_batches(grad, x, params, limits, tol, width: int, state: str) -> tuple[
     g = as_batch(grad, f"value gradient grad V (..., {width})", width)
     xs = as_batch(x, state, width)
     lead, (gf, xf) = broadcast_batch({"grad": g, "x": xs})
-    if xf.size and not (xf[:, 3] > 0).all():
-        raise ValueError(f"{state.split(' (')[0]} Ux must be > 0 m/s (slip angles divide by it); min is "
-                         f"{xf[:, 3].min()!r}")
+    if xf.size and not ((xf[:, 3] >= 0) if standstill else (xf[:, 3] > 0)).all():
+        need = ">= 0 m/s (the low-speed form does not reverse)" if standstill else "> 0 m/s (slip angles divide by it)"
+        raise ValueError(f"{state.split(' (')[0]} Ux must be {need}; min is {xf[:, 3].min()!r}")
     return lead, gf, xf
 
 

@@ -6,7 +6,7 @@ x_rel = (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r), u_R = (delta, Fx), u_H = (omega
     dx_rel   = v_H cos(psi_rel) - Ux + y_rel r
     dy_rel   = v_H sin(psi_rel) - Uy - x_rel r
     dpsi_rel = omega - r
-    dUx, dUy, dr: the robot bicycle model (``vehicles.bicycle.body_accel``)
+    dUx, dUy, dr: the robot bicycle model (``vehicles.bicycle.body_accel``; its low-speed form for a game with one)
     dv_H     = a
 
 Terminal value V(0, x_rel): signed distance between the two vehicles' bounding boxes.
@@ -21,7 +21,7 @@ from numba import njit, prange
 
 from ..geometry import box_signed_distance, wrap_angle
 from ..validation import as_batch, broadcast_batch, check_positive, float_dtype
-from ..vehicles.bicycle import body_accel
+from ..vehicles.low_speed import NO_BLEND, low_speed_accel
 from ..vehicles.params import X1, VehicleParams
 
 STATE = ("x_rel", "y_rel", "psi_rel", "ux", "uy", "v_h", "r")
@@ -30,9 +30,10 @@ HUMAN_CONTROL = ("omega", "a")
 
 
 @njit(cache=True)
-def relative_dynamics_scalar(x, y, psi, ux, uy, vh, r, delta, fx, omega, a, p, steer_terms):
-    """d(x_rel)/dt for one state as a 7-tuple; ``p`` is ``VehicleParams.packed()``."""
-    dux, duy, dr = body_accel(ux, uy, r, delta, fx, p, steer_terms)
+def relative_dynamics_scalar(x, y, psi, ux, uy, vh, r, delta, fx, omega, a, p, steer_terms, ls):
+    """d(x_rel)/dt for one state as a 7-tuple; ``p`` is ``VehicleParams.packed()``, ``ls`` the packed low-speed
+    blend of the robot's accelerations (``vehicles.low_speed``; ``NO_BLEND``: the dynamic bicycle)."""
+    dux, duy, dr = low_speed_accel(ux, uy, r, delta, fx, p, steer_terms, ls)
     return (vh * math.cos(psi) - ux + y * r, vh * math.sin(psi) - uy - x * r, omega - r,
             dux, duy, a, dr)
 
@@ -48,7 +49,7 @@ def _relative_kernel(x, ur, uh, p, steer_terms):
         m = k if uh.shape[0] > 1 else 0
         (out[k, 0], out[k, 1], out[k, 2], out[k, 3], out[k, 4], out[k, 5],
          out[k, 6]) = relative_dynamics_scalar(x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5], x[i, 6],
-                                     ur[j, 0], ur[j, 1], uh[m, 0], uh[m, 1], p, steer_terms)
+                                     ur[j, 0], ur[j, 1], uh[m, 0], uh[m, 1], p, steer_terms, NO_BLEND)
     return out
 
 

@@ -37,7 +37,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit, prange
 
-from ..vehicles.bicycle import body_accel
+from ..vehicles.low_speed import NO_BLEND, low_speed_accel
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .game import GAP_TOL, fx_branch_and_bound, human_input_kernel, robot_input_kernel
 from .grid import Grid
@@ -62,10 +62,11 @@ def _face_direction(face, i, j, res):
 
 
 @njit(cache=True, parallel=True)
-def build_tables(ux_axis, uy_axis, r_axis, deltas, p, delta_max, steer_terms, sample_steering, res, tol):
+def build_tables(ux_axis, uy_axis, r_axis, deltas, p, delta_max, steer_terms, sample_steering, res, tol, ls):
     """(points, upper) of shape (n_cells, n_branch, 6, res + 1, res + 1[, 3]): per (Ux, Uy, r) cell and
     steering branch ``deltas[b]``, the maximiser over Fx at every cube-map corner and its certified upper
-    value; with ``sample_steering`` every branch holds ``game.robot_input_kernel``'s sampled optimum."""
+    value; with ``sample_steering`` every branch holds ``game.robot_input_kernel``'s sampled optimum.  ``ls``:
+    the packed low-speed blend of the accelerations (``vehicles.low_speed``; ``NO_BLEND``: none)."""
     nv, nr, nb = uy_axis.shape[0], r_axis.shape[0], deltas.shape[0]
     ncell = ux_axis.shape[0] * nv * nr
     points = np.empty((ncell, nb, 6, res + 1, res + 1, 3))
@@ -81,12 +82,12 @@ def build_tables(ux_axis, uy_axis, r_axis, deltas, p, delta_max, steer_terms, sa
                     for b in range(nb):
                         if sample_steering:
                             delta, fx, val, gap = robot_input_kernel(q[0], q[1], q[2], ux, uy, r, p, delta_max,
-                                                                     steer_terms, scale)
+                                                                     steer_terms, scale, ls)
                         else:
                             delta = deltas[b]
                             fx, val, gap = fx_branch_and_bound(q[0], q[1], q[2], ux, uy, r, delta, p, steer_terms,
-                                                               scale)
-                        a = body_accel(ux, uy, r, delta, fx, p, steer_terms)
+                                                               scale, ls)
+                        a = low_speed_accel(ux, uy, r, delta, fx, p, steer_terms, ls)
                         points[c, b, face, i, j, 0], points[c, b, face, i, j, 1], points[c, b, face, i, j, 2] = a
                         upper[c, b, face, i, j] = q[0] * a[0] + q[1] * a[1] + q[2] * a[2] + gap
     return points, upper
@@ -190,16 +191,17 @@ def robot_table(ux_axis, uy_axis, r_axis, params: VehicleParams = X1, steer_term
     ux_axis, uy_axis, r_axis = check_table_inputs(ux_axis, uy_axis, r_axis, res=res)
     branches = np.array([params.delta_max, -params.delta_max])
     points, upper = build_tables(ux_axis, uy_axis, r_axis, branches, params.packed(), float(params.delta_max),
-                                 bool(steer_terms), bool(steer_terms), int(res), GAP_TOL)
+                                 bool(steer_terms), bool(steer_terms), int(res), GAP_TOL, NO_BLEND)
     best = _better_branch(points, int(res))
     return RobotTable(best, upper, support_bounds(upper), table_gap(best, upper, int(res)), not steer_terms)
 
 
-def check_table_inputs(*axes, res: int) -> tuple[np.ndarray, ...]:
-    """The table axes as contiguous float64 (the first one, Ux, must be > 0) after checking ``res``."""
+def check_table_inputs(*axes, res: int, standstill: bool = False) -> tuple[np.ndarray, ...]:
+    """The table axes as contiguous float64 after checking ``res`` and the first one, Ux: > 0, or >= 0 with
+    ``standstill`` (the low-speed form, kinematic at a standstill)."""
     axes = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in axes)
-    if not (axes[0] > 0).all():
-        raise ValueError(f"robot tables need Ux > 0 m/s, got min {axes[0].min()}")
+    if not ((axes[0] >= 0).all() if standstill else (axes[0] > 0).all()):
+        raise ValueError(f"robot tables need Ux {'>=' if standstill else '>'} 0 m/s, got min {axes[0].min()}")
     if res < 2 or res % 2:
         raise ValueError(f"res must be an even integer >= 2, got {res!r}")
     return axes
@@ -294,10 +296,20 @@ class VehicleGame:
     def ndim(self) -> int:
         return len(self.state)
 
+    @property
+    def standstill(self) -> bool:
+        """Whether the robot's model holds down to Ux = 0 (a low-speed form; the dynamic bicycle's slip angles
+        divide by Ux)."""
+        return False
+
     def check_grid(self, grid: Grid) -> None:
         if grid.ndim != self.ndim:
             raise ValueError(f"the {self.name} game needs a {self.ndim}-D grid {self.state}, got {grid.ndim} axes")
-        if grid.lo[3] <= 0:
+        if self.standstill:
+            if grid.lo[3] < 0:
+                raise ValueError(f"the {self.name} grid needs Ux >= 0 m/s (the robot does not reverse), got lo "
+                                 f"{grid.lo[3]}")
+        elif grid.lo[3] <= 0:
             raise ValueError(f"the vehicle grid needs Ux > 0 m/s (slip angles divide by it), got lo {grid.lo[3]}")
         if grid.lo[5] < 0:
             raise ValueError(f"the vehicle grid needs v_H >= 0 m/s, got lo {grid.lo[5]}")

@@ -18,8 +18,9 @@ ahead (delta = Uy = r = 0) both forms give m dUx = Fx + F_drag, so full braking 
 
     t_stop = (m / B) ln(1 + B U_0 / A),   s_stop = (m / B) (U_0 - (A / B) ln(1 + B U_0 / A)),
 
-A = -fx_min + drag_0, B = drag_1 (``stopping_distance``).  The reachability games keep the dynamic model
-(their Ux axes start at 1 m/s): this form is the plant's.
+A = -fx_min + drag_0, B = drag_1 (``stopping_distance``).  The 7-D games and the 8-D presets on the paper's box keep the
+dynamic model (their Ux axes start at 1 m/s); a ``SlewGame`` with ``low_speed`` set plays this form, on a
+grid whose Ux axis may start at 0 (``reachability.build``'s ``slew-medium-stop``).
 """
 
 from __future__ import annotations
@@ -56,6 +57,16 @@ class LowSpeedSettings:
 
     def packed(self) -> np.ndarray:
         return np.array([self.v_kin, self.v_dyn, self.relax_time])
+
+
+NO_BLEND = np.array([-1.0, 0.0, 1.0])
+"""Packed settings whose blend weight is 1 at every Ux >= 0: ``low_speed_accel`` is ``body_accel`` (the games
+without the low-speed form)."""
+
+
+def packed_blend(settings: "LowSpeedSettings | None") -> np.ndarray:
+    """``settings.packed()``, or ``NO_BLEND`` for None."""
+    return NO_BLEND.copy() if settings is None else settings.packed()
 
 
 @njit(cache=True, inline="always")
