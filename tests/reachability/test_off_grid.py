@@ -44,13 +44,19 @@ def test_classification_and_the_conservative_value(coarse):
         np.testing.assert_array_equal(query.status, expected)
     far = expected == FAR
     assert np.isinf(inf.value[expected != IN_GRID]).all()
-    # clamped / unverified: V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|, gradient of the clamped point
+    # clamped / unverified: V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|, the gradient of the clamped point but
+    # above the top Ux face, where its Ux entry is 0 (the game credits no speed there)
     off = ~far
     lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
     beyond = np.abs(x - np.clip(x, lo, hi))
     slopes = axis_slopes(vf.values, vf.grid)
     np.testing.assert_allclose(q.value[off], c.value[off] - beyond[off] @ slopes, atol=1e-5)
     np.testing.assert_array_equal(q.gradient, c.gradient)
+    face = vf.evaluate(np.clip(x, lo, hi)).gradient
+    fast = np.zeros_like(x, dtype=bool)
+    fast[:, 3] = x[:, 3] > hi[3]
+    assert fast.sum() == 1 and face[fast][0] != 0.0 and q.gradient[fast][0] == 0.0
+    np.testing.assert_allclose(q.gradient[~fast], face[~fast], rtol=1e-12, atol=1e-12)
     assert np.isfinite(q.value).all() and (q.value[off] <= c.value[off]).all()
     # far: V(clamp(x)) + the position distance beyond the box, less the other axes' corrections (v_H = 0 here)
     sep = np.hypot(beyond[:, 0], beyond[:, 1])

@@ -13,13 +13,18 @@ Every query is classified per axis (``classify``), whatever the policy:
 
 The ``"conservative"`` policy (``conservative_values``) reads a clamped state as
 
-    V(x) = V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|,   grad V(x) = grad V(clamp(x)),
+    V(x) = V(clamp(x)) - sum_i L_i |x_i - clamp(x_i)|,
 
 with L_i = max over the grid of |V(node + e_i) - V(node)| / h_i (``axis_slopes``): the exact Lipschitz
 constant of the multilinear interpolant along axis i (its slope along i is a convex combination of those
 node difference quotients), so the correction holds as long as V beyond the face is no steeper than it is
-anywhere on the grid.  The gradient is that of the clamped point, so the HJI row still acts.  A ``FAR``
-state reads
+anywhere on the grid.  The gradient is that of the clamped point, so the HJI row still acts, but for
+one axis (``clamped_gradient``): above V's top Ux face (``SPEED_AXIS``) its Ux entry is 0, the slope of
+V(clamp(x)) there.  The game credits no speed beyond that face (its speed saturates at the box), and the
+face's own slope asked the robot to speed up against the viability cap (``control.viability``): the QP ran
+to its iteration limit at the face and the robot overshot it by 0.2-0.4 m/s, where the correction read V
+0.4-0.7 m lower (issue 14, the chasing human).  Below the lowest Ux node (on grids from 1 m/s) the face's
+slope stays: it is what tells a robot braking for a stopped car to keep braking.  A ``FAR`` state reads
 
     V(x) = V(clamp(x)) + d - sum_{i not position} L_i |x_i - clamp(x_i)|,   d = |(x_rel, y_rel) - clamp|,
 
@@ -54,6 +59,8 @@ LABELS = ("in grid", "far", "clamped", "unverified")
 """Status code -> label (the run log's ``<id>_grid`` column)."""
 FAR_AXES = ("x_rel", "y_rel")
 HEADING_AXIS = "psi_rel"
+SPEED_AXIS = "ux"
+"""The robot's speed axis: above its top face the gradient reads 0 along it (``clamped_gradient``)."""
 HEADING_LIMIT = math.pi / 2
 POLICIES = ("conservative", "inf", "clamp")
 """Out-of-grid policies of ``ValueFunction`` (the first is the default)."""
@@ -113,6 +120,16 @@ def conservative_values(clamped_value: np.ndarray, status: np.ndarray, beyond: n
     far = status == FAR
     value[far] += np.sqrt((beyond[far][:, far_axis] ** 2).sum(axis=1))
     return value
+
+
+def clamped_gradient(gradient: np.ndarray, x: np.ndarray, grid: Grid) -> np.ndarray:
+    """The gradient (k, ndim) at states ``x`` (k, ndim) from the clamped point's: 0 along ``SPEED_AXIS`` where
+    x lies above the grid's top Ux face (module docstring)."""
+    out = np.array(gradient, dtype=float, copy=True)
+    if SPEED_AXIS in grid.names:
+        i = grid.names.index(SPEED_AXIS)
+        out[x[:, i] > grid.hi[i], i] = 0.0
+    return out
 
 
 def labels(status) -> list[str]:

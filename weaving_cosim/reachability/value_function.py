@@ -177,6 +177,8 @@ class ValueFunction:
         else:
             slopes, margins = self._off_grid_model()
             status, beyond = off_grid.classify(flat, self.grid, margins)
+            if self.out_of_grid != "inf":
+                grad = off_grid.clamped_gradient(grad, flat, self.grid)
             if self.out_of_grid == "conservative":
                 value = off_grid.conservative_values(value, status, beyond, slopes, self.grid)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
