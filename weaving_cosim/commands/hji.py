@@ -161,6 +161,9 @@ def _print_record(meta: dict, values) -> None:
     print("  max |dV| per check: " + ", ".join(f"{t:.1f} s: {c:.3g}" for t, c in conv["history"]))
     dyn = meta["dynamics"]
     slew = f", steering slew limit {dyn['params']['delta_rate_max']:g} rad/s" if dyn["name"] == "slew" else ""
+    if dyn.get("low_speed"):
+        ls = dyn["low_speed"]
+        slew += f", low-speed robot (kinematic below {ls['v_kin']:g} m/s, blended to {ls['v_dyn']:g} m/s)"
     print(f"  game {dyn['name']} ({len(meta['grid']['shape'])}-D){slew}, steer_terms {dyn.get('steer_terms')}; "
           f"robot table {meta.get('robot_table')}")
     print(f"  V: min {values.min():.3f} (terminal min {meta.get('terminal_min', float('nan')):.3f}), max {values.max():.3f}, "
