@@ -33,6 +33,9 @@ def value_function(name: str):
     if name == "analytic":
         from weaving_cosim.reachability.analytic import AnalyticValueFunction
         return AnalyticValueFunction()
+    if name.endswith(".npz"):  # a cache file, e.g. one built by an earlier commit
+        from weaving_cosim.reachability import ValueFunction
+        return ValueFunction.load(name)
     from weaving_cosim.reachability import load_value_function
     return load_value_function(name)
 
@@ -92,7 +95,8 @@ def pairs_benchmark(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--vf", default="analytic", help="analytic, or an HJI grid preset (e.g. coarse, slew-medium)")
+    ap.add_argument("--vf", default="analytic",
+                    help="analytic, an HJI grid preset (e.g. coarse, slew-medium) or a value-function file (.npz)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--speed", type=float, default=8.0)
     ap.add_argument("--pairs", default="", help="comma-separated numbers of active pair constraints")

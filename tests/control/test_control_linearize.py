@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from weaving_cosim.control.linearize import body_control_jacobian, path_dynamics_jacobian
+from weaving_cosim.control.linearize import body_control_jacobian, low_speed_input_jacobian, path_dynamics_jacobian
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability.relative_dynamics import relative_dynamics
 from weaving_cosim.vehicles import X1, PathBicycle
+from weaving_cosim.vehicles.low_speed import LowSpeedSettings, low_speed_accel
 
 
 def _random_points(rng, n):
@@ -105,3 +106,22 @@ def test_worst_case_rows_kernel_uses_the_games_worst_case_human():
     m_ref, b_ref = hji_constraint(x, g, ur, worst_case_human_input(g, x, X1_HUMAN), X1, False)
     np.testing.assert_array_equal(m, m_ref)
     np.testing.assert_array_equal(b, b_ref)
+
+
+@pytest.mark.parametrize("ux", [0.0, 0.6, 1.0, 1.8, 2.5, 3.5])
+def test_low_speed_input_jacobian_matches_central_differences(ux):
+    """d(dUx, dUy, dr)/d(delta, Fx) of the plant's low-speed form (kinematic below 1 m/s, blended to 3 m/s): the
+    rows of a V solved in that form; at a standstill steering moves nothing unless the car drives off."""
+    p, ls = X1.packed(), LowSpeedSettings().packed()
+    rng = np.random.default_rng(int(10 * ux))
+    for _ in range(20):
+        uy, r = (rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2)) if ux > 0 else (0.0, 0.0)
+        delta, fx = rng.uniform(-0.25, 0.25), rng.choice([rng.uniform(600.0, 4000.0), rng.uniform(-6000.0, -600.0)])
+        jac = np.empty((3, 5))
+        low_speed_input_jacobian(ux, uy, r, delta, fx, p, True, ls, jac)
+        for col, (dd, df) in ((3, (1e-6, 0.0)), (4, (0.0, 1e-3))):
+            hi = np.array(low_speed_accel(ux, uy, r, delta + dd, fx + df, p, True, ls))
+            lo = np.array(low_speed_accel(ux, uy, r, delta - dd, fx - df, p, True, ls))
+            np.testing.assert_allclose(jac[:, col], (hi - lo) / (2 * (dd + df)), rtol=1e-5, atol=1e-6)
+        if ux == 0.0 and fx < 0:  # braking at a standstill: held, and no steering effect
+            np.testing.assert_array_equal(jac[:, 3:5], 0.0)

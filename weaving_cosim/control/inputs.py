@@ -160,8 +160,9 @@ def avoidance_input(value_function, x_rel, query, among=None, period: float = 0.
     """Optimal avoidance input u_R* = argmax_uR min_uH grad V . f against the human of least V among
     ``among`` (default: those with a usable, finite V), with the value function's model, as a command
     (delta, Fx): ``reachability.game.optimal_robot_input`` on a 7-D V; on an 8-D V the slew game's
-    (delta_dot*, Fx*) (``slew_optimal_robot_input``) as (delta + delta_dot* ``period``, Fx*); None if there
-    is none."""
+    (delta_dot*, Fx*) (``slew_optimal_robot_input``, in the game's low-speed form at the true Ux where it has
+    one, else read at Ux >= ``MODEL_UX_FLOOR``) as (delta + delta_dot* ``period``, Fx*); None if there is
+    none."""
     if query is None:
         return None
     if among is None:
@@ -169,9 +170,11 @@ def avoidance_input(value_function, x_rel, query, among=None, period: float = 0.
     if not among.any():
         return None
     i = int(np.flatnonzero(among)[np.argmin(np.asarray(query.value)[among])])
-    vf, x = value_function, model_states(x_rel[i])
+    vf = value_function
+    low_speed = getattr(vf, "low_speed", None)  # a game in the low-speed form: its model at the true Ux
+    x = np.array(x_rel[i], dtype=float) if low_speed is not None else model_states(x_rel[i])
     if x.shape[-1] == 8:
-        rate, fx = slew_optimal_robot_input(query.gradient[i], x, vf.params, vf.steer_terms).reshape(2)
+        rate, fx = slew_optimal_robot_input(query.gradient[i], x, vf.params, vf.steer_terms, low_speed).reshape(2)
         return np.array([x[DELTA_AXIS] + rate * period, fx])
     return optimal_robot_input(query.gradient[i], x, vf.params, vf.human_limits, vf.steer_terms).reshape(2)
 

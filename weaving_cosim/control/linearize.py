@@ -20,6 +20,7 @@ from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
 from ..vehicles.bicycle import front_slip_terms
+from ..vehicles.low_speed import blend_weight, kinematic_accel
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 
@@ -120,6 +121,39 @@ def body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac):
     duy = (f_lat + fyr) / m - r * ux
     dr = (a * f_lat - b * fyr) / izz
     return dux, duy, dr
+
+
+@njit(cache=True)
+def low_speed_input_jacobian(ux, uy, r, delta, fx, p, steer_terms, ls, jac):
+    """d(dUx, dUy, dr)/d(delta, Fx) of ``vehicles.low_speed.low_speed_accel`` (blend ``ls``) into ``jac[:, 3:5]``
+    (the input columns of ``body_accel_jacobian``'s layout; the state columns are left undefined): w times
+    the dynamic bicycle's plus (1 - w) times the kinematic one's, w = w(Ux) (no input enters it).  Kinematic,
+    kappa = tan(delta) / L, v = max(Ux, 0): dUx_k = (Fx - drag) / m (0 at a standstill against a net
+    backward force), dUy_k = dUx_k b kappa + (v b kappa - Uy) / tau, dr_k = dUx_k kappa + (v kappa - r) / tau."""
+    w = blend_weight(ux, ls[0], ls[1])
+    if w > 0.0:
+        body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac)
+        for i in range(3):
+            jac[i, 3] *= w
+            jac[i, 4] *= w
+    else:
+        for i in range(3):
+            jac[i, 3] = 0.0
+            jac[i, 4] = 0.0
+    if w < 1.0:
+        wheelbase = p[P_A] + p[P_B]
+        t = math.tan(delta)
+        kappa, dkappa = t / wheelbase, (1.0 + t * t) / wheelbase
+        v = max(ux, 0.0)
+        tau = ls[2]
+        dux, _, _ = kinematic_accel(ux, uy, r, delta, fx, p, tau)
+        ddux_dfx = 0.0 if (ux <= 0.0 and dux == 0.0) else 1.0 / p[P_M]
+        k = 1.0 - w
+        jac[1, 3] += k * (dux * p[P_B] + v * p[P_B] / tau) * dkappa
+        jac[2, 3] += k * (dux + v / tau) * dkappa
+        jac[0, 4] += k * ddux_dfx
+        jac[1, 4] += k * p[P_B] * kappa * ddux_dfx
+        jac[2, 4] += k * kappa * ddux_dfx
 
 
 @njit(cache=True)

@@ -37,7 +37,7 @@ from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from ..vehicles.low_speed import POWER_SPEED_FLOOR
+from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
                      most_critical, unverified_avoidance, value_dim)
 from .qp import TrackingQP
@@ -331,6 +331,9 @@ class SafeMPC(TrackingMPC):
         self._vf_limits = value_function.human_limits.packed()
         self._slew = value_dim(value_function) == 8
         self._ux_face = ux_face(value_function)
+        low_speed = getattr(value_function, "low_speed", None)  # the game's low-speed form: the rows' too
+        self._rows_floor = 0.0 if low_speed is not None else MODEL_UX_FLOOR
+        self._rows_blend = packed_blend(low_speed)
         # steering reach by step j: the slew rate over tau_j = period + j dt_short from the applied steering
         self._tau = self.settings.period + self.settings.dt_short * np.arange(self.settings.n_hji_steps)
         self._reach = self.params.delta_rate_max * self._tau
@@ -356,7 +359,8 @@ class SafeMPC(TrackingMPC):
                            idx, u_prev, self._plant, self._vf_limits, bool(self.settings.steer_terms), self._slew, self._tau,
                            self._reach, p.delta_max, p.fx_min,
                            p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)),
-                           self.settings.hji_reach_fraction, MODEL_UX_FLOOR, self._hji_m, self._hji_lower, shortfall)
+                           self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,
+                           self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         constrained[idx] = True
         return constrained

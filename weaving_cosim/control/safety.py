@@ -15,6 +15,12 @@ and V's gradient read through that model credited the robot with gains the plant
 14: braking at -11.6 kN with 0.22 rad of steering, the front brake force, turned with the wheels, pushes
 the nose back against the turn; over the first 1.2 s of the adversarial acceptance seed 1 the game-model
 row held while V fell at 0.2-0.3 m/s, into a collision; with the robot's model the row kept V at 0.34-0.37).
+On a V whose game plays the robot's low-speed form (``SlewGame.low_speed``, Ux down to 0) the rows take the
+plant's low-speed form too, at the true Ux: below 3 m/s the dynamic bicycle read at Ux >= 1 m/s
+(``inputs.model_states``) credited a crawling robot with slip and yaw the kinematic plant does not make
+(issue 14, the demo's adversarial seed 10: both cars stopped 0.8 m apart at V = 0.6, the row held while the
+robot drove off into the human and V fell to -0.3).  On the paper's box (from 1 m/s) the rows keep the
+dynamic model read at the floor.
 
 On the 8-D slew game's V (``reachability.slew_game``: x = (x_rel, delta), u_R = (delta_dot, Fx)) the row is
 grad V . f8 = g_7 delta_dot + g_0..6 . f(x, delta, Fx, u_H*) >= -sigma_HJI at the state's steering angle
@@ -34,15 +40,16 @@ from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
 from ..vehicles.low_speed import NO_BLEND
 from ..vehicles.params import X1, VehicleParams
-from .linearize import body_accel_jacobian
+from .linearize import low_speed_input_jacobian
 
 
 @njit(cache=True)
-def _row(x, g, omega, accel, u_r, p, steer_terms, jac):
-    """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel)."""
+def _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls):
+    """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel); the robot's
+    accelerations in the low-speed blend ``ls`` (``NO_BLEND``: the dynamic bicycle)."""
     f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1], omega, accel, p,
-                                 steer_terms, NO_BLEND)
-    body_accel_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, jac)
+                                 steer_terms, ls)
+    low_speed_input_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, ls, jac)
     m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
     m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
     gf = 0.0
@@ -56,7 +63,8 @@ def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
     """M (k, 2) and b (k,) for k (state, gradient, human input) triples and one robot control u_r (2,)."""
     jac = np.empty((3, 5))
     for k in range(x_rel.shape[0]):
-        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, jac)
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, jac,
+                                                  NO_BLEND)
 
 
 @njit(cache=True)
@@ -67,7 +75,7 @@ def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
     for k in range(x_rel.shape[0]):
         g = grad[k]
         omega, accel = human_input_kernel(g[2], g[5], x_rel[k, 5], lim)
-        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac)
+        m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], g, omega, accel, u_r, p, steer_terms, jac, NO_BLEND)
 
 
 def step_rows(m, b, n_j):
@@ -132,11 +140,11 @@ def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_ro
 
 @njit(cache=True)
 def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, reach, d_max, fx_min, fx_hi, fraction,
-                       ux_floor, m_rows, lower_rows, shortfall):
+                       ux_floor, ls, m_rows, lower_rows, shortfall):
     """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
     ``slew_step_rows`` (``slew``: 8-D, dV/d delta = grad[:, 7], delta0 = u_r[0]) of ``worst_case_rows_kernel``
-    at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together);
-    slot i holds human idx[i]."""
+    at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together), the
+    robot's accelerations in the low-speed blend ``ls``; slot i holds human idx[i]."""
     n_j = reach.shape[0]
     jac = np.empty((3, 5))
     x = np.empty(7)
@@ -152,7 +160,7 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
             x[6] *= scale
             x[3] = ux_floor
         omega, accel = human_input_kernel(g[2], g[5], x[5], lim)
-        m0, m1, b = _row(x, g, omega, accel, u_r, p, steer_terms, jac)
+        m0, m1, b = _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls)
         short = 0.0
         for j in range(n_j):
             if slew:

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..vehicles.low_speed import LowSpeedSettings
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
 from . import off_grid
@@ -182,6 +183,12 @@ class ValueFunction:
             if self.out_of_grid == "conservative":
                 value = off_grid.conservative_values(value, status, beyond, slopes, self.grid)
         return ValueQuery(value.reshape(lead), grad.reshape(lead + (n,)), status.reshape(lead))
+
+    @property
+    def low_speed(self) -> LowSpeedSettings | None:
+        """The low-speed form the game played (``SlewGame.low_speed``, from the file's metadata), None if none."""
+        spec = self.metadata.get("dynamics", {}).get("low_speed") if isinstance(self.metadata, dict) else None
+        return LowSpeedSettings(**spec) if spec else None
 
     @property
     def geometry(self) -> tuple:
