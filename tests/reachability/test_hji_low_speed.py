@@ -110,6 +110,7 @@ def test_a_stopped_pair_reads_on_the_grid_and_keeps_its_distance_when_both_stand
     """Both cars stopped, the human 7.5 m ahead in the robot's lane, heading the same way: the human cannot
     reverse and cannot turn back within the horizon, the robot stands, so V is the terminal distance
     (7.5 m less the half lengths), up to the scheme's dissipation; and the state is in the grid."""
+    assert stop_vf.low_speed == LS  # what the controllers read the rows and the avoidance input in
     x = np.array([7.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     q = stop_vf.evaluate(x)
     assert int(q.status) == off_grid.IN_GRID

@@ -26,8 +26,8 @@ from ..reachability.slew_game import DELTA_AXIS, slew_optimal_robot_input
 
 MODEL_UX_FLOOR = 1.0
 """[m/s] The dynamic bicycle is read at Ux >= this (the lowest Ux node of the paper's box) for the HJI rows and
-the avoidance input, also on a grid whose Ux axis starts at 0 (``reachability.build.slew_grid(standstill=True)``);
-V is read at the true state (``model_states``)."""
+the avoidance input; V is read at the true state (``model_states``).  A V whose game has the robot's
+low-speed form (``ValueFunction.low_speed``, Ux from 0) has both read in that form at the true Ux."""
 VALUE_DIMS = (7, 8)
 """State dimensions a controller's value function may have: the 7-D game's, the 8-D slew game's."""
 

@@ -186,9 +186,12 @@ class ValueFunction:
 
     @property
     def low_speed(self) -> LowSpeedSettings | None:
-        """The low-speed form the game played (``SlewGame.low_speed``, from the file's metadata), None if none."""
-        spec = self.metadata.get("dynamics", {}).get("low_speed") if isinstance(self.metadata, dict) else None
-        return LowSpeedSettings(**spec) if spec else None
+        """The low-speed form the game played (``SlewGame.low_speed``, from the file's metadata), None if none;
+        read on first use."""
+        if "_low_speed" not in self.__dict__:
+            spec = self.metadata.get("dynamics", {}).get("low_speed") if isinstance(self.metadata, dict) else None
+            object.__setattr__(self, "_low_speed", LowSpeedSettings(**spec) if spec else None)
+        return self.__dict__["_low_speed"]
 
     @property
     def geometry(self) -> tuple:
