@@ -88,13 +88,14 @@ PRESETS = {
     "slew-medium": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7)), SolverSettings(horizon=3.0, tol=1e-3),
                           "8-D slew game, the medium 7-D axes plus 7 steering nodes (13,042,575 nodes), ENO2/RK2 to 3 s"),
     "slew-medium-steer": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7)), SolverSettings(horizon=3.0, tol=1e-3),
-                                "slew-medium with the cos/sin(delta) terms kept (the plant's bicycle): the merge "
-                                "scenarios' V (issue 14: 1 collision in 65 safe adversarial starts against 5 in 70)",
+                                "slew-medium with the cos/sin(delta) terms kept (the plant's bicycle; issue 14: 1 "
+                                "collision in 65 safe adversarial starts against 5 in 70)",
                                 steer_terms=True),
     "slew-medium-stop": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7), standstill=True),
                                SolverSettings(horizon=3.0, tol=1e-3),
                                "slew-medium-steer with Ux and v_H from 0 m/s and the plant's low-speed form of the "
-                               "robot (stopped and crawling cars on the grid, issue 14)",
+                               "robot (stopped and crawling cars on the grid, issue 14): the merge scenarios' and "
+                               "the demo's V",
                                steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
