@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from weaving_cosim.control.linearize import body_control_jacobian, low_speed_input_jacobian, path_dynamics_jacobian
+from weaving_cosim.control.linearize import body_control_jacobian, low_speed_jacobian, path_dynamics_jacobian
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability.relative_dynamics import relative_dynamics
 from weaving_cosim.vehicles import X1, PathBicycle
@@ -108,20 +108,59 @@ def test_worst_case_rows_kernel_uses_the_games_worst_case_human():
     np.testing.assert_array_equal(b, b_ref)
 
 
+def _low_speed_path_accel(q, u, ref, p, ls):
+    """The path-frame model with the low-speed accelerations, written out (the QP's model): f (6,)."""
+    ds, ux, uy, r, dpsi, e = q
+    dux, duy, dr = low_speed_accel(ux, uy, r, u[0], u[1], p, True, ls)
+    along = ux * np.cos(dpsi) - uy * np.sin(dpsi)
+    return np.array([along - ref[0], dux, duy, dr, r - ref[1] * along, ux * np.sin(dpsi) + uy * np.cos(dpsi)])
+
+
 @pytest.mark.parametrize("ux", [0.0, 0.6, 1.0, 1.8, 2.5, 3.5])
-def test_low_speed_input_jacobian_matches_central_differences(ux):
-    """d(dUx, dUy, dr)/d(delta, Fx) of the plant's low-speed form (kinematic below 1 m/s, blended to 3 m/s): the
-    rows of a V solved in that form; at a standstill steering moves nothing unless the car drives off."""
+def test_low_speed_jacobian_matches_central_differences(ux):
+    """d(dUx, dUy, dr)/d(Ux, Uy, r, delta, Fx) of the plant's low-speed form (kinematic below 1 m/s, blended to
+    3 m/s, the dw/dUx term included): the HJI rows of a V solved in that form (standstill hold) and the QP's
+    model (``path_jacobian``, no hold); at a standstill braking moves nothing, so the held Jacobian is 0."""
     p, ls = X1.packed(), LowSpeedSettings().packed()
     rng = np.random.default_rng(int(10 * ux))
     for _ in range(20):
         uy, r = (rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2)) if ux > 0 else (0.0, 0.0)
         delta, fx = rng.uniform(-0.25, 0.25), rng.choice([rng.uniform(600.0, 4000.0), rng.uniform(-6000.0, -600.0)])
-        jac = np.empty((3, 5))
-        low_speed_input_jacobian(ux, uy, r, delta, fx, p, True, ls, jac)
-        for col, (dd, df) in ((3, (1e-6, 0.0)), (4, (0.0, 1e-3))):
-            hi = np.array(low_speed_accel(ux, uy, r, delta + dd, fx + df, p, True, ls))
-            lo = np.array(low_speed_accel(ux, uy, r, delta - dd, fx - df, p, True, ls))
-            np.testing.assert_allclose(jac[:, col], (hi - lo) / (2 * (dd + df)), rtol=1e-5, atol=1e-6)
-        if ux == 0.0 and fx < 0:  # braking at a standstill: held, and no steering effect
+        x0 = np.array([ux, uy, r, delta, fx])
+        jac, work = np.empty((3, 5)), np.empty((3, 5))
+        val = low_speed_jacobian(ux, uy, r, delta, fx, p, True, ls, True, jac, work)
+        np.testing.assert_array_equal(val, low_speed_accel(ux, uy, r, delta, fx, p, True, ls))
+        cols = range(5) if ux > 0 else range(3, 5)  # Ux = 0: one-sided in Ux (no reversing)
+        for col in cols:
+            h = np.zeros(5)
+            h[col] = 1e-3 if col == 4 else 1e-6
+            hi = np.array(low_speed_accel(*(x0 + h), p, True, ls))
+            lo = np.array(low_speed_accel(*(x0 - h), p, True, ls))
+            # (at Ux = v_kin the central difference errs by ~h (f_dyn - f_kin) in the Ux column: w ~ s^2 there)
+            np.testing.assert_allclose(jac[:, col], (hi - lo) / (2 * h[col]), rtol=1e-5, atol=1e-5 if col == 0 else 1e-6)
+        if ux == 0.0 and fx < 0:  # braking at a standstill: held, and no input moves the car
             np.testing.assert_array_equal(jac[:, 3:5], 0.0)
+        q = np.array([0.3, ux, uy, r, rng.uniform(-0.1, 0.1), 0.2])
+        ref = np.array([ux + 1.0, 0.01])
+        f, a_mat, b_mat = path_dynamics_jacobian(q, np.array([delta, fx]), ref, X1, True, LowSpeedSettings())
+        jac_qp = np.empty((3, 5))
+        low_speed_jacobian(ux, uy, r, delta, fx, p, True, ls, False, jac_qp, work)
+        np.testing.assert_array_equal(a_mat[1:4, 1:4], jac_qp[:, :3])
+        np.testing.assert_array_equal(b_mat[1:4], jac_qp[:, 3:5])
+        if ux > 0 or fx > 0:  # the QP's model is the plant's where the hold does not act
+            np.testing.assert_array_equal(jac_qp, jac)
+            np.testing.assert_allclose(f, _low_speed_path_accel(q, [delta, fx], ref, p, ls), rtol=1e-12, atol=1e-12)
+        else:  # ... and without the hold at a standstill dUx = F / m, which the QP's Ux >= 0 row bounds
+            assert f[1] == pytest.approx((fx - X1.drag_0) / X1.mass) and b_mat[1, 1] == pytest.approx(1 / X1.mass)
+
+
+def test_low_speed_path_jacobian_is_the_dynamic_one_above_the_blend():
+    """Above v_dyn the QP's low-speed model is bit-identical to the dynamic bicycle's."""
+    rng = np.random.default_rng(3)
+    for q, u, ref in _random_points(rng, 40):
+        q = q.copy()
+        q[1] = max(q[1], 3.0)
+        dyn = path_dynamics_jacobian(q, u, ref, X1, True)
+        low = path_dynamics_jacobian(q, u, ref, X1, True, LowSpeedSettings())
+        for a, b in zip(dyn, low):
+            np.testing.assert_array_equal(a, b)

@@ -18,6 +18,7 @@ from weaving_cosim.control.safety import capped_rows_kernel, step_rows
 from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
 from weaving_cosim.vehicles import X1
+from weaving_cosim.vehicles.low_speed import LowSpeedSettings
 
 VF = AnalyticValueFunction()
 LANE = 3.7
@@ -52,17 +53,22 @@ def test_node_times_short_then_long_aligned_to_grid():
         assert 0.01 - 1e-9 <= tau[6] - tau[5] < 0.21
 
 
-def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model():
+@pytest.mark.parametrize("crawl", [False, True])
+def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model(crawl):
     """At z = (qbar, ubar) each dynamics row's residual equals the trapezoid defect of the exact model,
-    q_{k+1} - q_k - h/2 (f(q_k, u_k) + f(q_{k+1}, u_{k or k+1})): the block map puts every block in place."""
+    q_{k+1} - q_k - h/2 (f(q_k, u_k) + f(q_{k+1}, u_{k or k+1})): the block map puts every block in place.
+    ``crawl``: Ux in [0, 2.8] m/s, where the QP's model is the plant's low-speed form (``MPCSettings.low_speed``)."""
     s = MPCSettings()
+    low = LowSpeedSettings()
     qp = TrackingQP(X1, s)
     tr = NominalTrajectory.arc(10.0, 0.01, 5.0)
     tau = node_times(0.3, s)
     ref = np.empty((16, 8))
     tr.sample_into(tau, ref)
     rng = np.random.default_rng(3)
-    qbar = np.column_stack([rng.normal(0, 0.3, 16), 10 + rng.normal(0, 0.5, 16), rng.normal(0, 0.1, 16),
+    ux = rng.uniform(0.0, 2.8, 16) if crawl else 10 + rng.normal(0, 0.5, 16)
+    ux[:3] = (0.0, 0.5, 1.0) if crawl else ux[:3]  # at a standstill, kinematic, at the blend's foot
+    qbar = np.column_stack([rng.normal(0, 0.3, 16), ux, rng.normal(0, 0.1, 16),
                             rng.normal(0.1, 0.05, 16), rng.normal(0, 0.05, 16), rng.normal(0, 0.3, 16)])
     ubar = np.column_stack([rng.normal(0.03, 0.01, 16), rng.normal(500, 800, 16)])
     assert qp.assemble(tau, ref, qbar, ubar, qbar[0], ubar[0], np.zeros((12, 2)), np.full(12, -np.inf))
@@ -74,11 +80,11 @@ def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model():
     z[lay.var_u:lay.var_env_slack] = (ubar / [s.delta_scale, s.fx_scale]).reshape(-1)
     r0, r1 = lay.rows["dyn"]
     resid = a_mat[r0:r1] @ z - qp.bounds()[0][r0:r1]
-    f, _, _ = path_dynamics_jacobian(qbar, ubar, ref[:, [2, 7]], X1, s.steer_terms)
+    f, _, _ = path_dynamics_jacobian(qbar, ubar, ref[:, [2, 7]], X1, s.steer_terms, low)
     for k in range(15):
         h = tau[k + 1] - tau[k]
         u_next = ubar[k] if k < s.n_short else ubar[k + 1]
-        f_next = path_dynamics_jacobian(qbar[k + 1], u_next, ref[k + 1, [2, 7]], X1)[0]
+        f_next = path_dynamics_jacobian(qbar[k + 1], u_next, ref[k + 1, [2, 7]], X1, s.steer_terms, low)[0]
         defect = qbar[k + 1] - qbar[k] - 0.5 * h * (f[k] + f_next)
         if k < s.n_short:  # ZOH rows linearise node k+1 about ubar_{k+1}, evaluated at u_k: first order
             tol = 1e-6 * (1 + np.abs(ubar[k] - ubar[k + 1]).max())

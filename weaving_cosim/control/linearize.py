@@ -8,6 +8,8 @@ the sign of Fx, load transfer, tan(alpha_f) = (z - tan delta) / (1 + z tan delta
     Fy_max = sqrt((mu Fz)^2 - Fx^2):  dFy_max/dFz = mu^2 Fz / Fy_max,  dFy_max/dFx = -Fx / Fy_max
     d tan(alpha_f)/dz = (1 + tan^2 delta) / den^2,  d tan(alpha_f)/d tan(delta) = -(1 + z^2) / den^2
 
+``kinematic_jacobian`` and ``low_speed_jacobian`` do the same for the plant's low-speed form
+(``vehicles.low_speed``: the kinematic bicycle below v_kin, blended into the dynamic one up to v_dyn).
 ``path_jacobian`` adds the path-frame kinematics of ``PathBicycle`` (state (ds, Ux, Uy, r, dpsi, e)).
 """
 
@@ -20,7 +22,7 @@ from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
 from ..vehicles.bicycle import front_slip_terms
-from ..vehicles.low_speed import blend_weight, kinematic_accel
+from ..vehicles.low_speed import LowSpeedSettings, blend_weight, packed_blend
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 
@@ -124,46 +126,82 @@ def body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac):
 
 
 @njit(cache=True)
-def low_speed_input_jacobian(ux, uy, r, delta, fx, p, steer_terms, ls, jac):
-    """d(dUx, dUy, dr)/d(delta, Fx) of ``vehicles.low_speed.low_speed_accel`` (blend ``ls``) into ``jac[:, 3:5]``
-    (the input columns of ``body_accel_jacobian``'s layout; the state columns are left undefined): w times
-    the dynamic bicycle's plus (1 - w) times the kinematic one's, w = w(Ux) (no input enters it).  Kinematic,
-    kappa = tan(delta) / L, v = max(Ux, 0): dUx_k = (Fx - drag) / m (0 at a standstill against a net
-    backward force), dUy_k = dUx_k b kappa + (v b kappa - Uy) / tau, dr_k = dUx_k kappa + (v kappa - r) / tau."""
-    w = blend_weight(ux, ls[0], ls[1])
-    if w > 0.0:
-        body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac)
-        for i in range(3):
-            jac[i, 3] *= w
-            jac[i, 4] *= w
-    else:
-        for i in range(3):
-            jac[i, 3] = 0.0
-            jac[i, 4] = 0.0
-    if w < 1.0:
-        wheelbase = p[P_A] + p[P_B]
-        t = math.tan(delta)
-        kappa, dkappa = t / wheelbase, (1.0 + t * t) / wheelbase
-        v = max(ux, 0.0)
-        tau = ls[2]
-        dux, _, _ = kinematic_accel(ux, uy, r, delta, fx, p, tau)
-        ddux_dfx = 0.0 if (ux <= 0.0 and dux == 0.0) else 1.0 / p[P_M]
-        k = 1.0 - w
-        jac[1, 3] += k * (dux * p[P_B] + v * p[P_B] / tau) * dkappa
-        jac[2, 3] += k * (dux + v / tau) * dkappa
-        jac[0, 4] += k * ddux_dfx
-        jac[1, 4] += k * p[P_B] * kappa * ddux_dfx
-        jac[2, 4] += k * kappa * ddux_dfx
+def kinematic_jacobian(ux, uy, r, delta, fx, p, tau, hold, jac):
+    """(dUx, dUy, dr) of ``vehicles.low_speed.kinematic_accel`` (relaxation time ``tau``); writes
+    d(dUx, dUy, dr)/d(Ux, Uy, r, delta, Fx) into ``jac`` (3, 5).  kappa = tan(delta) / L, v = max(Ux, 0):
+
+        dUx_k = F / m,  dUy_k = dUx_k b kappa + (v b kappa - Uy) / tau,  dr_k = dUx_k kappa + (v kappa - r) / tau.
+
+    ``hold``: the standstill hold as in the plant (dUx_k = 0 at Ux <= 0 against a net backward force, where
+    no input moves the car); without it dUx_k = F / m there too (the QP, whose Ux >= ux_min row stands in
+    for the hold: every braking force at a standstill acts as F = 0, which the row lets the QP choose)."""
+    m = p[P_M]
+    wheelbase = p[P_A] + p[P_B]
+    moving = ux > 0.0
+    v = ux if moving else 0.0
+    dux = (fx - (p[P_DRAG0] + p[P_DRAG1] * v)) / m
+    ddux_dux = -p[P_DRAG1] / m if moving else 0.0
+    ddux_dfx = 1.0 / m
+    if hold and not moving and dux < 0.0:
+        dux, ddux_dux, ddux_dfx = 0.0, 0.0, 0.0
+    t = math.tan(delta)
+    kappa, dkappa = t / wheelbase, (1.0 + t * t) / wheelbase
+    dv = 1.0 if moving else 0.0
+    b = p[P_B]
+    for i in range(3):
+        for j in range(5):
+            jac[i, j] = 0.0
+    jac[0, 0], jac[0, 4] = ddux_dux, ddux_dfx
+    jac[1, 0] = (ddux_dux + dv / tau) * b * kappa
+    jac[1, 1] = -1.0 / tau
+    jac[1, 3] = (dux + v / tau) * b * dkappa
+    jac[1, 4] = b * kappa * ddux_dfx
+    jac[2, 0] = (ddux_dux + dv / tau) * kappa
+    jac[2, 2] = -1.0 / tau
+    jac[2, 3] = (dux + v / tau) * dkappa
+    jac[2, 4] = kappa * ddux_dfx
+    return dux, dux * b * kappa + (v * b * kappa - uy) / tau, dux * kappa + (v * kappa - r) / tau
 
 
 @njit(cache=True)
-def path_jacobian(q, u, v_ref, kappa, p, steer_terms, f, a_mat, b_mat, work):
-    """Path-frame model at one node: writes f (6,), A = df/dq (6, 6), B = df/du (6, 2) (u = (delta, Fx) in SI).
+def low_speed_jacobian(ux, uy, r, delta, fx, p, steer_terms, ls, hold, jac, work):
+    """(dUx, dUy, dr) of ``vehicles.low_speed.low_speed_accel`` (blend ``ls``) and its Jacobian
+    d(dUx, dUy, dr)/d(Ux, Uy, r, delta, Fx) into ``jac`` (3, 5) (``work``: (3, 5) scratch):
 
-    ``work`` is a (3, 5) scratch array for ``body_accel_jacobian``.
+        f = w f_dyn + (1 - w) f_kin,   df = w df_dyn + (1 - w) df_kin + (f_dyn - f_kin) dw/dUx dUx,
+
+    w = w(Ux) (``blend_weight``); f_dyn and its Jacobian only where w > 0 (Ux > v_kin).  At w = 1 this is
+    ``body_accel_jacobian`` (bit-identical); ``hold`` as in ``kinematic_jacobian``."""
+    v_kin, v_dyn = ls[0], ls[1]
+    w = blend_weight(ux, v_kin, v_dyn)
+    if w >= 1.0:
+        return body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac)
+    kx, ky, kr = kinematic_jacobian(ux, uy, r, delta, fx, p, ls[2], hold, jac)
+    if w <= 0.0:
+        return kx, ky, kr
+    dx, dy, dr = body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, work)
+    s = (ux - v_kin) / (v_dyn - v_kin)
+    dw = 6.0 * s * (1.0 - s) / (v_dyn - v_kin)
+    for i in range(3):
+        for j in range(5):
+            jac[i, j] = w * work[i, j] + (1.0 - w) * jac[i, j]
+    jac[0, 0] += (dx - kx) * dw
+    jac[1, 0] += (dy - ky) * dw
+    jac[2, 0] += (dr - kr) * dw
+    return w * dx + (1.0 - w) * kx, w * dy + (1.0 - w) * ky, w * dr + (1.0 - w) * kr
+
+
+@njit(cache=True)
+def path_jacobian(q, u, v_ref, kappa, p, steer_terms, ls, f, a_mat, b_mat, work):
+    """Path-frame model at one node: writes f (6,), A = df/dq (6, 6), B = df/du (6, 2) (u = (delta, Fx) in SI),
+    the body accelerations in the low-speed blend ``ls`` without the standstill hold (``low_speed_jacobian``;
+    ``vehicles.low_speed.NO_BLEND``: the dynamic bicycle, Ux > 0).
+
+    ``work`` is a (2, 3, 5) scratch array.
     """
     ux, uy, r, dpsi = q[1], q[2], q[3], q[4]
-    f[1], f[2], f[3] = body_accel_jacobian(ux, uy, r, u[0], u[1], p, steer_terms, work)
+    jac = work[0]
+    f[1], f[2], f[3] = low_speed_jacobian(ux, uy, r, u[0], u[1], p, steer_terms, ls, False, jac, work[1])
     c = math.cos(dpsi)
     s = math.sin(dpsi)
     along = ux * c - uy * s
@@ -180,11 +218,11 @@ def path_jacobian(q, u, v_ref, kappa, p, steer_terms, f, a_mat, b_mat, work):
     a_mat[0, 2] = -s
     a_mat[0, 4] = d_along
     for i in range(3):
-        a_mat[1 + i, 1] = work[i, 0]
-        a_mat[1 + i, 2] = work[i, 1]
-        a_mat[1 + i, 3] = work[i, 2]
-        b_mat[1 + i, 0] = work[i, 3]
-        b_mat[1 + i, 1] = work[i, 4]
+        a_mat[1 + i, 1] = jac[i, 0]
+        a_mat[1 + i, 2] = jac[i, 1]
+        a_mat[1 + i, 3] = jac[i, 2]
+        b_mat[1 + i, 0] = jac[i, 3]
+        b_mat[1 + i, 1] = jac[i, 4]
     a_mat[4, 1] = -kappa * c
     a_mat[4, 2] = kappa * s
     a_mat[4, 3] = 1.0
@@ -195,19 +233,21 @@ def path_jacobian(q, u, v_ref, kappa, p, steer_terms, f, a_mat, b_mat, work):
 
 
 @njit(cache=True)
-def _path_jacobian_batch(q, u, ref, p, steer_terms):
+def _path_jacobian_batch(q, u, ref, p, steer_terms, ls):
     n = q.shape[0]
     f = np.empty((n, 6))
     a_mat = np.empty((n, 6, 6))
     b_mat = np.empty((n, 6, 2))
-    work = np.empty((3, 5))
+    work = np.empty((2, 3, 5))
     for k in range(n):
-        path_jacobian(q[k], u[k], ref[k, 0], ref[k, 1], p, steer_terms, f[k], a_mat[k], b_mat[k], work)
+        path_jacobian(q[k], u[k], ref[k, 0], ref[k, 1], p, steer_terms, ls, f[k], a_mat[k], b_mat[k], work)
     return f, a_mat, b_mat
 
 
-def path_dynamics_jacobian(state, control, reference, params: VehicleParams = X1, steer_terms: bool = True):
-    """(f (..., 6), A = df/dq (..., 6, 6), B = df/du (..., 6, 2)) of ``PathBicycle.derivative``.
+def path_dynamics_jacobian(state, control, reference, params: VehicleParams = X1, steer_terms: bool = True,
+                           low_speed: LowSpeedSettings | None = None):
+    """(f (..., 6), A = df/dq (..., 6, 6), B = df/du (..., 6, 2)) of ``PathBicycle.derivative`` (``low_speed``:
+    its body accelerations in that low-speed form, without the standstill hold, Ux >= 0; the QP's model).
 
     ``state`` (ds, Ux, Uy, r, dpsi, e), ``control`` (delta [rad], Fx [N]), ``reference`` (V [m/s], kappa [1/m]).
     """
@@ -217,8 +257,11 @@ def path_dynamics_jacobian(state, control, reference, params: VehicleParams = X1
     lead, arrays = broadcast_batch({"state": q, "control": u, "reference": ref})
     n = int(np.prod(lead)) if lead else 1
     qf, uf, rf = (np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) for a in arrays)
-    check_positive(qf[:, 1], "path state Ux")
-    f, a_mat, b_mat = _path_jacobian_batch(qf, uf, rf, params.packed(), bool(steer_terms))
+    if low_speed is None:
+        check_positive(qf[:, 1], "path state Ux")
+    elif not (qf[:, 1] >= 0).all():
+        raise ValueError("path state Ux must be >= 0 m/s (the low-speed model does not reverse)")
+    f, a_mat, b_mat = _path_jacobian_batch(qf, uf, rf, params.packed(), bool(steer_terms), packed_blend(low_speed))
     return f.reshape(lead + (6,)), a_mat.reshape(lead + (6, 6)), b_mat.reshape(lead + (6, 2))
 
 

@@ -18,8 +18,8 @@ instead of the QP's input and counts it.
 Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot below it within one period,
 Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
 this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
-low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is linearised at Ux >=
-``ux_linearise``.  The HJI rows (on the robot's own model, ``safety``) and the avoidance inputs (on the game's)
+low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is that form
+(``MPCSettings.low_speed``), linearised at the true Ux down to 0.  The HJI rows (on the robot's own model, ``safety``) and the avoidance inputs (on the game's)
 read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (``inputs.model_states``) while V itself is read at
 the true state (below the face: ``off_grid``'s clamped value); on a V whose game has the low-speed form
 (``ValueFunction.low_speed``) both read that form at the true Ux.
@@ -235,7 +235,7 @@ class TrackingMPC:
         else:
             shift_kernel(*self._prev, tau, self._qbar, self._ubar)
         self._qbar[0] = q_now
-        np.maximum(self._qbar[:, 1], max(s.ux_min, s.ux_linearise), out=self._qbar[:, 1])
+        np.maximum(self._qbar[:, 1], s.ux_min if s.low_speed else max(s.ux_min, MODEL_UX_FLOOR), out=self._qbar[:, 1])
         return tau, extended, (ds, e, dpsi), q_now, self._u_applied
 
     def _solve(self, tau, q_now, u_prev, constrained, speed_cap=None):

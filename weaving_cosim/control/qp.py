@@ -1,4 +1,5 @@
-"""The tracking QP of Leung et al. (eq. QP) on the path-coordinate bicycle model, held in one OSQP instance.
+"""The tracking QP of Leung et al. (eq. QP) on the path-coordinate bicycle model (in the plant's low-speed form,
+``MPCSettings.low_speed``), held in one OSQP instance.
 
 Decision vector z = [q_0 .. q_N (6 each), u~_0 .. u~_N (2 each, normalised), (sigma_beta,k, sigma_r,k) k=1..N,
 sigma_HJI (max_humans x n_hji_steps)].  Discretisation, linearised about (qbar_k, ubar_k) with
@@ -14,8 +15,8 @@ previously applied steering); power limit as the tangent of P / Ux at Ubar = max
 Fx + P/Ubar^2 Ux <= 2 P / Ubar (an under-estimator of P / Ux: conservative, and above fx_min for
 Ux < 2 Ubar - fx_min Ubar^2 / P, so a poor Ux_bar cannot make the QP infeasible); slew rate
 |delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
-G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar); slacks >= 0; HJI rows
-M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides the paper's cost,
+G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar), Ubar = max(Ux_bar, ENVELOPE_UX_FLOOR);
+slacks >= 0; HJI rows M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides the paper's cost,
 a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its linearisation point
 (without it, far from the plan the step jumped into saturated-tire states whose linearisation made the
 next QP infeasible).
@@ -41,22 +42,26 @@ import osqp
 import scipy.sparse as sp
 from numba import njit
 
+from ..vehicles.low_speed import LowSpeedSettings, packed_blend
 from ..vehicles.params import P_FX_MAX, P_FX_MIN, P_G, P_MU, P_P_MAX, VehicleParams
 from .linearize import path_jacobian
 from .qp_layout import NQ, NU, build_structure
 from .settings import MPCSettings
 
 OSQP_SOLVED = ("solved", "solved inaccurate")
+ENVELOPE_UX_FLOOR = 1.0
+"""[m/s] The envelope's bounds are read at Ux >= this (below it the model is the kinematic bicycle, which has
+no slip; G = (tan(alpha_sl) U, mu g / U) would close at a standstill and open without bound)."""
 OSQP_MAX_ITER = "maximum iterations reached"
 
 
 @njit(cache=True)
-def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms, w, a_dyn, a_pow, l, u,
+def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms, ls, w, a_dyn, a_pow, l, u,
                     p_err, p_udiag, p_uoff, q_lin, rows, var):
     """Fill the step-dependent QP data in place.
 
     ``ref`` (N+1, 8) trajectory samples at ``tau``; ``qbar`` (N+1, 6), ``ubar`` (N+1, 2) linearisation
-    points (SI); ``w`` packed weights (see ``TrackingQP._weights``); ``rows`` the row starts of
+    points (SI); ``ls`` the model's low-speed blend (``linearize.path_jacobian``); ``w`` packed weights (see ``TrackingQP._weights``); ``rows`` the row starts of
     (init, dyn, ux, ubound, power, rate, env); ``var`` the offsets (u, envelope slacks, HJI slacks, n_hji).
     Returns whether the linearisation is finite.
     """
@@ -67,10 +72,10 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
     f = np.empty((n + 1, 6))
     a_m = np.empty((n + 1, 6, 6))
     b_m = np.empty((n + 1, 6, 2))
-    work = np.empty((3, 5))
+    work = np.empty((2, 3, 5))
     c = np.empty((n + 1, 6))
     for k in range(n + 1):
-        path_jacobian(qbar[k], ubar[k], ref[k, 2], ref[k, 7], p, steer_terms, f[k], a_m[k], b_m[k], work)
+        path_jacobian(qbar[k], ubar[k], ref[k, 2], ref[k, 7], p, steer_terms, ls, f[k], a_m[k], b_m[k], work)
     for k in range(n + 1):
         for i in range(6):
             acc = f[k, i]
@@ -131,7 +136,7 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
         u[rows[2] + k - 1] = ux_max
         l[rows[5] + k - 1] = -rate * h / s_d
         u[rows[5] + k - 1] = rate * h / s_d
-        ub = max(qbar[k, 1], ux_min)
+        ub = max(qbar[k, 1], ux_min, ENVELOPE_UX_FLOOR)
         g_beta = tan_sl * ub
         g_r = p[P_MU] * p[P_G] / ub
         r0 = rows[6] + 4 * (k - 1)
@@ -224,6 +229,7 @@ class TrackingQP:
         self._rows = np.array([lay.rows[k][0] for k in ("init", "dyn", "ux", "ubound", "power", "rate", "env")])
         self._var = np.array([lay.var_u, lay.var_env_slack, lay.var_hji_slack, lay.n_hji_rows])
         self._packed = params.packed()
+        self._blend = packed_blend(LowSpeedSettings() if s.low_speed else None)
         blk = lay.a_blocks
         self._a_dyn = self._a_vals[blk["dyn"]]  # views: the kernel writes straight into the triplet values
         self._a_pow = self._a_vals[blk["power"]]
@@ -265,7 +271,7 @@ class TrackingQP:
         """
         self._weights[16] = self.settings.w_prox if w_prox is None else float(w_prox)
         ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
-                             self.settings.steer_terms, self._weights, self._a_dyn, self._a_pow, self._l,
+                             self.settings.steer_terms, self._blend, self._weights, self._a_dyn, self._a_pow, self._l,
                              self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
         self._a_hji[:, 0:2] = hji_m * self._scale
         self._l[self._hji_rows] = hji_lower

@@ -40,16 +40,18 @@ from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
 from ..vehicles.low_speed import NO_BLEND
 from ..vehicles.params import X1, VehicleParams
-from .linearize import low_speed_input_jacobian
+from .linearize import low_speed_jacobian
 
 
 @njit(cache=True)
 def _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls):
     """(M_delta, M_Fx, b) for one state x (7,), gradient g (7,) and human input (omega, accel); the robot's
-    accelerations in the low-speed blend ``ls`` (``NO_BLEND``: the dynamic bicycle)."""
+    accelerations in the low-speed blend ``ls`` (``NO_BLEND``: the dynamic bicycle), with the plant's
+    standstill hold; ``jac`` is (2, 3, 5) scratch."""
     f = relative_dynamics_scalar(x[0], x[1], x[2], x[3], x[4], x[5], x[6], u_r[0], u_r[1], omega, accel, p,
                                  steer_terms, ls)
-    low_speed_input_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, ls, jac)
+    low_speed_jacobian(x[3], x[4], x[6], u_r[0], u_r[1], p, steer_terms, ls, True, jac[0], jac[1])
+    jac = jac[0]
     m0 = g[3] * jac[0, 3] + g[4] * jac[1, 3] + g[6] * jac[2, 3]
     m1 = g[3] * jac[0, 4] + g[4] * jac[1, 4] + g[6] * jac[2, 4]
     gf = 0.0
@@ -61,7 +63,7 @@ def _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls):
 @njit(cache=True)
 def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
     """M (k, 2) and b (k,) for k (state, gradient, human input) triples and one robot control u_r (2,)."""
-    jac = np.empty((3, 5))
+    jac = np.empty((2, 3, 5))
     for k in range(x_rel.shape[0]):
         m_out[k, 0], m_out[k, 1], b_out[k] = _row(x_rel[k], grad[k], u_h[k, 0], u_h[k, 1], u_r, p, steer_terms, jac,
                                                   NO_BLEND)
@@ -71,7 +73,7 @@ def hji_rows_kernel(x_rel, grad, u_h, u_r, p, steer_terms, m_out, b_out):
 def worst_case_rows_kernel(x_rel, grad, u_r, p, lim, steer_terms, m_out, b_out):
     """As ``hji_rows_kernel`` with u_H* = ``reachability.game.human_input_kernel`` (the kernel behind
     ``worst_case_human_input``); ``lim`` is ``HumanLimits.packed()``."""
-    jac = np.empty((3, 5))
+    jac = np.empty((2, 3, 5))
     for k in range(x_rel.shape[0]):
         g = grad[k]
         omega, accel = human_input_kernel(g[2], g[5], x_rel[k, 5], lim)
@@ -146,7 +148,7 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
     at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together), the
     robot's accelerations in the low-speed blend ``ls``; slot i holds human idx[i]."""
     n_j = reach.shape[0]
-    jac = np.empty((3, 5))
+    jac = np.empty((2, 3, 5))
     x = np.empty(7)
     g = np.empty(7)
     for i in range(idx.shape[0]):

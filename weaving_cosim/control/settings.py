@@ -60,10 +60,11 @@ class MPCSettings:
     viability_decel: float = 2.0
     """... by a speed cap that starts at the robot's speed and falls at this rate [m/s^2] to the face less
     the margin (reachable by braking, so the QP stays feasible)."""
-    ux_linearise: float = 1.0
-    """The QP's bicycle model is linearised at Ux >= this [m/s] (the dynamic model divides by Ux; below a
-    few m/s the plant blends into the kinematic bicycle, whose longitudinal dynamics m dUx = Fx + F_drag
-    the linearisation keeps when driving straight)."""
+    low_speed: bool = True
+    """The QP's bicycle model in the plant's low-speed form (``vehicles.low_speed`` with its default
+    ``LowSpeedSettings``: kinematic below 1 m/s, blended to 3 m/s, the QP's Ux >= ux_min row in place of the
+    standstill hold), linearised at Ux >= ux_min; False: the dynamic bicycle linearised at Ux >=
+    ``inputs.MODEL_UX_FLOOR`` (it divides by Ux).  Identical above 3 m/s."""
     eps: float = 0.05
     """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
     n_hji_steps: int = 3
@@ -108,7 +109,7 @@ class MPCSettings:
 
     def __post_init__(self) -> None:
         check_number_fields(self, positive=("period", "dt_short", "dt_long", "delta_scale", "fx_scale",
-                                            "ux_linearise", "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho",
+                                            "ux_max", "osqp_eps_abs", "osqp_eps_rel", "osqp_rho",
                                             "osqp_alpha", "accept_prim_res", "viability_decel"))
         if int(self.osqp_scaling) != self.osqp_scaling or self.osqp_scaling < 0:
             raise ValueError(f"MPCSettings.osqp_scaling must be an integer >= 0, got {self.osqp_scaling!r}")
