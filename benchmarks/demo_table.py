@@ -1,6 +1,7 @@
 """The README's demo table from a demo output folder's ``summary.parquet``: per controller and human
 behaviour the collisions with their Wilson 95 % interval, among all runs and among the runs whose V(x0) >
-eps (``safe_start``), the mean of the runs' min V and min box distance, the safety layer's active
+eps (``safe_start``), the mean of the runs' min V over the designated human (``min_V_humans``; min V over all
+pairs counts SUMO's followers closing to their minGap behind a stopped robot) and min box distance, the safety layer's active
 fraction, weaves completed, mean lateral deviation from the plan and off-road runs; then collisions with
 background traffic per controller.
 
@@ -29,7 +30,7 @@ def count(flags: pd.Series, interval: bool = True) -> str:
 
 
 def table(summary: pd.DataFrame) -> str:
-    lines = ["| controller | human | collided [95 % CI] | collided among V(x0) > eps | min V [m] (mean over runs) "
+    lines = ["| controller | human | collided [95 % CI] | collided among V(x0) > eps | min V, human [m] (mean over runs) "
              "| min box distance [m] | safety layer active | weave completed | mean lateral deviation from plan "
              "[m] | off road |", "|---|---|---|---|---|---|---|---|---|---|"]
     for behaviour in BEHAVIOURS:
@@ -39,7 +40,7 @@ def table(summary: pd.DataFrame) -> str:
                 continue
             safe = g[g["safe_start"].astype(bool)]
             lines.append(f"| {label} | {behaviour} | {count(g['collided'])} | {count(safe['collided'])} "
-                         f"| {g['min_V'].mean():.2f} | {g['min_distance'].mean():.2f} "
+                         f"| {g['min_V_humans'].mean():.2f} | {g['min_distance'].mean():.2f} "
                          f"| {100 * g['intervention_fraction'].mean():.1f} % | {count(g['weave_completed'], False)} "
                          f"| {g['mean_lateral_deviation'].mean():.3f} | {count(g['off_road'], False)} |")
     traffic = summary.groupby("controller")["traffic_collisions"].apply(lambda s: int((s > 0).sum()))

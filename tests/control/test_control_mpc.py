@@ -208,6 +208,33 @@ def test_several_humans_get_one_row_set_each():
     assert np.isfinite(u).all()
 
 
+def test_a_designated_humans_row_outranks_a_traffic_cars():
+    """Squeezed: the human 7.5 m ahead is slower (its row asks to brake), a traffic car 7.5 m behind faster
+    (its row asks to speed up).  At equal weights the QP splits the difference and drives on at the human
+    (Fx > 0, the human's row violated by 2.5); with the car marked traffic (``n_designated`` = 1, its rows at
+    ``traffic_hji_weight``) the human's row holds (full braking) and the car's gives (SUMO's followers brake);
+    without the human's rows the car's weigh in full."""
+    tr = NominalTrajectory.arc(6.0, 0.0, 10.0)
+    humans = [[7.5, 0.0, 0.0, 3.0], [-7.5, 0.0, 0.0, 9.0]]
+    out = {}
+    for n_designated in (None, 1):
+        ctrl = SafeMPC(VF, tr, settings=MPCSettings(eps=0.3))
+        for k in range(3):
+            u, info = ctrl.step([0, 0, 0, 6.0, 0, 0], humans, 0.01 * k, n_designated=n_designated)
+        assert info.constrained.all() and info.status == "solved"
+        out[n_designated] = u, info.hji_slack
+    (u_equal, slack_equal), (u_ranked, slack_ranked) = out[None], out[1]
+    assert u_equal[1] > 0 and slack_equal[0] > 1.0
+    assert u_ranked[1] < 0.95 * X1.fx_min and abs(slack_ranked[0]) < 0.01 and slack_ranked[1] > 1.0
+    alone = []  # the traffic car's rows alone (the human far away): full weight, as a human's
+    for n_designated in (None, 1):
+        ctrl = SafeMPC(VF, tr, settings=MPCSettings(eps=0.3))
+        alone.append(ctrl.step([0, 0, 0, 6.0, 0, 0], [[0.0, 40.0, 0.0, 8.0], humans[1]], 0.0, n_designated)[0])
+    np.testing.assert_array_equal(alone[0], alone[1])
+    with pytest.raises(ValueError, match="n_designated must be an integer in \\[0, 2\\]"):
+        ctrl.step([0, 0, 0, 6.0, 0, 0], humans, 0.03, n_designated=3)
+
+
 def test_hji_row_cap_is_the_reach_fraction_of_the_best_reachable_value():
     """lower_j = min(-b, M u_r + f (best_j - M u_r)), best_j = max of M u over the corners of the input box
     reachable by step j; shortfall = max_j (-b - lower_j)."""

@@ -30,7 +30,7 @@ class PathFollower:
     def set_reference(self, traj):
         self.ref = traj
 
-    def step(self, s, humans, t):
+    def step(self, s, humans, t, n_designated=None):
         ref = self.ref.sample(t)
         e = -math.sin(ref.heading) * (s[0] - ref.x) + math.cos(ref.heading) * (s[1] - ref.y)
         delta = -0.05 * e - 0.5 * (s[2] - ref.heading) - 0.05 * s[5]
@@ -172,7 +172,7 @@ class Boom(PathFollower):
         super().__init__()
         self.exc, self.n = exc, 0
 
-    def step(self, s, humans, t):
+    def step(self, s, humans, t, n_designated=None):
         self.n += 1
         if self.n == 50:
             raise self.exc

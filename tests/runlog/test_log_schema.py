@@ -82,6 +82,16 @@ def test_min_v_in_grid_leaves_out_the_steps_with_a_clamped_or_unverified_pair():
     assert outcome(log.assign(h_grid="clamped"))["min_V_in_grid"] is None
 
 
+def test_min_v_humans_is_over_the_designated_humans_only():
+    """A traffic car closing to SUMO's minGap behind a stopped robot lowers min V, not min_V_humans."""
+    log = pd.DataFrame({"t": [0.0, 0.1, 0.2], "ux": 8.0, "uy": 0.0, "min_dist": 2.0, "nearest": "h",
+                        "h_x": 0.0, "h_y": 0.0, "h_psi": 0.0, "h_v": 8.0, "h_V": [0.9, 0.4, 0.7],
+                        "pair_min_V": [0.9, 0.4, -2.1]})
+    out = outcome(log)
+    assert out["min_V"] == pytest.approx(-2.1) and out["min_V_humans"] == pytest.approx(0.4)
+    assert outcome(log.assign(h_V=np.nan))["min_V_humans"] is None
+
+
 def test_run_statistics_uses_the_road_edges_and_the_given_width():
     t = np.arange(0, 1, 0.1)
     log = pd.DataFrame({"t": t, "x": 5.0, "y": -1.0, "psi": 0.0, "ux": 8.0, "uy": 0.0, "r": 0.0, "delta": 0.0,

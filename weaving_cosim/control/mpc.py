@@ -1,8 +1,9 @@
 """100 Hz trajectory-tracking controllers: ``TrackingMPC`` and ``SafeMPC`` (MPC + HJI); ``switching`` holds
 ``SwitchingController``.
 
-All share ``step(robot_state, humans, t) -> (np.array([delta, Fx]), StepInfo)`` with robot_state the
-global (x, y, psi, Ux, Uy, r), humans a sequence of global (x, y, psi, v) and t the absolute time [s].
+All share ``step(robot_state, humans, t, n_designated=None) -> (np.array([delta, Fx]), StepInfo)`` with
+robot_state the global (x, y, psi, Ux, Uy, r), humans a sequence of global (x, y, psi, v) (the designated
+humans first, then the traffic: ``n_designated`` of them designated, None for all) and t the absolute time [s].
 
 One SQP iteration per step (Leung et al. sec. "The MPC+HJI Tracking Controller"): the QP of ``qp.TrackingQP``
 is linearised about the previous solution shifted to the new node times (the nominal steady state on the
@@ -93,6 +94,8 @@ class TrackingMPC:
         n_rows = self._qp.layout.n_hji_rows
         self._hji_m = np.zeros((n_rows, 2))
         self._hji_lower = np.full(n_rows, -np.inf)
+        self._hji_weight = np.ones(n_rows)
+        self._n_designated = None
         self._traj: NominalTrajectory | None = None
         self._shortfall = np.zeros(0)
         self._slot_humans = np.zeros(0, dtype=np.int64)
@@ -187,13 +190,19 @@ class TrackingMPC:
         return None
 
     # ---------------------------------------------------------------- step
-    def step(self, robot_state, humans=(), t: float = 0.0):
-        """One control period: returns (np.array([delta [rad], Fx [N]]), StepInfo)."""
+    def step(self, robot_state, humans=(), t: float = 0.0, n_designated: int | None = None):
+        """One control period: returns (np.array([delta [rad], Fx [N]]), StepInfo).  ``n_designated``: the
+        first that many rows of ``humans`` are designated humans, the rest traffic, whose HJI rows weigh
+        ``MPCSettings.traffic_hji_weight`` (None: every row a designated human)."""
         t_start = time.perf_counter()
         robot = as_robot(robot_state)
         hum = as_humans(humans)
         if not math.isfinite(t):
             raise ValueError(f"t must be a finite time in s, got {t!r}")
+        if n_designated is not None and not (int(n_designated) == n_designated and 0 <= n_designated <= hum.shape[0]):
+            raise ValueError(f"n_designated must be an integer in [0, {hum.shape[0]}] (the number of humans), "
+                             f"got {n_designated!r}")
+        self._n_designated = None if n_designated is None else int(n_designated)
         tau, extended, errors, q_now, u_prev = self._linearisation_point(robot, float(t))
         t_lin = time.perf_counter()
         x_rel, query = self._evaluation = evaluate_humans(self.value_function, robot, hum, u_prev[0])
@@ -242,7 +251,7 @@ class TrackingMPC:
         """Assemble, update and solve the QP: (solution or None, status, iterations, t_assembled, t_updated)."""
         s = self.settings
         ok = self._qp.assemble(tau, self._ref, self._qbar, self._ubar, q_now, u_prev, self._hji_m, self._hji_lower,
-                               s.w_prox_hji if constrained.any() else s.w_prox)
+                               s.w_prox_hji if constrained.any() else s.w_prox, self._hji_weight)
         if speed_cap is not None:
             self._qp.cap_speed(speed_cap)
         t_asm = time.perf_counter()
@@ -342,6 +351,7 @@ class SafeMPC(TrackingMPC):
     def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
         self._hji_m[:] = 0.0
         self._hji_lower[:] = -np.inf
+        self._hji_weight[:] = 1.0
         n_h = 0 if x_rel is None else x_rel.shape[0]
         self._slot_humans = np.zeros(0, dtype=np.int64)
         self._shortfall = np.zeros(n_h)
@@ -363,6 +373,11 @@ class SafeMPC(TrackingMPC):
                            self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,
                            self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
+        traffic = idx >= (idx.size if self._n_designated is None else self._n_designated)
+        if traffic.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
+            n_j = self.settings.n_hji_steps
+            for slot in np.flatnonzero(traffic):
+                self._hji_weight[slot * n_j:(slot + 1) * n_j] = self.settings.traffic_hji_weight
         constrained[idx] = True
         return constrained
 

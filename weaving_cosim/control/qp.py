@@ -237,6 +237,7 @@ class TrackingQP:
         pb = lay.p_blocks
         self._p_err, self._p_udiag, self._p_uoff = (self._p_vals[pb[k]] for k in ("err", "udiag", "uoff"))
         self._hji_rows = slice(*lay.rows["hji"])
+        self._hji_slacks = slice(lay.var_hji_slack, lay.var_hji_slack + lay.n_hji_rows)
         self._solver = None
         self.n_setups = 0
         """OSQP setups so far (1 after the first step: every later step updates in place)."""
@@ -260,19 +261,23 @@ class TrackingQP:
         """(l, u) of the constraint rows (copies)."""
         return self._l.copy(), self._u.copy()
 
-    def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower, w_prox: float | None = None) -> bool:
+    def assemble(self, tau, ref, qbar, ubar, q_now, u_prev, hji_m, hji_lower, w_prox: float | None = None,
+                 hji_weight: np.ndarray | None = None) -> bool:
         """Linearise and refill all step-dependent data in place (same sparsity).
 
         ``tau`` (N+1,) node times, ``ref`` (N+1, 8) trajectory samples there, ``qbar`` (N+1, 6) and ``ubar``
         (N+1, 2) the linearisation points (SI), ``q_now`` (6,), ``u_prev`` (2,) the applied control,
         ``hji_m`` (n_hji_rows, 2) the HJI row coefficients (per rad, per N) and ``hji_lower`` (n_hji_rows,)
-        = -b (-inf for an inactive slot); ``w_prox`` overrides ``settings.w_prox`` for this step.
+        = -b (-inf for an inactive slot); ``w_prox`` overrides ``settings.w_prox`` for this step;
+        ``hji_weight`` (n_hji_rows,) multiplies w_hji on each row's slack (default 1).
         Returns False if the linearisation is not finite.
         """
         self._weights[16] = self.settings.w_prox if w_prox is None else float(w_prox)
         ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
                              self.settings.steer_terms, self._blend, self._weights, self._a_dyn, self._a_pow, self._l,
                              self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
+        if hji_weight is not None:
+            self._q[self._hji_slacks] *= hji_weight
         self._a_hji[:, 0:2] = hji_m * self._scale
         self._l[self._hji_rows] = hji_lower
         s = self.settings

@@ -36,6 +36,14 @@ class MPCSettings:
     w_beta: float = 286.5
     w_r: float = 50.0
     w_hji: float = 500.0
+    traffic_hji_weight: float = 0.01
+    """On a step where a designated human has HJI rows, the slack weight of a traffic car's rows as a fraction
+    of w_hji (``TrackingMPC.step``'s ``n_designated``: the pairs after the designated humans; with only
+    traffic rows, or only humans', every row weighs w_hji).  SUMO's traffic keeps its gap to the car ahead,
+    the robot included; the designated humans (careless, aggressive, adversarial) need not.  Where a traffic
+    row and a human's conflict (a car closing from behind while the robot brakes for the human ahead), the
+    human's holds (issue 14: on the demo's 10 safe-start aggressive and adversarial MPC+HJI runs, 5
+    collisions with the human at equal weights, 3 at 0.1, 0 at 0.01; none with traffic)."""
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""
@@ -118,7 +126,7 @@ class MPCSettings:
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
         for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji",
-                     "eps", "ux_min", "viability_margin"):
+                     "traffic_hji_weight", "eps", "ux_min", "viability_margin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:

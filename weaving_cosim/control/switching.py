@@ -32,10 +32,11 @@ class SwitchingController:
     def reset(self, control=None) -> None:
         self.mpc.reset(control)
 
-    def step(self, robot_state, humans=(), t: float = 0.0):
-        """As ``TrackingMPC.step``; ``info.mode == "avoid"`` when the avoidance input was applied."""
+    def step(self, robot_state, humans=(), t: float = 0.0, n_designated: int | None = None):
+        """As ``TrackingMPC.step``; ``info.mode == "avoid"`` when the avoidance input was applied (against the
+        pair of least V, designated human or traffic alike: the paper's rule)."""
         u_before = self.mpc.applied_control
-        u, info = self.mpc.step(robot_state, humans, t)
+        u, info = self.mpc.step(robot_state, humans, t, n_designated)
         unverified = bool((info.grid_status == UNVERIFIED).any())
         if not (unverified or critical_mask(info.values, info.grid_status, self.settings.eps).any()):
             return u, info

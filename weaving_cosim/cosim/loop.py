@@ -7,7 +7,9 @@ constant speed and heading between SUMO steps for the per-controller-step collis
 Every vehicle in the context range is a pair for the safety layer (``reachability.pairs``): the controller
 gets the designated humans first, then the traffic, as rows (x, y, psi, v, length, width) of what the robot
 perceives (``perception``: Kalman estimates of noisy positions, the same model for humans and traffic, or the
-truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_humans``).
+truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_humans``), a traffic pair's
+rows weighing less than a designated human's (``MPCSettings.traffic_hji_weight``: SUMO keeps its gap to the
+robot, the designated humans need not).
 
 One controller step is: read the world (perceive), plan (every SUMO step, when due), control, check, log,
 advance; after the last of a SUMO step the poses go to SUMO and SUMO steps (``_Run``).  The log's columns
@@ -249,7 +251,7 @@ class _Run:
         if self.planner is not None and k == 0:
             self.plan(t, seen)
         tick = self.timer.add("plan", tick)
-        u, info = self.controller.step(self.robot.copy(), self.pairs_seen, t)
+        u, info = self.controller.step(self.robot.copy(), self.pairs_seen, t, n_designated=len(self.agent_ids))
         control_time = time.perf_counter() - tick
         tick = self.timer.add("control", tick)
         u = X1.clip_input(float(u[0]), float(u[1]), self.robot[3])

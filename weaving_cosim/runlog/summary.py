@@ -4,7 +4,9 @@ Outcome: collided (a step with min_dist < 0), collision_time [s], collision_spee
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
 (SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
 humans' ``<id>_V``; None without a value function, or with the ``"inf"`` out-of-grid policy while every pair
-was off the grid), min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from
+was off the grid), min_V_humans (the same over the designated humans' ``<id>_V`` only: traffic pairs weigh
+less in the controller, ``MPCSettings.traffic_hji_weight``, and SUMO's followers closing to its minGap behind
+a stopped robot read V ~ -2 m), min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from
 the grid, far pairs as V at the box plus the distance beyond it, without the Lipschitz correction that reads two
 stopped cars as V ~ -4.5 m; None without such a step), min_distance [m],
 initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
@@ -113,12 +115,15 @@ def outcome(log: pd.DataFrame, ids=None, eps: float | None = None) -> dict:
     if len(log):
         on_grid = ~(grid_mask(log, "clamped", ids) | grid_mask(log, "unverified", ids)).to_numpy()
     v_grid = v_all[on_grid & np.isfinite(v_all)]
+    h_cols = [c for c in (human_column(h, "V") for h in (human_ids(log) if ids is None else ids)) if c in log.columns]
+    v_hum = log[h_cols].min(axis=1, skipna=True).to_numpy(dtype=float) if h_cols and len(log) else np.empty(0)
     return {"collided": bool(len(hit)),
             "collision_time": float(hit["t"].iloc[0]) if len(hit) else None,
             "collision_speed": float(math.hypot(hit["ux"].iloc[0], hit["uy"].iloc[0])) if len(hit) else None,
             "collision_with": str(hit["nearest"].iloc[0]) if len(hit) and "nearest" in hit else None,
             "sumo_collision": bool(log["sumo_collision"].any()) if "sumo_collision" in log and len(log) else False,
             "min_V": float(np.nanmin(v_all)) if np.isfinite(v_all).any() else None,
+            "min_V_humans": float(np.nanmin(v_hum)) if np.isfinite(v_hum).any() else None,
             "min_V_in_grid": float(v_grid.min()) if len(v_grid) else None,
             "initial_V": v_first, "safe_start": None if v_first is None or eps is None else bool(v_first > eps),
             "min_distance": float(log["min_dist"].min()) if len(log) else None,
