@@ -213,7 +213,7 @@ def test_a_designated_humans_row_outranks_a_traffic_cars():
     (its row asks to speed up).  At equal weights the QP splits the difference and drives on at the human
     (Fx > 0, the human's row violated by 2.5); with the car marked traffic (``n_designated`` = 1, its rows at
     ``traffic_hji_weight``) the human's row holds (full braking) and the car's gives (SUMO's followers brake);
-    without the human's rows the car's weigh in full."""
+    without the human's rows, or with the traffic car ahead, the car's weigh in full."""
     tr = NominalTrajectory.arc(6.0, 0.0, 10.0)
     humans = [[7.5, 0.0, 0.0, 3.0], [-7.5, 0.0, 0.0, 9.0]]
     out = {}
@@ -226,11 +226,11 @@ def test_a_designated_humans_row_outranks_a_traffic_cars():
     (u_equal, slack_equal), (u_ranked, slack_ranked) = out[None], out[1]
     assert u_equal[1] > 0 and slack_equal[0] > 1.0
     assert u_ranked[1] < 0.95 * X1.fx_min and abs(slack_ranked[0]) < 0.01 and slack_ranked[1] > 1.0
-    alone = []  # the traffic car's rows alone (the human far away): full weight, as a human's
-    for n_designated in (None, 1):
-        ctrl = SafeMPC(VF, tr, settings=MPCSettings(eps=0.3))
-        alone.append(ctrl.step([0, 0, 0, 6.0, 0, 0], [[0.0, 40.0, 0.0, 8.0], humans[1]], 0.0, n_designated)[0])
-    np.testing.assert_array_equal(alone[0], alone[1])
+    # full weight, as a human's: the follower's rows alone (the human far away), and a traffic car ahead
+    for pair in ([[0.0, 40.0, 0.0, 8.0], humans[1]], [humans[1], humans[0]]):
+        u = [SafeMPC(VF, tr, settings=MPCSettings(eps=0.3)).step([0, 0, 0, 6.0, 0, 0], pair, 0.0, n)[0]
+             for n in (None, 1)]
+        np.testing.assert_array_equal(u[0], u[1])
     with pytest.raises(ValueError, match="n_designated must be an integer in \\[0, 2\\]"):
         ctrl.step([0, 0, 0, 6.0, 0, 0], humans, 0.03, n_designated=3)
 

@@ -373,10 +373,11 @@ class SafeMPC(TrackingMPC):
                            self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,
                            self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
-        traffic = idx >= (idx.size if self._n_designated is None else self._n_designated)
-        if traffic.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
+        traffic = idx >= (x_rel.shape[0] if self._n_designated is None else self._n_designated)
+        follower = traffic & (x_rel[idx, 0] < 0.0)  # behind the robot: SUMO's car following holds its gap
+        if follower.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
             n_j = self.settings.n_hji_steps
-            for slot in np.flatnonzero(traffic):
+            for slot in np.flatnonzero(follower):
                 self._hji_weight[slot * n_j:(slot + 1) * n_j] = self.settings.traffic_hji_weight
         constrained[idx] = True
         return constrained

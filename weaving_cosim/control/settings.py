@@ -37,13 +37,15 @@ class MPCSettings:
     w_r: float = 50.0
     w_hji: float = 500.0
     traffic_hji_weight: float = 0.01
-    """On a step where a designated human has HJI rows, the slack weight of a traffic car's rows as a fraction
-    of w_hji (``TrackingMPC.step``'s ``n_designated``: the pairs after the designated humans; with only
-    traffic rows, or only humans', every row weighs w_hji).  SUMO's traffic keeps its gap to the car ahead,
-    the robot included; the designated humans (careless, aggressive, adversarial) need not.  Where a traffic
-    row and a human's conflict (a car closing from behind while the robot brakes for the human ahead), the
-    human's holds (issue 14: on the demo's 10 safe-start aggressive and adversarial MPC+HJI runs, 5
-    collisions with the human at equal weights, 3 at 0.1, 0 at 0.01; none with traffic)."""
+    """On a step where a designated human has HJI rows, the slack weight of a following traffic car's rows
+    (behind the robot: x_rel < 0 in the robot's frame) as a fraction of w_hji (``TrackingMPC.step``'s
+    ``n_designated``: the pairs after the designated humans are traffic).  Every other row weighs w_hji: the
+    humans', a traffic car's ahead or beside, and a follower's when no designated human has rows.  SUMO's car
+    following keeps a follower's gap to the car ahead, the robot included; the designated humans (careless,
+    aggressive, adversarial) need not.  Where a follower's row and a human's conflict (a car closing from
+    behind while the robot brakes for the human ahead), the human's holds (issue 14: on the demo's 10
+    safe-start aggressive and adversarial MPC+HJI runs, 5 collisions with the human at equal weights, 3 at
+    0.1, 0 at 0.01; none with traffic)."""
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""
