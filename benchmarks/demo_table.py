@@ -1,7 +1,7 @@
 """The README's demo table from a demo output folder's ``summary.parquet``: per controller and human
 behaviour the collisions with their Wilson 95 % interval, among all runs and among the runs whose V(x0) >
-eps (``safe_start``), the mean of the runs' min V over the designated human (``min_V_humans``; min V over all
-pairs counts SUMO's followers closing to their minGap behind a stopped robot) and min box distance, the safety layer's active
+eps (``safe_start``), the mean of the runs' min V over the designated human (``min_V_humans``; min V over
+all pairs counts SUMO's followers closing to their minGap behind a stopped robot) and min box distance, the safety layer's active
 fraction, weaves completed, mean lateral deviation from the plan and off-road runs; then collisions with
 background traffic per controller.
 
@@ -30,9 +30,9 @@ def count(flags: pd.Series, interval: bool = True) -> str:
 
 
 def table(summary: pd.DataFrame) -> str:
-    lines = ["| controller | human | collided [95 % CI] | collided among V(x0) > eps | min V, human [m] (mean over runs) "
-             "| min box distance [m] | safety layer active | weave completed | mean lateral deviation from plan "
-             "[m] | off road |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| controller | human | collided [95 % CI] | collided among V(x0) > eps "
+             "| min V, human [m] (mean over runs) | min box distance [m] | safety layer active | weave completed "
+             "| mean lateral deviation from plan [m] | off road |", "|---|---|---|---|---|---|---|---|---|---|"]
     for behaviour in BEHAVIOURS:
         for controller, label in LABEL.items():
             g = summary[(summary["controller"] == controller) & (summary["humans.0.behaviour"] == behaviour)]

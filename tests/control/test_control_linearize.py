@@ -137,7 +137,8 @@ def test_low_speed_jacobian_matches_central_differences(ux):
             hi = np.array(low_speed_accel(*(x0 + h), p, True, ls))
             lo = np.array(low_speed_accel(*(x0 - h), p, True, ls))
             # (at Ux = v_kin the central difference errs by ~h (f_dyn - f_kin) in the Ux column: w ~ s^2 there)
-            np.testing.assert_allclose(jac[:, col], (hi - lo) / (2 * h[col]), rtol=1e-5, atol=1e-5 if col == 0 else 1e-6)
+            np.testing.assert_allclose(jac[:, col], (hi - lo) / (2 * h[col]), rtol=1e-5,
+                                       atol=1e-5 if col == 0 else 1e-6)
         if ux == 0.0 and fx < 0:  # braking at a standstill: held, and no input moves the car
             np.testing.assert_array_equal(jac[:, 3:5], 0.0)
         q = np.array([0.3, ux, uy, r, rng.uniform(-0.1, 0.1), 0.2])

@@ -20,8 +20,8 @@ Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot be
 Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
 this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
 low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is that form
-(``MPCSettings.low_speed``), linearised at the true Ux down to 0.  The HJI rows (on the robot's own model, ``safety``) and the avoidance inputs (on the game's)
-read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (``inputs.model_states``) while V itself is read at
+(``MPCSettings.low_speed``), linearised at the true Ux down to 0.  The HJI rows (on the robot's own model,
+``safety``) and the avoidance inputs (on the game's) read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (``inputs.model_states``) while V itself is read at
 the true state (below the face: ``off_grid``'s clamped value); on a V whose game has the low-speed form
 (``ValueFunction.low_speed``) both read that form at the true Ux.
 

@@ -16,8 +16,8 @@ Fx + P/Ubar^2 Ux <= 2 P / Ubar (an under-estimator of P / Ux: conservative, and 
 Ux < 2 Ubar - fx_min Ubar^2 / P, so a poor Ux_bar cannot make the QP infeasible); slew rate
 |delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
 G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar), Ubar = max(Ux_bar, ENVELOPE_UX_FLOOR);
-slacks >= 0; HJI rows M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides the paper's cost,
-a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its linearisation point
+slacks >= 0; HJI rows M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides
+the paper's cost, a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its linearisation point
 (without it, far from the plan the step jumped into saturated-tire states whose linearisation made the
 next QP infeasible).
 
@@ -49,10 +49,10 @@ from .qp_layout import NQ, NU, build_structure
 from .settings import MPCSettings
 
 OSQP_SOLVED = ("solved", "solved inaccurate")
+OSQP_MAX_ITER = "maximum iterations reached"
 ENVELOPE_UX_FLOOR = 1.0
 """[m/s] The envelope's bounds are read at Ux >= this (below it the model is the kinematic bicycle, which has
 no slip; G = (tan(alpha_sl) U, mu g / U) would close at a standstill and open without bound)."""
-OSQP_MAX_ITER = "maximum iterations reached"
 
 
 @njit(cache=True)
@@ -61,8 +61,8 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
     """Fill the step-dependent QP data in place.
 
     ``ref`` (N+1, 8) trajectory samples at ``tau``; ``qbar`` (N+1, 6), ``ubar`` (N+1, 2) linearisation
-    points (SI); ``ls`` the model's low-speed blend (``linearize.path_jacobian``); ``w`` packed weights (see ``TrackingQP._weights``); ``rows`` the row starts of
-    (init, dyn, ux, ubound, power, rate, env); ``var`` the offsets (u, envelope slacks, HJI slacks, n_hji).
+    points (SI); ``ls`` the model's low-speed blend (``linearize.path_jacobian``); ``w`` packed weights (see
+    ``TrackingQP._weights``); ``rows`` the row starts of (init, dyn, ux, ubound, power, rate, env); ``var`` the offsets (u, envelope slacks, HJI slacks, n_hji).
     Returns whether the linearisation is finite.
     """
     n = tau.shape[0] - 1

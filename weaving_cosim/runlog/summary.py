@@ -4,11 +4,12 @@ Outcome: collided (a step with min_dist < 0), collision_time [s], collision_spee
 hypot(Ux, Uy) [m/s] at the first collision; None without one), collision_with (vehicle id), sumo_collision
 (SUMO's own report), min_V (over all pairs, designated humans and traffic, and steps: ``pair_min_V`` with the
 humans' ``<id>_V``; None without a value function, or with the ``"inf"`` out-of-grid policy while every pair
-was off the grid), min_V_humans (the same over the designated humans' ``<id>_V`` only: traffic pairs weigh
-less in the controller, ``MPCSettings.traffic_hji_weight``, and SUMO's followers closing to its minGap behind
-a stopped robot read V ~ -2 m), min_V_in_grid (min_V over the steps on which no pair was clamped or unverified: V read from
-the grid, far pairs as V at the box plus the distance beyond it, without the Lipschitz correction that reads two
-stopped cars as V ~ -4.5 m; None without such a step), min_distance [m],
+was off the grid), min_V_humans (the same over the designated humans' ``<id>_V`` only: SUMO's followers,
+which the controller ranks below the humans, ``MPCSettings.traffic_hji_weight``, read V ~ -2 m when they
+queue at their minGap behind a stopped robot), min_V_in_grid (min_V over the steps on which no pair was
+clamped or unverified: V read from the grid, far pairs as V at the box plus the distance beyond it, without
+the Lipschitz correction that reads two stopped cars as V ~ -4.5 m; None without such a step), min_distance
+[m],
 initial_V (the smallest V over the pairs at the first step: V(x0); None as for min_V) and
 safe_start (initial_V > eps: the runs the safety promise covers; None without a value function), clamped_steps / unverified_steps (steps on which some pair's true relative state was
 "clamped" / "unverified": ``<id>_grid`` of the humans, ``pair_clamped`` / ``pair_unverified`` of all pairs;
@@ -47,10 +48,11 @@ PAIR_MIN_V = "pair_min_V"
 TIMED_PARTS = ("sumo", "plan", "control", "dynamics", "checks", "perception")
 
 
-def min_value(log: pd.DataFrame, ids=None) -> pd.Series:
-    """Per step: the smallest V over the humans and, where logged, over all pairs (NaN without a value
-    function)."""
-    cols = [human_column(h, "V") for h in (human_ids(log) if ids is None else ids)] + [PAIR_MIN_V]
+def min_value(log: pd.DataFrame, ids=None, pairs: bool = True) -> pd.Series:
+    """Per step: the smallest V over the humans and, where logged and ``pairs``, over all pairs (NaN without a
+    value function)."""
+    cols = [human_column(h, "V") for h in (human_ids(log) if ids is None else ids)]
+    cols += [PAIR_MIN_V] if pairs else []
     cols = [c for c in cols if c in log.columns]
     if not cols:
         return pd.Series(np.nan, index=log.index)
@@ -115,8 +117,7 @@ def outcome(log: pd.DataFrame, ids=None, eps: float | None = None) -> dict:
     if len(log):
         on_grid = ~(grid_mask(log, "clamped", ids) | grid_mask(log, "unverified", ids)).to_numpy()
     v_grid = v_all[on_grid & np.isfinite(v_all)]
-    h_cols = [c for c in (human_column(h, "V") for h in (human_ids(log) if ids is None else ids)) if c in log.columns]
-    v_hum = log[h_cols].min(axis=1, skipna=True).to_numpy(dtype=float) if h_cols and len(log) else np.empty(0)
+    v_hum = min_value(log, ids, pairs=False).to_numpy(dtype=float) if len(log) else np.empty(0)
     return {"collided": bool(len(hit)),
             "collision_time": float(hit["t"].iloc[0]) if len(hit) else None,
             "collision_speed": float(math.hypot(hit["ux"].iloc[0], hit["uy"].iloc[0])) if len(hit) else None,
