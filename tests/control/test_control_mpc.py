@@ -154,6 +154,24 @@ def test_recovers_from_an_initial_offset():
     assert np.abs(np.diff(np.abs(e[-100:]))).max() < 0.01
 
 
+def test_lane_change_at_a_crawl_needs_the_low_speed_model():
+    """A 12 m lane change at 1.5 m/s, inside the plant's blend into the kinematic bicycle: the QP on the
+    plant's low-speed form tracks it (measured |e| 0.065 m, every QP solved); the dynamic bicycle read at
+    Ux >= 1 m/s (``low_speed=False``, the eighth session's QP) loses it (|e| 3.4 m, 587 steps not solved)."""
+    tr = NominalTrajectory.lane_change(1.5, width=LANE, length=12.0, start=2.0)
+    smp = tr.sample(0.0)
+    errors = {}
+    for low_speed in (True, False):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = simulate_closed_loop(TrackingMPC(tr, settings=MPCSettings(low_speed=low_speed)),
+                                       [smp.x, smp.y, smp.heading, 1.5, 0, 0], duration=12.0)
+        errors[low_speed] = np.abs(res.series("tracking_errors")[:, 1]).max()
+        if low_speed:
+            assert all(i.status == "solved" and i.mode == "mpc" for i in res.infos)
+    assert errors[True] < 0.1 and errors[False] > 1.0
+
+
 # ---------------------------------------------------------------------------------------- safety
 def test_constraint_exactly_inactive_when_v_above_eps():
     """Human one lane-and-a-bit to the left (V ~ 1.3 > eps): SafeMPC's controls are bit-identical."""
