@@ -32,7 +32,7 @@ from .pairs import pairs_table, run_pairs
 from .safety import human_ids, min_value
 from .stats import aggregate, conditional_rate, paired_comparison
 
-METRICS = ("collided", "min_V", "time_V_negative", "min_distance", "intervention_fraction",
+METRICS = ("collided", "min_V", "min_V_humans", "time_V_negative", "min_distance", "intervention_fraction",
            "mean_lateral_deviation", "max_lateral_deviation", "peak_steering_rate", "peak_lateral_accel",
            "lane_excursion", "weave_completed", "control_time_median")
 CONTROLLER_ORDER = ("tracking", "safe", "switching")
@@ -86,7 +86,7 @@ def _given_rate(row) -> str:
 def result_in_words(summary: pd.DataFrame) -> list[str]:
     """Two or three sentences with the batch's answer: collisions per controller (count and the bootstrap
     95 % interval of the rate), and for the safe controllers min V, weave success and plan deviation."""
-    table = aggregate(summary, ["controller"], [m for m in ("collided", "min_V", "weave_completed",
+    table = aggregate(summary, ["controller"], [m for m in ("collided", "min_V", "min_V_humans", "weave_completed",
                                                               "mean_lateral_deviation") if m in summary.columns])
     rows = {r["controller"]: r for _, r in table.iterrows()}
     order = [c for c in CONTROLLER_ORDER if c in rows] + sorted(set(rows) - set(CONTROLLER_ORDER))
@@ -99,8 +99,12 @@ def result_in_words(summary: pd.DataFrame) -> list[str]:
                    "promise covers): " + "; ".join(_given_rate(given[c]) for c in order) + ".")
     safe = [c for c in order if c != "tracking"]
     if safe and "min_V" in table.columns:
+        humans = ""
+        if "min_V_humans" in table.columns and table["min_V_humans"].notna().any():
+            humans = "; over the designated humans' pairs only: " + "; ".join(
+                f"{label(c)} {rows[c]['min_V_humans']:.2f} m" for c in order)
         out.append("Lowest V over a run, mean over runs: " + "; ".join(
-            f"{label(c)} {rows[c]['min_V']:.2f} m" for c in order) + " (below 0: the boxes could touch).")
+            f"{label(c)} {rows[c]['min_V']:.2f} m" for c in order) + humans + " (below 0: the boxes could touch).")
     if safe and "weave_completed" in table.columns and "mean_lateral_deviation" in table.columns:
         out.append("Weave completed: " + "; ".join(f"{label(c)} {100 * rows[c]['weave_completed']:.0f} %"
                                                     for c in order)
