@@ -95,7 +95,6 @@ class TrackingMPC:
         self._hji_m = np.zeros((n_rows, 2))
         self._hji_lower = np.full(n_rows, -np.inf)
         self._hji_weight = np.ones(n_rows)
-        self._n_designated = None
         self._traj: NominalTrajectory | None = None
         self._shortfall = np.zeros(0)
         self._slot_humans = np.zeros(0, dtype=np.int64)
@@ -177,8 +176,9 @@ class TrackingMPC:
             delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
         return np.array(p.clip_input(delta, fx, max(ux, POWER_SPEED_FLOOR)))
 
-    def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
-        """Fill the HJI rows; returns the per-human "constrained" mask.  Tracking-only: none."""
+    def _safety_rows(self, x_rel, query, u_prev, n_designated: int) -> np.ndarray:
+        """Fill the HJI rows (humans from index ``n_designated`` on are traffic); returns the per-human
+        "constrained" mask.  Tracking-only: none."""
         return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
 
     def _unverified(self, u_cmd, mode, x_rel, query):
@@ -202,11 +202,11 @@ class TrackingMPC:
         if n_designated is not None and not (int(n_designated) == n_designated and 0 <= n_designated <= hum.shape[0]):
             raise ValueError(f"n_designated must be an integer in [0, {hum.shape[0]}] (the number of humans), "
                              f"got {n_designated!r}")
-        self._n_designated = None if n_designated is None else int(n_designated)
+        n_designated = hum.shape[0] if n_designated is None else int(n_designated)
         tau, extended, errors, q_now, u_prev = self._linearisation_point(robot, float(t))
         t_lin = time.perf_counter()
         x_rel, query = self._evaluation = evaluate_humans(self.value_function, robot, hum, u_prev[0])
-        constrained = self._safety_rows(x_rel, query, u_prev)
+        constrained = self._safety_rows(x_rel, query, u_prev, n_designated)
         t_safe = time.perf_counter()
         sol, status, iters, t_asm, t_upd = self._solve(tau, q_now, u_prev, constrained, self._viability(tau, query))
         t_solve = time.perf_counter()
@@ -348,7 +348,7 @@ class SafeMPC(TrackingMPC):
         self._tau = self.settings.period + self.settings.dt_short * np.arange(self.settings.n_hji_steps)
         self._reach = self.params.delta_rate_max * self._tau
 
-    def _safety_rows(self, x_rel, query, u_prev) -> np.ndarray:
+    def _safety_rows(self, x_rel, query, u_prev, n_designated) -> np.ndarray:
         self._hji_m[:] = 0.0
         self._hji_lower[:] = -np.inf
         self._hji_weight[:] = 1.0
@@ -373,7 +373,7 @@ class SafeMPC(TrackingMPC):
                            self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,
                            self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
-        traffic = idx >= (x_rel.shape[0] if self._n_designated is None else self._n_designated)
+        traffic = idx >= n_designated
         follower = traffic & (x_rel[idx, 0] < 0.0)  # behind the robot: SUMO's car following holds its gap
         if follower.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
             n_j = self.settings.n_hji_steps
