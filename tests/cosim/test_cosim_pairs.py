@@ -124,3 +124,26 @@ def test_crawling_traffic_car_is_clamped_like_a_human(coarse):
     assert s["clamped_steps"] == int(clamped.sum()) and s["unverified_steps"] == 0
     assert (log.loc[clamped, "pair_active"] == 1).any() and log["ux"].iloc[-1] < 4.0  # braked
     assert not s["collided"]
+
+
+@pytest.mark.slow
+def test_demo_squeeze_the_human_outranks_a_follower():
+    """The demo's aggressive seed 10 (its drawn human; `slew-medium-stop` at eps 0.8, built on first use; medium
+    traffic): the robot slows for the human cutting in ahead while a SUMO car closes from behind in its lane.
+    At equal weights (``traffic_hji_weight`` = 1) the follower's rows pull the robot on into the human; ranked
+    (the default) the human's rows hold, no car is touched, and the follower stops behind the robot."""
+    sc = load_scenario(SCENARIOS / "weave_demo.toml")
+    d = sc.to_dict()
+    d["seed"] = 10
+    d["humans"][0].update(behaviour="aggressive", position=436.9219432898322, speed=9.43135068133797,
+                          params={"gain_speed": 0.8420571395958942, "lateral_speed": 1.3079465867225366,
+                                  "period": 1.7855635069675095})
+    out = {}
+    for weight in (1.0, 0.01):
+        d["robot"]["mpc"] = {"traffic_hji_weight": weight}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out[weight] = run_scenario(scenario_from_dict(d, sc.source)).summary
+    assert out[1.0]["safe_start"] and out[1.0]["collided"] and out[1.0]["collision_with"] == "human"
+    ranked = out[0.01]
+    assert not ranked["collided"] and ranked["traffic_collisions"] == 0 and ranked["min_distance_traffic"] > 1.0
