@@ -21,9 +21,10 @@ Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering 
 this asks for traction back up to it).  The default ux_min = 0 lets the robot brake to a stop (the plant's
 low-speed form, ``vehicles.low_speed``, does not reverse); the QP's model is that form
 (``MPCSettings.low_speed``), linearised at the true Ux down to 0.  The HJI rows (on the robot's own model,
-``safety``) and the avoidance inputs (on the game's) read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR`` (``inputs.model_states``) while V itself is read at
-the true state (below the face: ``off_grid``'s clamped value); on a V whose game has the low-speed form
-(``ValueFunction.low_speed``) both read that form at the true Ux.
+``safety``) and the avoidance inputs (on the game's) read the dynamic bicycle at Ux >= ``inputs.MODEL_UX_FLOOR``
+(``inputs.model_states``) while V itself is read at the true state (below the face: ``off_grid``'s clamped
+value); on a V whose game has the low-speed form (``ValueFunction.low_speed``) both read that form at the
+true Ux.
 
 Viability (``SafeMPC``): a speed cap keeps the robot inside V's Ux box while a human is near (``viability``).
 """

@@ -17,9 +17,9 @@ Ux < 2 Ubar - fx_min Ubar^2 / P, so a poor Ux_bar cannot make the QP infeasible)
 |delta_k - delta_{k-1}| <= rate h_k; envelope H [Uy, r] - sigma <= G with H = [[1, -b], [-1, b], [0, 1], [0, -1]],
 G = (tan(alpha_sl) Ubar, tan(alpha_sl) Ubar, mu g / Ubar, mu g / Ubar), Ubar = max(Ux_bar, ENVELOPE_UX_FLOOR);
 slacks >= 0; HJI rows M u_j + sigma_HJI >= -b (inactive slots: zero coefficients, lower bound -inf).  Besides
-the paper's cost, a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its linearisation point
-(without it, far from the plan the step jumped into saturated-tire states whose linearisation made the
-next QP infeasible).
+the paper's cost, a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the single SQP step near its
+linearisation point (without it, far from the plan the step jumped into saturated-tire states whose
+linearisation made the next QP infeasible).
 
 The sparsity pattern is fixed at construction.  ``qp_layout.Layout`` maps every block to its slice of the
 constraint/cost triplet lists and every row group to its row range; the values are refilled in place
