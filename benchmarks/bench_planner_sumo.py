@@ -6,7 +6,10 @@ no collision (our box check or SUMO's) and without leaving the road.
 
     .venv/bin/python benchmarks/bench_planner_sumo.py [--scenario sumo_scenarios/scenarios/merge_swap.toml]
         [--runs 50] [--demand medium] [--controller safe] [--value-function analytic]
-        [--human-params fitted.json] [--out results.csv]
+        [--human-params fitted.json] [--duration 50] [--out results.csv]
+
+``--duration`` [s] overrides the scenario's: long enough for the robot to reach the end of the weaving
+section, success is judged over the whole section, not over its first part.
 
 ``--human-params`` takes the JSON written by ``bench_planner_fit.py`` (a calibrated human model).
 """
@@ -30,6 +33,7 @@ def main() -> None:
     ap.add_argument("--demand", default="medium")
     ap.add_argument("--controller", default=None, help="override robot.controller")
     ap.add_argument("--value-function", default=None, help="override value_function.path ('analytic', 'auto', a file)")
+    ap.add_argument("--duration", type=float, default=None, help="override the scenario's duration [s]")
     ap.add_argument("--human-params", default=None, help="JSON of HumanModelParams for the planner")
     ap.add_argument("--out", default=None, help="CSV of per-run summaries (written atomically)")
     args = ap.parse_args()
@@ -57,6 +61,8 @@ def main() -> None:
         d["seed"] = seed
         d["sumo"]["demand"] = args.demand
         d["robot"]["planner"] = "interaction"
+        if args.duration is not None:
+            d["duration"] = args.duration
         if args.controller:
             d["robot"]["controller"] = args.controller
         if args.value_function:
