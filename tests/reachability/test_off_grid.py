@@ -17,6 +17,7 @@ import pytest
 from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, SwitchingController, simulate_closed_loop
 from weaving_cosim.reachability import Grid, ValueFunction, relative_state, terminal_value
 from weaving_cosim.reachability.off_grid import CLAMPED, FAR, IN_GRID, UNVERIFIED, axis_slopes
+from weaving_cosim.vehicles.params import X1
 
 BASE = np.array([5.0, 3.7, 0.0, 8.0, 0.0, 8.0, 0.0])
 
@@ -192,3 +193,31 @@ def test_heading_beyond_90_degrees_is_unverified_and_takes_the_fallback(coarse, 
     in_range = status != FAR
     assert in_range.any() and (status[in_range] == UNVERIFIED).all()
     assert res.infos[-1].unverified_count == int(in_range.sum())
+
+
+def test_an_unverified_follower_does_not_override_a_designated_humans_rows(coarse):
+    """A traffic car closing from behind at 15 m/s (3 m/s above the coarse grid's v_H face: ``UNVERIFIED``) while
+    the designated human 5 m ahead at 3 m/s has HJI rows: the follower is flagged, but trusted to brake like a
+    follower with rows (``MPCSettings.traffic_hji_weight``), so the QP with the human's rows gives the step
+    (hard braking); counted as a designated human (``n_designated`` None), the same car takes the fallback,
+    which speeds up into the human.  Without the human's rows, or with the unverified car ahead, the fallback
+    stays."""
+    _, vf = coarse
+    robot, human, follower = [0.0, 0.0, 0.0, 6.0, 0.0, 0.0], [5.0, 0.0, 0.0, 3.0], [-8.0, 0.0, 0.0, 15.0]
+
+    def step(humans, n_designated):
+        ctrl = SafeMPC(vf, NominalTrajectory.arc(6.0, 0.0, 10.0), settings=SETTINGS)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return ctrl.step(robot, humans, 0.0, n_designated=n_designated)
+
+    u, info = step([human, follower], 1)
+    assert info.grid_status.tolist() == [IN_GRID, UNVERIFIED] and info.constrained.tolist() == [True, False]
+    assert info.mode == "mpc" and info.unverified_count == 0 and u[1] < 0.5 * X1.fx_min
+    u_all, info = step([human, follower], None)
+    assert info.mode == "unverified-avoid" and info.unverified_count == 1 and u_all[1] > 0.0
+    far_human = [5.0, 40.0, 0.0, 3.0]  # no rows for the human: the follower's fallback holds
+    assert step([far_human, follower], 1)[1].mode == "unverified-avoid"
+    ahead = [8.0, 0.0, 0.0, 15.0]  # an unverified traffic car ahead is not a follower
+    info = step([human, ahead], 1)[1]
+    assert info.grid_status[1] == UNVERIFIED and info.mode == "unverified-avoid"

@@ -14,7 +14,9 @@ keep the previous control and relinearise about the nominal next step; from the 
 on, a safe fallback (optimal avoidance if a value function is present and some human with a usable V
 has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human it
 cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
-instead of the QP's input and counts it.
+instead of the QP's input and counts it; on a step where a designated human has HJI rows a following traffic
+car (``followers``) is the exception, as its rows are (``MPCSettings.traffic_hji_weight``): still flagged in
+the log, it is trusted to brake and the human's rows hold.
 
 Speed floor (``actuate``): with ``ux_min`` > 0 no command may brake the robot below it within one period,
 Fx >= drag(Ux) - m (Ux - ux_min) / period (ignoring the small r Uy and steering terms of dUx; below ux_min
@@ -38,11 +40,12 @@ import warnings
 import numpy as np
 from numba import njit
 
+from ..reachability.off_grid import UNVERIFIED
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
-                     most_critical, unverified_avoidance, value_dim)
+                     most_critical, value_dim)
 from .qp import TrackingQP
 from .safety import safety_rows_kernel
 from .settings import MPCSettings, node_times
@@ -70,6 +73,14 @@ def shift_kernel(tau_prev, q_prev, u_prev, tau, qbar, ubar):
             qbar[k, c] = q_prev[i0, c] + w * (q_prev[i1, c] - q_prev[i0, c])
         for c in range(2):
             ubar[k, c] = u_prev[i0, c] + w * (u_prev[i1, c] - u_prev[i0, c])
+
+
+def followers(x_rel: np.ndarray, n_designated: int) -> np.ndarray:
+    """(N,) mask of the traffic cars (rows from ``n_designated`` on) behind the robot, x_rel < 0 in its frame:
+    SUMO's car following keeps their gap to the car ahead, the robot included (``MPCSettings.traffic_hji_weight``)."""
+    mask = np.asarray(x_rel)[:, 0] < 0.0
+    mask[:n_designated] = False
+    return mask
 
 
 class TrackingMPC:
@@ -182,8 +193,9 @@ class TrackingMPC:
         "constrained" mask.  Tracking-only: none."""
         return np.zeros(0 if x_rel is None else x_rel.shape[0], dtype=bool)
 
-    def _unverified(self, u_cmd, mode, x_rel, query):
-        """(control, mode) after the unverified-human rule.  Tracking-only: unchanged (V is only monitored)."""
+    def _unverified(self, u_cmd, mode, x_rel, query, n_designated: int, constrained: np.ndarray):
+        """(control, mode) after the unverified-human rule (``constrained``: the humans with HJI rows).
+        Tracking-only: unchanged (V is only monitored)."""
         return u_cmd, mode
 
     def _viability(self, tau, query):
@@ -213,7 +225,7 @@ class TrackingMPC:
         t_solve = time.perf_counter()
         ok = sol is not None and sol.ok
         u_cmd, mode = self._command(sol if ok else None, tau, u_prev, status, x_rel, query, t)
-        u_cmd, mode = self._unverified(u_cmd, mode, x_rel, query)
+        u_cmd, mode = self._unverified(u_cmd, mode, x_rel, query, n_designated, constrained)
         u_out = self.actuate(u_cmd, robot[3])
         self._u_applied = u_out
         times = dict(linearise_time=(t_lin - t_start) + (t_asm - t_safe), safety_time=t_safe - t_lin,
@@ -375,7 +387,7 @@ class SafeMPC(TrackingMPC):
                            self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         traffic = idx >= n_designated
-        follower = traffic & (x_rel[idx, 0] < 0.0)  # behind the robot: SUMO's car following holds its gap
+        follower = followers(x_rel, n_designated)[idx]
         if follower.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
             n_j = self.settings.n_hji_steps
             for slot in np.flatnonzero(follower):
@@ -388,10 +400,16 @@ class SafeMPC(TrackingMPC):
             return None
         return speed_cap(self._ux_face, self.settings, tau, self._qbar[0, 1], self._ref[:, I_V].max(), query.status)
 
-    def _unverified(self, u_cmd, mode, x_rel, query):
-        """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``)."""
-        avoid = unverified_avoidance(self.value_function, x_rel, query, self.settings.period)
-        if avoid is None:
+    def _unverified(self, u_cmd, mode, x_rel, query, n_designated, constrained):
+        """Any human ``UNVERIFIED``: the optimal avoidance input against the one of least V
+        (``inputs.avoidance_input``), but for the followers (``followers``) while a designated human has rows."""
+        if query is None:
             return u_cmd, mode
+        unverified = np.asarray(query.status) == UNVERIFIED
+        if constrained[:n_designated].any():
+            unverified &= ~followers(x_rel, n_designated)
+        if not unverified.any():
+            return u_cmd, mode
+        avoid = avoidance_input(self.value_function, x_rel, query, unverified, self.settings.period)
         self.count_unverified()
         return avoid, "unverified-avoid"

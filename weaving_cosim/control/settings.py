@@ -45,7 +45,8 @@ class MPCSettings:
     aggressive, adversarial) need not.  Where a follower's row and a human's conflict (a car closing from
     behind while the robot brakes for the human ahead), the human's holds (issue 14: on the demo's 10
     safe-start aggressive and adversarial MPC+HJI runs, 5 collisions with the human at equal weights, 3 at
-    0.1, 0 at 0.01; none with traffic)."""
+    0.1, 0 at 0.01; none with traffic).  On such a step an ``UNVERIFIED`` follower takes no fallback
+    (``mpc.followers``)."""
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""
