@@ -1,7 +1,7 @@
 """A random-action agent on highway-env with and without ``SafetyShield``: collisions per episode.
 
     SDL_VIDEODRIVER=dummy .venv/bin/python benchmarks/bench_shield.py [--episodes 20]
-        [--value-function analytic|coarse|medium|paper|PATH[,...]] [--action discrete|continuous] [--vehicles 25]
+        [--value-function analytic|PRESET|PATH[,...]] [--action discrete|continuous] [--vehicles 25]
         [--density 1.5] [--json FILE]
 
 Environment ``weaving-cosim/slow-highway-v0`` (highway-v0 with 3 lanes, here 25 IDM/MOBIL vehicles at
@@ -32,7 +32,9 @@ def value_function(name: str):
         from weaving_cosim.reachability.analytic import AnalyticValueFunction
 
         return AnalyticValueFunction()
-    if name in ("coarse", "medium", "paper"):
+    from weaving_cosim.reachability.build import PRESETS
+
+    if name in PRESETS:
         from weaving_cosim.reachability import load_value_function
 
         return load_value_function(name, progress=False)

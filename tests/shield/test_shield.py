@@ -23,8 +23,11 @@ import highway_env  # noqa: E402
 from highway_env.vehicle.kinematics import Vehicle  # noqa: E402
 
 import weaving_cosim.shield as shield  # noqa: E402
+from weaving_cosim.reachability import Grid, ValueFunction  # noqa: E402
 from weaving_cosim.reachability.analytic import PAPER_BOUNDS, AnalyticValueFunction  # noqa: E402
+from weaving_cosim.reachability.build import slew_grid  # noqa: E402
 from weaving_cosim.shield.ego import ShieldedVehicle  # noqa: E402
+from weaving_cosim.vehicles.params import X1, X1_HUMAN  # noqa: E402
 
 VF = AnalyticValueFunction()
 
@@ -79,6 +82,27 @@ def test_coarse_hji_grid_speed_range(coarse):
     assert set(info) >= {"shield_V", "shield_intervened", "shield_applied_action", "shield_agent_action",
                          "shield_clamped", "shield_unverified"}
     assert info["shield_agent_action"] == 1 and np.isfinite(info["shield_applied_action"]).all()
+
+
+def test_an_8d_slew_game_value_function_is_accepted():
+    """The slew game's V (steering angle the 8th axis; here a formula on its grid, not a solve) passes the
+    speed check on its Ux and v_H axes, and the shielded ego drives with it: the rows carry the steering state."""
+    grid = slew_grid((9, 9, 5, 5, 3, 5, 3, 5))
+    x = grid.states().reshape(-1, 8)
+    v = AnalyticValueFunction().evaluate(x[:, :7]).value.reshape(grid.shape).astype(np.float32)
+    vf = ValueFunction(grid, v, X1, X1_HUMAN, False)
+    assert shield.speed_range(vf) == (1.0, 12.0)
+    env = shield.SafetyShield(make({"vehicles_count": 5, "duration": 2}), vf)
+    env.reset(seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(4):
+            *_, info = env.step(1)
+    assert np.isfinite(info["shield_applied_action"]).all() and not math.isnan(info["shield_V"])
+    bad = ValueFunction(Grid(grid.lo[:6], grid.hi[:6], grid.shape[:6], grid.periodic[:6], grid.names[:6]),
+                        v[..., 0, 0], X1, X1_HUMAN, False)
+    with pytest.raises(ValueError, match="needs a 7-D value function .* or the 8-D slew game's .* got 6 axes"):
+        shield.speed_range(bad)
 
 
 def cut_in(env, steer: float = 0.05):

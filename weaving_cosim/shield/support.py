@@ -18,11 +18,12 @@ SUPPORTED_ACTIONS = ("DiscreteMetaAction", "ContinuousAction")
 HIGHWAY_V0_SPEEDS = (25.0, 30.0)
 """highway-v0's fixed ego speed and lane speed limit [m/s] (not config keys there)."""
 UX_AXIS, VH_AXIS = 3, 5
-"""Axes of Ux and v_H in x_rel = (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r)."""
+"""Axes of Ux and v_H in x_rel = (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r[, delta]) (the 7-D game and the 8-D
+slew game alike)."""
 
 
 def grid_box(value_function) -> np.ndarray:
-    """(7, 2) lo/hi of the value function's state box (``grid.lo/hi``, or ``bounds`` of the analytic one)."""
+    """(7 or 8, 2) lo/hi of the value function's state box (``grid.lo/hi``, or ``bounds`` of the analytic one)."""
     grid = getattr(value_function, "grid", None)
     if grid is not None:
         return np.stack([np.asarray(grid.lo, dtype=float), np.asarray(grid.hi, dtype=float)], axis=1)
@@ -36,9 +37,9 @@ def grid_box(value_function) -> np.ndarray:
 def speed_range(value_function) -> tuple[float, float]:
     """Speeds [m/s] inside both the Ux and the v_H axis of the value function."""
     box = grid_box(value_function)
-    if box.shape[0] != 7:
-        raise ValueError(f"SafetyShield needs a 7-D value function over (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r), "
-                         f"got {box.shape[0]} axes")
+    if box.shape[0] not in (7, 8):
+        raise ValueError(f"SafetyShield needs a 7-D value function over (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r) or "
+                         f"the 8-D slew game's (steering angle last), got {box.shape[0]} axes")
     return float(max(box[UX_AXIS, 0], box[VH_AXIS, 0])), float(min(box[UX_AXIS, 1], box[VH_AXIS, 1]))
 
 
