@@ -179,10 +179,15 @@ def avoidance_input(value_function, x_rel, query, among=None, period: float = 0.
     return optimal_robot_input(query.gradient[i], x, vf.params, vf.human_limits, vf.steer_terms).reshape(2)
 
 
-def unverified_avoidance(value_function, x_rel, query, period: float = 0.01) -> np.ndarray | None:
+def unverified_avoidance(value_function, x_rel, query, period: float = 0.01,
+                         trusted: np.ndarray | None = None) -> np.ndarray | None:
     """The fallback for humans whose V is not trusted (``off_grid.UNVERIFIED``): the optimal avoidance input
     (``avoidance_input``) against the one of least (clamped, corrected) V, from the gradient at its clamped
-    state; None if no human is unverified."""
+    state; None if no human is unverified.  ``trusted`` (N,) bool: unverified humans it does not act on
+    (``SafeMPC``'s followers beside a designated human's rows)."""
     if query is None:
         return None
-    return avoidance_input(value_function, x_rel, query, np.asarray(query.status) == UNVERIFIED, period)
+    unverified = np.asarray(query.status) == UNVERIFIED
+    if trusted is not None:
+        unverified &= ~np.asarray(trusted, dtype=bool)
+    return avoidance_input(value_function, x_rel, query, unverified, period)

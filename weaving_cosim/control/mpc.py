@@ -40,12 +40,11 @@ import warnings
 import numpy as np
 from numba import njit
 
-from ..reachability.off_grid import UNVERIFIED
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
-                     most_critical, value_dim)
+                     most_critical, unverified_avoidance, value_dim)
 from .qp import TrackingQP
 from .safety import safety_rows_kernel
 from .settings import MPCSettings, node_times
@@ -401,15 +400,11 @@ class SafeMPC(TrackingMPC):
         return speed_cap(self._ux_face, self.settings, tau, self._qbar[0, 1], self._ref[:, I_V].max(), query.status)
 
     def _unverified(self, u_cmd, mode, x_rel, query, n_designated, constrained):
-        """Any human ``UNVERIFIED``: the optimal avoidance input against the one of least V
-        (``inputs.avoidance_input``), but for the followers (``followers``) while a designated human has rows."""
-        if query is None:
+        """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``), but
+        for the followers (``followers``) while a designated human has rows."""
+        trusted = followers(x_rel, n_designated) if query is not None and constrained[:n_designated].any() else None
+        avoid = unverified_avoidance(self.value_function, x_rel, query, self.settings.period, trusted)
+        if avoid is None:
             return u_cmd, mode
-        unverified = np.asarray(query.status) == UNVERIFIED
-        if constrained[:n_designated].any():
-            unverified &= ~followers(x_rel, n_designated)
-        if not unverified.any():
-            return u_cmd, mode
-        avoid = avoidance_input(self.value_function, x_rel, query, unverified, self.settings.period)
         self.count_unverified()
         return avoid, "unverified-avoid"
