@@ -7,9 +7,9 @@ constant speed and heading between SUMO steps for the per-controller-step collis
 Every vehicle in the context range is a pair for the safety layer (``reachability.pairs``): the controller
 gets the designated humans first, then the traffic, as rows (x, y, psi, v, length, width) of what the robot
 perceives (``perception``: Kalman estimates of noisy positions, the same model for humans and traffic, or the
-truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_humans``), a traffic pair's
-rows weighing less than a designated human's (``MPCSettings.traffic_hji_weight``: SUMO keeps its gap to the
-robot, the designated humans need not).
+truth without noise); its HJI slots go to the lowest-V pairs (``MPCSettings.max_humans``), a following
+traffic car's rows weighing less while a designated human has rows (``MPCSettings.traffic_hji_weight``: SUMO
+keeps its gap to the robot, the designated humans need not).
 
 One controller step is: read the world (perceive), plan (every SUMO step, when due), control, check, log,
 advance; after the last of a SUMO step the poses go to SUMO and SUMO steps (``_Run``).  The log's columns
