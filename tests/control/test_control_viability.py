@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, TrackingMPC, simulate_closed_loop
-from weaving_cosim.control.viability import speed_cap, ux_face
+from weaving_cosim.control.switching import SwitchingController
+from weaving_cosim.control.viability import next_speed_cap, speed_cap, ux_face
 from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.off_grid import FAR, IN_GRID
 
@@ -60,3 +61,22 @@ def test_the_speed_cap_leaves_the_robot_the_face_speed_a_chasing_human_has():
     lost, res = run(0.5)
     assert lost.min() < lost[0] - 0.5, (lost[0], lost.min())
     assert res.robot[-1, 3] < 11.6
+
+
+def test_next_speed_cap_is_the_speed_cap_one_period_ahead():
+    s = MPCSettings()
+    assert next_speed_cap(12.0, s, 11.0, [IN_GRID]) == 12.0  # below the face: the face
+    assert next_speed_cap(12.0, s, 13.0, [IN_GRID]) == pytest.approx(13.0 - s.viability_decel * s.period)
+    assert next_speed_cap(12.0, s, 13.0, [FAR]) is None
+    assert next_speed_cap(None, s, 13.0, [IN_GRID]) is None
+
+
+def test_the_switching_controllers_avoidance_input_stays_inside_the_speed_box():
+    """A human closing from 6 m behind in the robot's lane at 13 m/s and speeding up at 2 m/s^2: the avoidance
+    input is full drive force, which took the robot to 18.3 m/s in these 3 s before the cap (V's face: 12 m/s)."""
+    ctrl = SwitchingController(VF, NominalTrajectory.arc(11.8, 0.0, 10.0))
+    res = simulate_closed_loop(ctrl, [0, 0, 0, 11.8, 0, 0], [[-6.0, 0.0, 0.0, 13.0]], duration=3.0,
+                               human_policy=lambda t, h: np.tile([0.0, 2.0], (len(h), 1)))
+    avoiding = np.asarray(res.series("mode")) == "avoid"
+    assert avoiding.sum() > 150
+    assert res.robot[:, 3].max() <= ux_face(VF) + 0.01, res.robot[:, 3].max()

@@ -95,6 +95,20 @@ def test_the_stop_preset_covers_stopped_cars_with_its_own_cache_key():
     SlewGame(steer_terms=True, low_speed=LS).check_grid(grid)
 
 
+def test_the_wide_preset_is_the_stop_preset_with_a_wider_lateral_extent_at_the_same_spacing():
+    stop, wide = PRESETS["slew-medium-stop"], PRESETS["slew-wide-stop"]
+    y = wide.grid.names.index("y_rel")
+    assert (wide.grid.lo[y], wide.grid.hi[y]) == (-7.5, 7.5)
+    np.testing.assert_allclose(wide.grid.spacing, stop.grid.spacing)
+    for i in range(8):
+        if i != y:
+            assert (wide.grid.lo[i], wide.grid.hi[i], wide.grid.shape[i]) == (stop.grid.lo[i], stop.grid.hi[i],
+                                                                               stop.grid.shape[i])
+    assert (wide.steer_terms, wide.low_speed, wide.settings) == (stop.steer_terms, stop.low_speed, stop.settings)
+    with pytest.raises(ValueError, match="y_half must be a positive number"):
+        slew_grid((5, 5, 3, 3, 3, 3, 3, 3), y_half=-1.0)
+
+
 @pytest.fixture(scope="module")
 def stop_vf(tmp_path_factory):
     """A tiny standstill grid: x_rel nodes every 7.5 m, psi_rel -pi/2, 0, pi/2, speeds 0 / 6 / 12 m/s."""

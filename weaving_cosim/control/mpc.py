@@ -175,14 +175,18 @@ class TrackingMPC:
         fx = np.clip(p.drag_0 + p.drag_1 * v + p.mass * accel, p.fx_min, p.fx_max)
         return np.stack([delta, fx], axis=-1)
 
-    def actuate(self, control, ux: float, slew: bool = True) -> np.ndarray:
+    def actuate(self, control, ux: float, slew: bool = True, ux_cap: float | None = None) -> np.ndarray:
         """``control`` within the actuator limits: |delta| <= delta_max (and, with ``slew``, within the slew
-        rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux), and above the
-        speed floor of the module docstring."""
+        rate of the applied steering over one period), fx_min <= Fx <= min(fx_max, P_max / Ux), above the
+        speed floor of the module docstring and, with ``ux_cap`` [m/s], below the force that reaches it in one
+        period, Fx <= drag(Ux) + m (ux_cap - Ux) / period (the same approximation)."""
         p, s = self.params, self.settings
         delta, fx = float(control[0]), float(control[1])
+        drag = p.drag_0 + p.drag_1 * ux
         if s.ux_min > 0.0:
-            fx = max(fx, p.drag_0 + p.drag_1 * ux - p.mass * (ux - s.ux_min) / s.period)
+            fx = max(fx, drag - p.mass * (ux - s.ux_min) / s.period)
+        if ux_cap is not None:
+            fx = min(fx, drag + p.mass * (ux_cap - ux) / s.period)
         if slew and self._u_applied is not None:
             delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
         return np.array(p.clip_input(delta, fx, max(ux, POWER_SPEED_FLOOR)))

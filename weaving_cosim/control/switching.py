@@ -10,13 +10,15 @@ from .inputs import as_robot, avoidance_input, critical_mask, unverified_avoidan
 from .mpc import TrackingMPC
 from .settings import MPCSettings
 from .trajectory import NominalTrajectory
+from .viability import next_speed_cap, ux_face
 
 
 class SwitchingController:
     """The paper's "switching" baseline: tracking MPC, replaced by the optimal avoidance input
     argmax_uR min_uH grad V . f when min V <= eps over the humans with a usable V (``off_grid.usable``; on
     an 8-D V the slew game's bang-bang steering rate and Fx, ``inputs.avoidance_input``), and by ``inputs.unverified_avoidance`` ("unverified-avoid") when a human is ``UNVERIFIED``.  The avoidance input is clipped to the
-    steering and force limits and, with ``slew_limit``, to the steering slew rate (False: applied as is,
+    steering and force limits, below the force that would take the robot past V's Ux face while a human is near
+    (``viability.next_speed_cap``) and, with ``slew_limit``, to the steering slew rate (False: applied as is,
     as in the paper)."""
 
     def __init__(self, value_function, reference: NominalTrajectory | None = None, *, params: VehicleParams = X1,
@@ -50,6 +52,7 @@ class SwitchingController:
             avoid, mode = avoidance_input(self.value_function, x_rel, query, period=period), "avoid"
         if u_before is not None and self.slew_limit:
             self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
-        u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit)
+        cap = next_speed_cap(ux_face(self.value_function), self.settings, robot[3], info.grid_status)
+        u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit, ux_cap=cap)
         self.mpc.set_applied_control(u)
         return u, replace(info, mode=mode, unverified_count=self.mpc.unverified_count)

@@ -14,7 +14,8 @@ violated the HJI row in the worst-case-ahead closed-loop test), and with every s
 QP here is the tracking QP unchanged.  No lower margin: the robot may brake to a stop (``vehicles.low_speed``); on a
 grid whose Ux axis starts at 0 (``slew-medium-stop``) V covers it, on the paper's box (from 1 m/s)
 ``off_grid``'s conservative clamp reads V below the face.  The human's speed v_H is not
-the robot's to keep in the box: off that axis ``off_grid`` applies.
+the robot's to keep in the box: off that axis ``off_grid`` applies.  The switching controller's avoidance input is capped the same way, one period ahead
+(``next_speed_cap``): without it the bang-bang Fx drove past the face, up to 18 m/s in the acceptance sweep.
 """
 
 from __future__ import annotations
@@ -44,3 +45,11 @@ def speed_cap(face: float | None, settings, tau: np.ndarray, ux_now: float, v_re
     if max(ux_now, v_ref_max) <= hi:
         return None
     return np.maximum(hi, ux_now - settings.viability_decel * (tau[1:] - tau[0]))
+
+
+def next_speed_cap(face: float | None, settings, ux_now: float, status) -> float | None:
+    """The cap [m/s] on the speed one period on, for an input that is not the QP's (the switching controller's
+    avoidance input, which has no reference to stay within the margin): ``speed_cap`` over one period, None
+    where it does not apply."""
+    cap = speed_cap(face, settings, np.array([0.0, settings.period]), ux_now, np.inf, status)
+    return None if cap is None else float(cap[0])

@@ -53,13 +53,18 @@ STANDSTILL_SPEEDS = (0.0, 12.0)
 """Ux and v_H range [m/s] of the grids that cover stopped cars (``slew_grid(standstill=True)``)."""
 
 
-def slew_grid(shape, standstill: bool = False) -> Grid:
+def slew_grid(shape, standstill: bool = False, y_half: float | None = None) -> Grid:
     """The paper's box plus the steering axis ``DELTA_RANGE``, with the given 8 sizes (``SlewGame``); with
-    ``standstill`` the Ux and v_H axes span ``STANDSTILL_SPEEDS`` (for a game with the low-speed form)."""
+    ``standstill`` the Ux and v_H axes span ``STANDSTILL_SPEEDS`` (for a game with the low-speed form);
+    ``y_half`` [m]: y_rel over [-y_half, y_half] instead of the paper's +-5 m."""
     shape = tuple(shape)
     if len(shape) != 8:
         raise ValueError(f"the slew grid needs 8 sizes (x, y, psi, Ux, Uy, v_H, r, delta), got {len(shape)}: {shape}")
     ranges = RANGES + (DELTA_RANGE,)
+    if y_half is not None:
+        if not (math.isfinite(y_half) and y_half > 0):
+            raise ValueError(f"y_half must be a positive number of metres, got {y_half!r}")
+        ranges = ranges[:1] + ((-y_half, y_half),) + ranges[2:]
     if standstill:
         ranges = ranges[:3] + (STANDSTILL_SPEEDS, ranges[4], STANDSTILL_SPEEDS) + ranges[6:]
     return Grid(tuple(r[0] for r in ranges), tuple(r[1] for r in ranges), shape, (False,) * 8, AXIS_NAMES + ("delta",))
@@ -97,6 +102,11 @@ PRESETS = {
                                "robot (stopped and crawling cars on the grid, issue 14): the merge scenarios' and "
                                "the demo's V",
                                steer_terms=True, low_speed=LowSpeedSettings()),
+    "slew-wide-stop": Preset(slew_grid((13, 19, 9, 7, 5, 7, 5, 7), standstill=True, y_half=7.5),
+                             SolverSettings(horizon=3.0, tol=1e-3),
+                             "slew-medium-stop with y_rel over +-7.5 m at the same 0.83 m spacing (19,062,225 nodes): "
+                             "a car one lane and a half away and turning in is on the grid (issue 14)",
+                             steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }
