@@ -21,13 +21,14 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from ..vehicles import X1, Bicycle, simulate
+    from ..vehicles.bicycle import resistance
 
     if not args.speed > 0:
         raise ValueError(f"--speed must be > 0 m/s, got {args.speed}")
     if not args.duration > 0:
         raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     model = Bicycle(X1)
-    fx = X1.drag_0 + X1.drag_1 * args.speed if args.force is None else args.force
+    fx = resistance(args.speed, X1.packed()) if args.force is None else args.force
     control = model.clip_control([args.steer, fx], args.speed)
     dt = 0.01
     traj = simulate(model.derivative, [0.0, 0.0, 0.0, args.speed, 0.0, 0.0], dt, round(args.duration / dt), control)

@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--preset", default="paper",
                    help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-medium-steer "
                         "(its game with the cos/sin(delta) terms), slew-medium-stop (that game with speeds from "
-                        "0 m/s and the low-speed robot), slew-paper (8-D slew game, steering angle as a "
+                        "0 m/s and the low-speed robot), slew-wide-stop (and y_rel over +-7.5 m), slew-paper (8-D slew game, steering angle as a "
                         "state; default paper), or a speed-band set: bands-cheap, bands-paper, bands-slew-cheap "
                         "(reachability.bands; one cached file per band)")
     b.add_argument("--shape", default=None,

@@ -21,9 +21,9 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
-from ..vehicles.bicycle import front_slip_terms
+from ..vehicles.bicycle import front_slip_terms, resistance
 from ..vehicles.low_speed import LowSpeedSettings, blend_weight, packed_blend
-from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
+from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 
 
@@ -92,7 +92,7 @@ def body_accel_jacobian(ux, uy, r, delta, fx, p, steer_terms, jac):
     dfyr_uy = dyr_dt / ux
     dfyr_r = -dyr_dt * b / ux
     dfyr_fx = dyr_dfz * dfzr + dyr_dfx * dfxr
-    drag = -(p[P_DRAG0] + p[P_DRAG1] * ux)
+    drag = -resistance(ux, p)
     if steer_terms:
         c = math.cos(delta)
         s = math.sin(delta)
@@ -139,7 +139,7 @@ def kinematic_jacobian(ux, uy, r, delta, fx, p, tau, hold, jac):
     wheelbase = p[P_A] + p[P_B]
     moving = ux > 0.0
     v = ux if moving else 0.0
-    dux = (fx - (p[P_DRAG0] + p[P_DRAG1] * v)) / m
+    dux = (fx - resistance(v, p)) / m
     ddux_dux = -p[P_DRAG1] / m if moving else 0.0
     ddux_dfx = 1.0 / m
     if hold and not moving and dux < 0.0:

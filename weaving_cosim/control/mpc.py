@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
+from ..vehicles.bicycle import resistance
 from ..vehicles.params import X1, HumanLimits, VehicleParams
 from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
@@ -95,6 +96,7 @@ class TrackingMPC:
         if not isinstance(settings, MPCSettings):
             raise ValueError(f"settings must be an MPCSettings, got {type(settings).__name__}")
         self.params = params
+        self._packed = params.packed()  # the robot's own model (also the HJI rows', ``safety``)
         self.settings = settings
         self.value_function = value_function
         self._qp = TrackingQP(params, settings)
@@ -172,7 +174,7 @@ class TrackingMPC:
         """Steady cornering inputs: delta = (L + K V^2) kappa, Fx = drag(V) + m A, within the limits."""
         p = self.params
         delta = np.clip((p.wheelbase + p.understeer_gradient() * v**2) * kappa, -p.delta_max, p.delta_max)
-        fx = np.clip(p.drag_0 + p.drag_1 * v + p.mass * accel, p.fx_min, p.fx_max)
+        fx = np.clip(resistance(v, self._packed) + p.mass * accel, p.fx_min, p.fx_max)
         return np.stack([delta, fx], axis=-1)
 
     def actuate(self, control, ux: float, slew: bool = True, ux_cap: float | None = None) -> np.ndarray:
@@ -182,7 +184,7 @@ class TrackingMPC:
         period, Fx <= drag(Ux) + m (ux_cap - Ux) / period (the same approximation)."""
         p, s = self.params, self.settings
         delta, fx = float(control[0]), float(control[1])
-        drag = p.drag_0 + p.drag_1 * ux
+        drag = resistance(ux, self._packed)
         if s.ux_min > 0.0:
             fx = max(fx, drag - p.mass * (ux - s.ux_min) / s.period)
         if ux_cap is not None:
@@ -353,7 +355,6 @@ class SafeMPC(TrackingMPC):
         if not isinstance(value_function.human_limits, HumanLimits):
             raise ValueError("value_function.human_limits must be the HumanLimits the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
-        self._plant = self.params.packed()  # the HJI rows read the robot's own model (``safety``)
         self._vf_limits = value_function.human_limits.packed()
         self._slew = value_dim(value_function) == 8
         self._ux_face = ux_face(value_function)
@@ -383,7 +384,7 @@ class SafeMPC(TrackingMPC):
         p = self.params
         shortfall = np.empty(idx.size)
         safety_rows_kernel(np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float),
-                           idx, u_prev, self._plant, self._vf_limits, bool(self.settings.steer_terms), self._slew, self._tau,
+                           idx, u_prev, self._packed, self._vf_limits, bool(self.settings.steer_terms), self._slew, self._tau,
                            self._reach, p.delta_max, p.fx_min,
                            p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)),
                            self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,

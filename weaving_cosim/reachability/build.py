@@ -105,8 +105,15 @@ PRESETS = {
     "slew-wide-stop": Preset(slew_grid((13, 19, 9, 7, 5, 7, 5, 7), standstill=True, y_half=7.5),
                              SolverSettings(horizon=3.0, tol=1e-3),
                              "slew-medium-stop with y_rel over +-7.5 m at the same 0.83 m spacing (19,062,225 nodes): "
-                             "a car one lane and a half away and turning in is on the grid (issue 14)",
+                             "a car one lane and a half away and turning in is on the grid (issue 14's acceptance "
+                             "sweep: 3 collisions in 204 safe starts against 2 on slew-medium-stop, so not the "
+                             "scenarios' V)",
                              steer_terms=True, low_speed=LowSpeedSettings()),
+    "slew-speed-stop": Preset(slew_grid((13, 13, 9, 11, 5, 11, 5, 7), standstill=True),
+                              SolverSettings(horizon=3.0, tol=1e-3),
+                              "slew-medium-stop with 11 nodes on Ux and v_H (1.2 m/s apart, 32,207,175 nodes): the "
+                              "rear-end chases of issue 14 on a finer speed axis",
+                              steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }

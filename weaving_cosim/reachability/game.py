@@ -31,9 +31,9 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch
-from ..vehicles.bicycle import front_slip_tan
+from ..vehicles.bicycle import front_slip_tan, resistance
 from ..vehicles.low_speed import NO_BLEND, POWER_SPEED_FLOOR, blend_weight, kinematic_accel, low_speed_accel
-from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG0, P_DRAG1, P_FX_MAX, P_FX_MIN,
+from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_FX_MAX, P_FX_MIN,
                                P_G, P_H, P_IZZ, P_M, P_MU, P_P_MAX, X1, X1_HUMAN, HumanLimits, VehicleParams)
 from ..vehicles.tires import fiala_force_tan
 from .relative_dynamics import relative_dynamics_scalar
@@ -132,7 +132,7 @@ def _blended_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, stee
         return _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, steer_terms)
     kin = max(_kinematic_objective(p3, p4, p6, ux, uy, r, delta, f1, p, ls),
               _kinematic_objective(p3, p4, p6, ux, uy, r, delta, f2, p, ls))
-    kink = p[P_DRAG0] + p[P_DRAG1] * max(ux, 0.0)
+    kink = resistance(max(ux, 0.0), p)
     if ux <= 0.0 and f1 < kink < f2:
         kin = max(kin, _kinematic_objective(p3, p4, p6, ux, uy, r, delta, kink, p, ls))
     if w <= 0.0:
@@ -154,7 +154,7 @@ def _interval_bound(p3, p4, p6, ux, uy, r, delta, f1, f2, j1, j2, tf, tr, p, ste
     kr = p4 / m - p6 * p[P_B] / izz
     a_fx = p3 * (sf * c + (1.0 - sf)) / m + kf * sf * s
     a_f = -p3 * s / m + kf * c
-    const = p3 * (-(p[P_DRAG0] + p[P_DRAG1] * ux) / m + r * uy) - p4 * r * ux
+    const = p3 * (-resistance(ux, p) / m + r * uy) - p4 * r * ux
     lo_f, hi_f = headroom_range(f1, f2, True, p)
     lo_r, hi_r = headroom_range(f1, f2, False, p)
     mu = p[P_MU]

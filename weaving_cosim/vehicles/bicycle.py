@@ -32,6 +32,12 @@ CONTROL = ("delta", "fx")
 
 
 @njit(cache=True, inline="always")
+def resistance(ux, p):
+    """Drag and rolling resistance [N] opposing the motion at Ux [m/s]: drag_0 + drag_1 Ux (F_drag = -that)."""
+    return p[P_DRAG0] + p[P_DRAG1] * ux
+
+
+@njit(cache=True, inline="always")
 def front_slip_terms(ux, uy, r, delta, a):
     """(z, tan delta, num, den) of tan(alpha_f) = num / den = (z - tan delta) / (1 + z tan delta),
     z = (Uy + a r) / Ux: the front slip alpha_f = atan(z) - delta without an atan/tan pair.  Inlined into
@@ -61,7 +67,7 @@ def body_accel(ux, uy, r, delta, fx, p, steer_terms):
     tan_af = front_slip_tan(ux, uy, r, delta, p)
     fyf = fiala_force_tan(tan_af, fzf, fxf, p[P_CAF], p[P_MU])
     fyr = fiala_force_tan((uy - p[P_B] * r) / ux, fzr, fxr, p[P_CAR], p[P_MU])
-    drag = -(p[P_DRAG0] + p[P_DRAG1] * ux)
+    drag = -resistance(ux, p)
     if steer_terms:
         c = math.cos(delta)
         s = math.sin(delta)

@@ -32,8 +32,8 @@ import numpy as np
 from numba import njit
 
 from ..validation import as_batch, broadcast_batch
-from .bicycle import CONTROL, GLOBAL_STATE, Bicycle, body_accel
-from .params import P_A, P_B, P_DRAG0, P_DRAG1, P_M, X1, VehicleParams
+from .bicycle import CONTROL, GLOBAL_STATE, Bicycle, body_accel, resistance
+from .params import P_A, P_B, P_M, X1, VehicleParams
 
 POWER_SPEED_FLOOR = 0.1
 """[m/s] The power limit Fx <= P_max / Ux is read at max(Ux, this) (at a standstill it is not a limit)."""
@@ -79,7 +79,7 @@ def blend_weight(ux, v_kin, v_dyn):
 @njit(cache=True)
 def kinematic_accel(ux, uy, r, delta, fx, p, tau):
     """(dUx, dUy, dr) of the relaxed kinematic bicycle, no reversing (module docstring)."""
-    force = fx - (p[P_DRAG0] + p[P_DRAG1] * max(ux, 0.0))
+    force = fx - resistance(max(ux, 0.0), p)
     dux = force / p[P_M]
     if ux <= 0.0 and dux < 0.0:
         dux = 0.0
