@@ -95,6 +95,16 @@ def test_the_stop_preset_covers_stopped_cars_with_its_own_cache_key():
     SlewGame(steer_terms=True, low_speed=LS).check_grid(grid)
 
 
+def test_the_speed_preset_is_the_stop_preset_with_eleven_nodes_on_both_speed_axes():
+    stop, fine = PRESETS["slew-medium-stop"], PRESETS["slew-speed-stop"]
+    for i, name in enumerate(stop.grid.names):
+        lo_hi = (fine.grid.lo[i], fine.grid.hi[i])
+        assert lo_hi == (stop.grid.lo[i], stop.grid.hi[i])
+        assert fine.grid.shape[i] == (11 if name in ("ux", "v_h") else stop.grid.shape[i])
+    assert fine.grid.spacing[fine.grid.names.index("ux")] == pytest.approx(1.2)
+    assert (fine.steer_terms, fine.low_speed, fine.settings) == (stop.steer_terms, stop.low_speed, stop.settings)
+
+
 def test_the_wide_preset_is_the_stop_preset_with_a_wider_lateral_extent_at_the_same_spacing():
     stop, wide = PRESETS["slew-medium-stop"], PRESETS["slew-wide-stop"]
     y = wide.grid.names.index("y_rel")

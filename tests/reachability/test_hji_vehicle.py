@@ -271,7 +271,7 @@ def test_build_inputs_are_validated(tmp_path):
     assert cache_path("coarse", cache_dir=tmp_path) != cache_path("paper", cache_dir=tmp_path)
     assert cache_path("coarse", VehicleGame(steer_terms=True), cache_dir=tmp_path) != cache_path("coarse", cache_dir=tmp_path)
     assert set(PRESETS) == {"coarse", "medium", "paper", "slew-coarse", "slew-medium", "slew-medium-steer",
-                            "slew-medium-stop", "slew-paper"}
+                            "slew-medium-stop", "slew-wide-stop", "slew-speed-stop", "slew-paper"}
     # a preset's steer_terms picks its default game: slew-medium-steer is slew-medium's grid and solver with the
     # cos/sin(delta) terms kept, the same inputs as an explicit SlewGame(steer_terms=True)
     steer = cache_path("slew-medium-steer", cache_dir=tmp_path).name.split("-")[-1]

@@ -17,8 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--preset", default="paper",
                    help="grid preset: coarse, medium, paper (7-D) or slew-coarse, slew-medium, slew-medium-steer "
                         "(its game with the cos/sin(delta) terms), slew-medium-stop (that game with speeds from "
-                        "0 m/s and the low-speed robot), slew-wide-stop (and y_rel over +-7.5 m), slew-paper (8-D slew game, steering angle as a "
-                        "state; default paper), or a speed-band set: bands-cheap, bands-paper, bands-slew-cheap "
+                        "0 m/s and the low-speed robot), slew-speed-stop (and 11 nodes on Ux and v_H: the merge "
+                        "scenarios' V), slew-wide-stop (and y_rel over +-7.5 m), slew-paper (8-D slew game, "
+                        "steering angle as a state; default paper), or a speed-band set: bands-cheap, "
+                        "bands-paper, bands-slew-cheap "
                         "(reachability.bands; one cached file per band)")
     b.add_argument("--shape", default=None,
                    help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5, or 8 for the slew game "

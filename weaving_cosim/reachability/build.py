@@ -99,8 +99,7 @@ PRESETS = {
     "slew-medium-stop": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7), standstill=True),
                                SolverSettings(horizon=3.0, tol=1e-3),
                                "slew-medium-steer with Ux and v_H from 0 m/s and the plant's low-speed form of the "
-                               "robot (stopped and crawling cars on the grid, issue 14): the merge scenarios' and "
-                               "the demo's V",
+                               "robot (stopped and crawling cars on the grid, issue 14): the demo's V",
                                steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-wide-stop": Preset(slew_grid((13, 19, 9, 7, 5, 7, 5, 7), standstill=True, y_half=7.5),
                              SolverSettings(horizon=3.0, tol=1e-3),
@@ -112,7 +111,8 @@ PRESETS = {
     "slew-speed-stop": Preset(slew_grid((13, 13, 9, 11, 5, 11, 5, 7), standstill=True),
                               SolverSettings(horizon=3.0, tol=1e-3),
                               "slew-medium-stop with 11 nodes on Ux and v_H (1.2 m/s apart, 32,207,175 nodes): the "
-                              "rear-end chases of issue 14 on a finer speed axis",
+                              "merge scenarios' and the acceptance sweep's V (issue 14: 0 collisions in 198 safe "
+                              "starts, where slew-medium-stop's rear-end chases collided)",
                               steer_terms=True, low_speed=LowSpeedSettings()),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
