@@ -14,8 +14,9 @@ violated the HJI row in the worst-case-ahead closed-loop test), and with every s
 QP here is the tracking QP unchanged.  No lower margin: the robot may brake to a stop (``vehicles.low_speed``); on a
 grid whose Ux axis starts at 0 (``slew-medium-stop``) V covers it, on the paper's box (from 1 m/s)
 ``off_grid``'s conservative clamp reads V below the face.  The human's speed v_H is not
-the robot's to keep in the box: off that axis ``off_grid`` applies.  The switching controller's avoidance input is capped the same way, one period ahead
-(``next_speed_cap``): without it the bang-bang Fx drove past the face, up to 18 m/s in the acceptance sweep.
+the robot's to keep in the box: off that axis ``off_grid`` applies.  The switching controller's avoidance
+input is capped the same way, one period ahead (``next_speed_cap``): without it the bang-bang Fx drove past
+the face (a chase from behind in the tests: 18.3 m/s after 3 s).
 """
 
 from __future__ import annotations
