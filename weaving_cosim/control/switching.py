@@ -27,6 +27,7 @@ class SwitchingController:
         self.value_function = value_function
         self.settings = settings
         self.slew_limit = bool(slew_limit)
+        self._ux_face = ux_face(value_function)
 
     def set_reference(self, traj: NominalTrajectory) -> None:
         self.mpc.set_reference(traj)
@@ -52,7 +53,7 @@ class SwitchingController:
             avoid, mode = avoidance_input(self.value_function, x_rel, query, period=period), "avoid"
         if u_before is not None and self.slew_limit:
             self.mpc.set_applied_control(u_before)  # slew rate from the control applied last period
-        cap = next_speed_cap(ux_face(self.value_function), self.settings, robot[3], info.grid_status)
+        cap = next_speed_cap(self._ux_face, self.settings, robot[3], info.grid_status)
         u = self.mpc.actuate(avoid, robot[3], slew=self.slew_limit, ux_cap=cap)
         self.mpc.set_applied_control(u)
         return u, replace(info, mode=mode, unverified_count=self.mpc.unverified_count)
