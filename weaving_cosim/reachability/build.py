@@ -81,6 +81,13 @@ class Preset:
     """The preset's (8-D) game plays the plant's low-speed form (``SlewGame.low_speed``)."""
 
 
+def _stop_preset(shape, note: str, y_half: float | None = None) -> Preset:
+    """A preset of the low-speed slew game (speeds from 0 m/s, the plant's cos/sin(delta) terms and low-speed
+    form) solved to 3 s on ``slew_grid(shape, standstill=True, y_half=y_half)``."""
+    return Preset(slew_grid(shape, standstill=True, y_half=y_half), SolverSettings(horizon=3.0, tol=1e-3), note,
+                  steer_terms=True, low_speed=LowSpeedSettings())
+
+
 PRESETS = {
     "coarse": Preset(vehicle_grid((9, 9, 7, 5, 5, 5, 5)), SolverSettings(horizon=2.0, tol=1e-3),
                      "354,375 nodes, ENO2/RK2 to 2 s: the test suite's grid (under a minute)"),
@@ -96,24 +103,18 @@ PRESETS = {
                                 "slew-medium with the cos/sin(delta) terms kept (the plant's bicycle; issue 14: 1 "
                                 "collision in 65 safe adversarial starts against 5 in 70)",
                                 steer_terms=True),
-    "slew-medium-stop": Preset(slew_grid((13, 13, 9, 7, 5, 7, 5, 7), standstill=True),
-                               SolverSettings(horizon=3.0, tol=1e-3),
-                               "slew-medium-steer with Ux and v_H from 0 m/s and the plant's low-speed form of the "
-                               "robot (stopped and crawling cars on the grid, issue 14): the demo's V",
-                               steer_terms=True, low_speed=LowSpeedSettings()),
-    "slew-wide-stop": Preset(slew_grid((13, 19, 9, 7, 5, 7, 5, 7), standstill=True, y_half=7.5),
-                             SolverSettings(horizon=3.0, tol=1e-3),
-                             "slew-medium-stop with y_rel over +-7.5 m at the same 0.83 m spacing (19,062,225 nodes): "
-                             "a car one lane and a half away and turning in is on the grid (issue 14's acceptance "
-                             "sweep: 3 collisions in 204 safe starts against 2 on slew-medium-stop, so not the "
-                             "scenarios' V)",
-                             steer_terms=True, low_speed=LowSpeedSettings()),
-    "slew-speed-stop": Preset(slew_grid((13, 13, 9, 11, 5, 11, 5, 7), standstill=True),
-                              SolverSettings(horizon=3.0, tol=1e-3),
-                              "slew-medium-stop with 11 nodes on Ux and v_H (1.2 m/s apart, 32,207,175 nodes): the "
-                              "merge scenarios' and the acceptance sweep's V (issue 14: 0 collisions in 198 safe "
-                              "starts, where slew-medium-stop's rear-end chases collided)",
-                              steer_terms=True, low_speed=LowSpeedSettings()),
+    "slew-medium-stop": _stop_preset((13, 13, 9, 7, 5, 7, 5, 7),
+                                     "slew-medium-steer with Ux and v_H from 0 m/s and the plant's low-speed form of "
+                                     "the robot (stopped and crawling cars on the grid, issue 14): the demo's V"),
+    "slew-wide-stop": _stop_preset((13, 19, 9, 7, 5, 7, 5, 7),
+                                   "slew-medium-stop with y_rel over +-7.5 m at the same 0.83 m spacing (19,062,225 "
+                                   "nodes): a car one lane and a half away and turning in is on the grid (issue 14's "
+                                   "acceptance sweep: 3 collisions in 204 safe starts against 2 on slew-medium-stop, "
+                                   "so not the scenarios' V)", y_half=7.5),
+    "slew-speed-stop": _stop_preset((13, 13, 9, 11, 5, 11, 5, 7),
+                                    "slew-medium-stop with 11 nodes on Ux and v_H (1.2 m/s apart, 32,207,175 nodes): "
+                                    "the merge scenarios' and the acceptance sweep's V (issue 14: 0 collisions in 198 "
+                                    "safe starts, where slew-medium-stop's rear-end chases collided)"),
     "slew-paper": Preset(slew_grid((13, 13, 9, 9, 9, 9, 9, 7)), SolverSettings(horizon=5.0, tol=1e-3),
                          "8-D slew game, the paper's axes plus 7 steering nodes (69,854,967 nodes), ENO2/RK2 to 5 s"),
 }
