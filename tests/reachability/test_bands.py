@@ -74,13 +74,16 @@ def test_band_set_rejects_bands_without_room_for_the_hysteresis():
         band_set("bad", res, ((1.0, 12.0), (11.5, 22.0)))
 
 
-def _synthetic(edges=((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0))):
-    """Bands on tiny grids with V = offset_b + x_rel + 0.1 Ux (each band a different offset)."""
-    bs = band_set("synthetic", BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2)), edges)
+def _synthetic(edges=((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0)), delta_nodes: int = 0):
+    """Bands on tiny grids with V = offset_b + x_rel + 0.1 Ux (each band a different offset; ``delta_nodes``
+    > 0: the 8-D slew game's grids, V also + 0.5 delta)."""
+    res = BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2), delta_nodes)
+    bs = band_set("synthetic", res, edges)
     vfs = []
     for b, band in enumerate(bs.bands):
         s = band.grid.states()
-        vfs.append(ValueFunction(band.grid, 10.0 * b + s[..., 0] + 0.1 * s[..., 3]))
+        v = 10.0 * b + s[..., 0] + 0.1 * s[..., 3] + (0.5 * s[..., 7] if delta_nodes else 0.0)
+        vfs.append(ValueFunction(band.grid, v))
     return BandedValueFunction(tuple(vfs), bs.edge, "synthetic")
 
 
@@ -178,14 +181,36 @@ def test_tiny_band_set_builds_caches_and_loads(tmp_path):
     assert vf.params == X1
 
 
-def test_safe_mpc_runs_on_the_tracked_banded_value_function_at_highway_speed():
+@pytest.mark.parametrize("delta_nodes", [0, 3])
+def test_safe_mpc_runs_on_the_tracked_banded_value_function_at_highway_speed(delta_nodes):
     from weaving_cosim.control import NominalTrajectory, SafeMPC
 
-    vf = _synthetic()
+    vf = _synthetic(delta_nodes=delta_nodes)
     tracked = vf.tracked()
-    ctrl = SafeMPC(tracked, NominalTrajectory.arc(30.0, 0.0, 5.0))
+    assert tracked.ndim == vf.ndim == 7 + (delta_nodes > 0)
+    ctrl = SafeMPC(tracked, NominalTrajectory.arc(30.0, 0.01, 5.0))
     human = [2.0, 0.5, 0.1, 29.0]  # Ux 30, v_H 29: deeper in band 20-32 (depth 2) than in 28-40 (depth 1)
     _, info = ctrl.step([0, 0, 0, 30.0, 0, 0], [human], 0.0)
-    x = np.array([[2.0, 0.5, 0.1, 30.0, 0.0, 29.0, 0.0]])
-    assert info.values[0] == pytest.approx(vf.bands[2].evaluate(x).value[0])
+    x = [2.0, 0.5, 0.1, 30.0, 0.0, 29.0, 0.0]
+    if delta_nodes:  # the 8-D state holds the steering applied before this step (the arc's steady state)
+        delta = (X1.wheelbase + X1.understeer_gradient() * 30.0 ** 2) * 0.01
+        x.append(delta)
+        assert 0.02 < delta < 0.05
+    expected = vf.bands[2].evaluate(np.array([x])).value[0]
+    assert info.values[0] == pytest.approx(expected)
     assert info.grid_status[0] == off_grid.IN_GRID and tracked.switch.current == {0: 2}
+
+
+def test_band_sets_carry_their_game():
+    from weaving_cosim.reachability.band_build import band_path
+    from weaving_cosim.reachability.slew_game import SlewGame
+
+    medium = BAND_SETS["bands-slew-medium"]
+    for band in medium.bands:
+        assert isinstance(band.game, SlewGame) and band.game.steer_terms and band.grid.ndim == 8
+        assert band.grid.spacing[0] <= 2.5 + 1e-9 and band.grid.spacing[1] == pytest.approx(10 / 12)
+    assert not any(b.game.steer_terms or isinstance(b.game, SlewGame) for b in BAND_SETS["bands-cheap"].bands)
+    # the game is part of the cache key: the same boxes without the steer terms are another file
+    plain = band_set("bands-slew-medium", BandResolution(2.5, (13, 7, 5, 5, 5, 5), medium.bands[0].settings, 5))
+    assert plain.bands[0].grid == medium.bands[0].grid
+    assert band_path(plain, plain.bands[0]).name != band_path(medium, medium.bands[0]).name

@@ -23,7 +23,7 @@ from pathlib import Path
 from ..cache_dir import cache_dir as resolve_cache_dir
 from .banded import BandedValueFunction
 from .bands import Band, BandSet, get_band_set, x_face_check
-from .build import build_value_function, cache_path, check_cached, game_for, open_value_function
+from .build import build_value_function, cache_path, check_cached, open_value_function
 
 
 def band_file_name(band_set: BandSet, band: Band) -> str:
@@ -32,7 +32,7 @@ def band_file_name(band_set: BandSet, band: Band) -> str:
 
 def band_path(band_set: BandSet, band: Band, cache_dir=None) -> Path:
     """The band's cache file (``build.cache_path`` under ``band_file_name``)."""
-    return cache_path(band.grid, game_for(band.grid), band.settings, cache_dir, band_file_name(band_set, band))
+    return cache_path(band.grid, band.game, band.settings, cache_dir, band_file_name(band_set, band))
 
 
 class _PeakRSS:
@@ -77,9 +77,9 @@ def build_band(band_set: BandSet, index: int, cache_dir: str, force: bool = Fals
         if cached:
             check_cached(path, band.grid)
         else:
-            build_value_function(band.grid, settings=band.settings, cache_dir=cache_dir, progress=progress,
-                                 force=True, name=band_file_name(band_set, band))
-        vf = open_value_function(path, game_for(band.grid))
+            build_value_function(band.grid, band.game, band.settings, cache_dir, progress, force=True,
+                                 name=band_file_name(band_set, band))
+        vf = open_value_function(path, band.game)
     check = x_face_check(vf.values, vf.grid)
     return {"band": band.label, "index": index, "path": str(path), "cached": cached, "shape": list(band.grid.shape),
             "nodes": band.grid.size, "x_half_m": band.grid.hi[0], "wall_s": time.perf_counter() - start,
@@ -145,7 +145,7 @@ def load_band_set(band_set: BandSet | str, cache_dir=None, out_of_grid: str = "c
             if not build:
                 raise FileNotFoundError(f"band {band.label} m/s of band set {name!r} is not built ({path}): run "
                                         f"`weaving-cosim hji build --preset {name}`")
-            build_value_function(band.grid, settings=band.settings, cache_dir=cache_dir, progress=progress,
+            build_value_function(band.grid, band.game, band.settings, cache_dir, progress,
                                  name=band_file_name(band_set, band))
-        vfs.append(open_value_function(check_cached(path, band.grid), game_for(band.grid), out_of_grid))
+        vfs.append(open_value_function(check_cached(path, band.grid), band.game, out_of_grid))
     return BandedValueFunction(tuple(vfs), band_set.edge, name)

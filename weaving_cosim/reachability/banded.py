@@ -171,6 +171,7 @@ class TrackedBands:
     params = property(lambda self: self.banded.params)
     human_limits = property(lambda self: self.banded.human_limits)
     steer_terms = property(lambda self: self.banded.steer_terms)
+    ndim = property(lambda self: self.banded.ndim)
     bounds = property(lambda self: self.banded.bounds)
 
     def evaluate(self, x, keys=None) -> ValueQuery:

@@ -42,7 +42,9 @@ import numpy as np
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .build import AXIS_NAMES, DELTA_RANGE, RANGES
 from .grid import Grid
+from .slew_game import SlewGame
 from .solver import SolverSettings
+from .vehicle_game import VehicleGame
 
 CHASE_TIME = 1.5
 """t_chase [s] of ``x_extent``: on the paper's box the unsafe set reaches x_rel = -15 m behind the robot
@@ -60,12 +62,14 @@ X_AXIS, PSI_AXIS, UX_AXIS, VH_AXIS, R_AXIS = 0, 2, 3, 5, 6
 @dataclass(frozen=True)
 class BandResolution:
     """Node counts of the axes other than x_rel (y, psi, Ux, Uy, v_H, r and, for the 8-D slew game, delta:
-    0 = the 7-D game), the x_rel node spacing [m] and the solver settings of every band."""
+    0 = the 7-D game), the x_rel node spacing [m], the solver settings of every band and whether the game
+    keeps the bicycle's cos/sin(delta) terms (``VehicleGame.steer_terms``: the plant's model)."""
 
     x_spacing: float
     shape: tuple[int, ...]
     settings: SolverSettings
     delta_nodes: int = 0
+    steer_terms: bool = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.x_spacing) and self.x_spacing > 0):
@@ -78,11 +82,12 @@ class BandResolution:
 
 @dataclass(frozen=True)
 class Band:
-    """One band: its speed interval [m/s], its grid and solver settings."""
+    """One band: its speed interval [m/s], its grid, solver settings and game."""
 
     speeds: tuple[float, float]
     grid: Grid
     settings: SolverSettings
+    game: VehicleGame
 
     @property
     def label(self) -> str:
@@ -167,7 +172,9 @@ def band_set(name: str, resolution: BandResolution, edges=SPEED_EDGES, note: str
         if not (a0 < a1 and b0 < b1 and b0 - a1 > 2 * edge):
             raise ValueError(f"band set {name!r}: bands {a0:g}-{b0:g} and {a1:g}-{b1:g} must be sorted and overlap "
                              f"by more than 2 edge = {2 * edge:g} m/s")
-    bands = tuple(Band(e, band_grid(e, resolution), resolution.settings) for e in edges)
+    game_type = SlewGame if resolution.delta_nodes else VehicleGame
+    game = game_type(steer_terms=resolution.steer_terms)
+    bands = tuple(Band(e, band_grid(e, resolution), resolution.settings, game) for e in edges)
     return BandSet(name, bands, note, edge)
 
 
@@ -175,6 +182,11 @@ PAPER_RESOLUTION = BandResolution(30.0 / 12, (13, 9, 9, 9, 9, 9), SolverSettings
 """The paper's grid per band: x_rel spacing 2.5 m (13 nodes over 30 m), 13 x 9 x 9 x 9 x 9 x 9 elsewhere."""
 CHEAP_RESOLUTION = BandResolution(5.0, (9, 7, 5, 5, 5, 5), SolverSettings(horizon=2.0, tol=1e-3))
 """The ``coarse`` preset's axes but x_rel spacing 5 m and horizon 2 s: tens of seconds per band."""
+SLEW_MEDIUM_RESOLUTION = BandResolution(30.0 / 12, (13, 7, 5, 5, 5, 5), SolverSettings(horizon=2.0, tol=1e-3), 5,
+                                        steer_terms=True)
+"""The 8-D slew game at the paper's x_rel and y_rel spacing (2.5 m, 0.83 m), 7 heading and 5 nodes on each other
+axis, with the cos/sin(delta) terms, to 2 s: on ``bands-slew-cheap``'s 5 m x 1.25 m the interpolated V read 0.4 m
+at contact (the highway sweep, issue 18)."""
 
 BAND_SETS = {
     "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
@@ -186,6 +198,10 @@ BAND_SETS = {
     "bands-slew-cheap": band_set("bands-slew-cheap", BandResolution(5.0, (9, 7, 5, 5, 5, 5),
                                                                     SolverSettings(horizon=2.0, tol=1e-3), 5),
                                  note="the 8-D slew game on the bands-cheap boxes plus 5 steering nodes"),
+    "bands-slew-medium": band_set("bands-slew-medium", SLEW_MEDIUM_RESOLUTION,
+                                  note="the 8-D slew game with the plant's cos/sin(delta) terms, x_rel spacing 2.5 m "
+                                       "and 13 y_rel nodes (the paper's), 5 steering nodes: the highway sweep's V "
+                                       "(issue 18; 3.5-6.6 million nodes, minutes per band on 2 cores)"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
 TOP_SPEED = max(bs.speed_range[1] for bs in BAND_SETS.values())
