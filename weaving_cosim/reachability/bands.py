@@ -186,7 +186,8 @@ SLEW_MEDIUM_RESOLUTION = BandResolution(30.0 / 12, (13, 7, 5, 5, 5, 5), SolverSe
                                         steer_terms=True)
 """The 8-D slew game at the paper's x_rel and y_rel spacing (2.5 m, 0.83 m), 7 heading and 5 nodes on each other
 axis, with the cos/sin(delta) terms, to 2 s: on ``bands-slew-cheap``'s 5 m x 1.25 m the interpolated V read 0.4 m
-at contact (the highway sweep, issue 18)."""
+at contact (the highway sweep, issue 18: 14 collisions in 86 safe starts, 6 in 68 here).  Solved to 3 s instead
+(x_rel to +-37.9 m, 33 min against 17 on 2 cores) the sweep gave 7 in 72: the 2 s tube is kept."""
 
 BAND_SETS = {
     "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
