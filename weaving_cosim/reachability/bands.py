@@ -29,7 +29,9 @@ robot towards it, measured on ``highway_careless``).  States beyond these axes a
 (clamped within one node spacing, else unverified).  Whether the
 unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.  ``BAND_SETS`` holds the
 presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
-seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``).
+seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``, and
+``bands-slew-medium`` at the paper's x_rel and y_rel spacing with the cos/sin(delta) terms: the highway
+scenarios' V).
 """
 
 from __future__ import annotations
