@@ -204,7 +204,7 @@ BAND_SETS = {
     "bands-slew-medium": band_set("bands-slew-medium", SLEW_MEDIUM_RESOLUTION,
                                   note="the 8-D slew game with the plant's cos/sin(delta) terms, x_rel spacing 2.5 m "
                                        "and 13 y_rel nodes (the paper's), 5 steering nodes: the highway sweep's V "
-                                       "(issue 18; 3.5-6.6 million nodes, minutes per band on 2 cores)"),
+                                       "(issue 18; 5.4-6.5 million nodes, 4-5 min per band on 2 cores)"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
 TOP_SPEED = max(bs.speed_range[1] for bs in BAND_SETS.values())
