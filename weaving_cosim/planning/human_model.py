@@ -129,10 +129,10 @@ def intent_command(intent, s, y, v, s_r, y_r, v_r, s_look, y_own, y_goal, lane_w
         a, tgt = 0.0, y_r
     v_lat = p[H_V_CARELESS] if intent == CARELESS else p[H_V_LAT]
     vy_cmd = min(max(p[H_K_Y] * (tgt - y), -v_lat), v_lat)
-    if intent != CARELESS and s_r > s and abs(y_r - y) < 0.75 * lane_width:
-        a_follow = (p[H_K_GAP] * (s_r - s - length - p[H_MIN_GAP] - p[H_HEADWAY] * v)
-                    + p[H_K_V] * (v_r - v))
-        a = min(a, a_follow)
+    a_follow = (p[H_K_GAP] * (s_r - s - length - p[H_MIN_GAP] - p[H_HEADWAY] * v)
+                + p[H_K_V] * (v_r - v))
+    follow = (intent != CARELESS) & (s_r > s) & (abs(y_r - y) < 0.75 * lane_width)  # a select, not a branch
+    a = min(a, a_follow) if follow else a
     return min(max(a, -p[H_BRAKE]), p[H_ACCEL_MAX]), vy_cmd
 
 
@@ -214,7 +214,7 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
                 r, h = interaction_step(s - rs[c, k + 1], y - ry[c, k + 1], rv[c, k + 1],
                                         cross[c, k + 1] if cross.size else 0.0, length, width, wv)
                 cum[j, k + 1] = cum[j, k] + disc[k] * r
-                cum_hit[j, k + 1] = cum_hit[j, k] or h
+                cum_hit[j, k + 1] = cum_hit[j, k] | h
             reward[j, c], hit_any[j, c] = cum[j, t1 - 1], cum_hit[j, t1 - 1]
             if store:
                 out[j, c] = buf[j]

@@ -109,9 +109,8 @@ def interaction_step(ds, dy, v_robot, cross_w, length, width, wv):
     q = (gs / sigma_s) ** 2 + (gy / wv[4]) ** 2
     r = -wv[0] * math.exp(-q) if q < 40.0 else 0.0
     r += cross_w * min(abs(ds) / wv[5], 1.0)
-    hit = gs == 0.0 and gy == 0.0
-    if hit:
-        r -= wv[1]
+    hit = (gs == 0.0) & (gy == 0.0)  # bitwise, no branch: whether the boxes overlap is data, not control flow
+    r -= wv[1] * hit
     return r, hit
 
 
@@ -206,9 +205,9 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
                     r_m, h_m = interaction_step(obs_s[m, i] - s[c, i], obs_y[m, i] - y[c, i], v[c, i], 0.0, length,
                                                 width, wv)
                     r += r_m
-                    h = h or h_m
+                    h = h | h_m
             cum[i] = cum[k] + disc[k] * r
-            cum_hit[i] = cum_hit[k] or h
+            cum_hit[i] = cum_hit[k] | h
         out[c] = cum[t1 - 1]
         hit_any[c] = cum_hit[t1 - 1]
     return out, hit_any
