@@ -26,6 +26,7 @@ Example::
     speed = 8.0                    # m/s
     goal_lane = 1                  # lane index on the weaving edge (0 = rightmost)
     controller = "safe"            # tracking | safe | switching (registry: cosim.components.CONTROLLERS)
+    retime_plan = true             # the fixed plan's clock follows the robot (false: the plan is tracked in time)
     [robot.planner]                # or planner = "fixed" | "interaction" (the default: "fixed")
     kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
     n_samples = 16
@@ -105,6 +106,7 @@ SCHEMA: dict[str, Any] = {
         "reference_speed": Num(0.0, 0.0, TOP_SPEED, SPEED_UNIT + "; 0: the start speed"),
         "lane_change_start": Num(20.0, 0.0, 1e4, "m after the weave start"),
         "lane_change_length": Num(60.0, 5.0, 1e4, "m"),
+        "retime_plan": Bool(True),
     },
     "value_function": {
         "path": Str(""),
@@ -169,6 +171,10 @@ class RobotConfig:
     reference_speed: float
     lane_change_start: float
     lane_change_length: float
+    retime_plan: bool = True
+    """The fixed plan (no planner) is followed as a path with its speed profile, its clock re-anchored at the
+    robot's projection every step (``TrackingMPC.set_reference(retime=True)``): after an avoidance the MPC
+    neither sprints after the plan's position nor brakes back to it.  False: the plan is tracked in time."""
     planner: str = "fixed"
     planner_settings: tuple[tuple[str, Any], ...] = ()
     """``[robot.planner]`` keys given (``PlannerSettings`` fields), as sorted (name, value) pairs."""

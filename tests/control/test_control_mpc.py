@@ -154,6 +154,30 @@ def test_recovers_from_an_initial_offset():
     assert np.abs(np.diff(np.abs(e[-100:]))).max() < 0.01
 
 
+@pytest.mark.parametrize("lag", [-8.0, 8.0])
+def test_a_retimed_reference_is_followed_at_its_speed_not_chased(lag):
+    """The robot starts ``lag`` m behind (> 0) or ahead of where an 8 m/s plan is at t = 0, as after an
+    avoidance.  Tracked in time, the MPC sprints after the plan's position or brakes back to it (measured: up to
+    12.8 m/s behind, down to 2.2 m/s ahead); re-timed (``set_reference(retime=True)``), it drives on at the
+    plan's speed from where it is: ds = 0, the reference time is the projection's (-lag / 8 s at the start),
+    and Ux stays within 0.1 m/s of 8 (measured 0.0005)."""
+    tr = NominalTrajectory.lane_change(8.0, width=LANE, start=30.0)
+    start = [-lag, 0.0, 0.0, 8.0, 0.0, 0.0]
+    timed = simulate_closed_loop(TrackingMPC(tr), start, duration=3.0)
+    retimed_mpc = TrackingMPC()
+    retimed_mpc.set_reference(tr, retime=True)
+    retimed = simulate_closed_loop(retimed_mpc, start, duration=3.0)
+    ux_timed, ux_retimed = timed.robot[:, 3], retimed.robot[:, 3]
+    assert (ux_timed.max() > 10.0) if lag > 0 else (ux_timed.min() < 6.0)
+    assert np.abs(ux_retimed - 8.0).max() < 0.1
+    assert np.abs(retimed.series("tracking_errors")[:, 0]).max() == 0.0
+    assert np.abs(retimed.series("tracking_errors")[:, 1]).max() < 0.05  # the lane change itself is tracked
+    info0 = retimed.infos[0]
+    assert info0.reference_time == pytest.approx(tr.project(-lag, 0.0).sample.t, abs=1e-9)
+    assert info0.reference_time == pytest.approx(-lag / 8.0, abs=1e-6)
+    assert timed.infos[0].reference_time == 0.0
+
+
 def test_lane_change_at_a_crawl_needs_the_low_speed_model():
     """A 12 m lane change at 1.5 m/s, inside the plant's blend into the kinematic bicycle: the QP on the
     plant's low-speed form tracks it (measured |e| 0.065 m, every QP solved); the dynamic bicycle read at

@@ -27,8 +27,8 @@ class PathFollower:
     def __init__(self, speed=None, brake_from=math.inf, brake_force=-8000.0):
         self.speed, self.brake_from, self.brake_force = speed, brake_from, brake_force
 
-    def set_reference(self, traj):
-        self.ref = traj
+    def set_reference(self, traj, retime=False):
+        self.ref = traj  # tracked in time whatever ``retime`` says: the runs here start on the plan
 
     def step(self, s, humans, t, n_designated=None):
         ref = self.ref.sample(t)

@@ -50,7 +50,7 @@ from .qp import TrackingQP
 from .safety import safety_rows_kernel
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
-from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory, tracking_errors_kernel
+from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory, retimed_errors_kernel, tracking_errors_kernel
 from .viability import speed_cap, ux_face
 
 @njit(cache=True)
@@ -109,6 +109,8 @@ class TrackingMPC:
         self._hji_lower = np.full(n_rows, -np.inf)
         self._hji_weight = np.ones(n_rows)
         self._traj: NominalTrajectory | None = None
+        self._retime = False
+        self._t_ref = math.nan
         self._shortfall = np.zeros(0)
         self._slot_humans = np.zeros(0, dtype=np.int64)
         self._evaluation = (None, None)
@@ -117,11 +119,18 @@ class TrackingMPC:
             self.set_reference(reference)
 
     # ----------------------------------------------------------------- state
-    def set_reference(self, traj: NominalTrajectory) -> None:
-        """Track ``traj`` from the next step on (the linearisation restarts from its steady state)."""
+    def set_reference(self, traj: NominalTrajectory, retime: bool = False) -> None:
+        """Track ``traj`` from the next step on (the linearisation restarts from its steady state).
+
+        ``retime``: follow ``traj`` as a path with its speed profile: every step its clock is re-anchored at
+        the time of the robot's projection onto it (ds = 0), so the MPC tracks the plan's speed and lateral
+        position but never sprints or brakes to regain a position lost or won in an avoidance (the fixed
+        plan's rule, scenario key ``robot.retime_plan``).  False: track ``traj`` in time (a planner that
+        replans from the current state)."""
         if not isinstance(traj, NominalTrajectory):
             raise ValueError(f"reference must be a NominalTrajectory, got {type(traj).__name__}")
         self._traj = traj
+        self._retime = bool(retime)
         self._prev = None
 
     def reset(self, control=None) -> None:
@@ -246,9 +255,14 @@ class TrackingMPC:
         if traj is None:
             raise ValueError("no reference trajectory: call set_reference(traj) first")
         s = self.settings
+        if self._retime:
+            self._t_ref, e, dpsi = retimed_errors_kernel(traj.data, robot[0], robot[1], robot[2])
+            ds = 0.0
+        else:
+            self._t_ref = t
+            ds, e, dpsi = tracking_errors_kernel(traj.data, robot[0], robot[1], robot[2], t)  # robot, t checked
         tau = node_times(t, s)
-        extended = traj.sample_into(tau, self._ref)
-        ds, e, dpsi = tracking_errors_kernel(traj.data, robot[0], robot[1], robot[2], t)  # robot, t checked
+        extended = traj.sample_into(tau + (self._t_ref - t) if self._retime else tau, self._ref)
         q_now = np.array([ds, robot[3], robot[4], robot[5], dpsi, e])
         ref = self._ref
         if self._u_applied is None:
@@ -321,7 +335,7 @@ class TrackingMPC:
                         env_slack=float(sol.env_slack.max()) if sol is not None else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
                         fallback_count=self._fallback_count, unverified_count=self._unverified_count,
-                        reference_extended=bool(extended),
+                        reference_extended=bool(extended), reference_time=self._t_ref,
                         tracking_errors=tuple(float(v) for v in errors), **times,
                         total_time=time.perf_counter() - t_start)
 

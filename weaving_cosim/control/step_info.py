@@ -43,6 +43,9 @@ class StepInfo:
     """Steps so far that applied the unverified-human fallback ("unverified-avoid")."""
     reference_extended: bool
     """The horizon ran past the end (or start) of the nominal trajectory (held last sample)."""
+    reference_time: float
+    """Time [s] on the nominal trajectory this step tracked: t, or with a re-timed reference
+    (``TrackingMPC.set_reference(retime=True)``) the time of the robot's projection onto it."""
     tracking_errors: tuple
     """(ds [m], e [m], dpsi [rad]) at this step."""
     linearise_time: float

@@ -29,8 +29,8 @@ class SwitchingController:
         self.slew_limit = bool(slew_limit)
         self._ux_face = ux_face(value_function)
 
-    def set_reference(self, traj: NominalTrajectory) -> None:
-        self.mpc.set_reference(traj)
+    def set_reference(self, traj: NominalTrajectory, retime: bool = False) -> None:
+        self.mpc.set_reference(traj, retime)
 
     def reset(self, control=None) -> None:
         self.mpc.reset(control)

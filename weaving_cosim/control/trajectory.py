@@ -136,6 +136,15 @@ def tracking_errors_kernel(data, px, py, psi, t):
     return row[I_S] - ref[0, I_S], e, wrap_angle_scalar(psi - row[I_HEADING])
 
 
+@njit(cache=True)
+def retimed_errors_kernel(data, px, py, psi):
+    """(t_proj, e, dpsi) of the pose (px, py, psi) against the path's sample at the closest point, whose
+    time t_proj becomes the reference time (a re-timed reference: ds = 0 by construction)."""
+    row = np.empty(8)
+    e, _ = projected_row_kernel(data, px, py, row)
+    return row[I_T], e, wrap_angle_scalar(psi - row[I_HEADING])
+
+
 @dataclass(frozen=True)
 class TrajectorySample:
     """Nominal state at time ``t`` [s] (floats, or arrays for an array of times).

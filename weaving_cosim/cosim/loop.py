@@ -213,7 +213,7 @@ class _Run:
 
     def log(self, k: int, t: float, u, info, control_time: float, dists, humans_true, seen) -> None:
         """Append the log row of this step (``runlog.rows``)."""
-        self._t_buf[0] = t
+        self._t_buf[0] = getattr(info, "reference_time", t)  # a re-timed plan's clock (``set_reference``)
         self.reference.sample_into(self._t_buf, self._ref_buf)
         ref = self._ref_buf[0, [I_X, I_Y, I_HEADING, I_V]]
         row = logrows.robot_columns(t, self.t_origin + t, self.robot, u[0], u[1], ref)
@@ -313,7 +313,8 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     (``highway_backend``).
 
     ``controller``/``planner``/``value_function`` override the objects the scenario names (tests, sweeps);
-    ``gui`` overrides ``sumo.gui``.  A planner (``planning.InteractionPlanner`` API: ``observe``, ``due``,
+    ``gui`` overrides ``sumo.gui``.  A controller has ``control.TrackingMPC``'s ``set_reference(traj, retime)``
+    and ``step(robot, humans, t, n_designated)``.  A planner (``planning.InteractionPlanner`` API: ``observe``, ``due``,
     ``plan(t, robot, humans, road, human_ids) -> NominalTrajectory``) observes at every SUMO step and
     replaces the controller's reference whenever it is due; without one the fixed lane change is used.
     """

@@ -201,7 +201,7 @@ def prepare(scenario: Scenario, controller=None, planner=None, value_function=No
     worst_case = worst_case_policy(value_function) if value_function is not None else None
     agents = _agents(scenario, netmap.road, human_poses, worst_case, value_function)
     reference = fixed_reference(scenario, netmap, robot_pose)
-    controller.set_reference(reference)
+    controller.set_reference(reference, retime=planner is None and scenario.robot.retime_plan)
     sc = scenario.sumo
     options = SumoOptions(net_file, route_file, sc.step_length, sc.lateral_resolution, scenario.seed,
                           sc.gui if gui is None else gui)
