@@ -6,14 +6,15 @@ robot_state the global (x, y, psi, Ux, Uy, r), humans a sequence of global (x, y
 humans first, then the traffic: ``n_designated`` of them designated, None for all) and t the absolute time [s].
 
 One SQP iteration per step (Leung et al. sec. "The MPC+HJI Tracking Controller"): the QP of ``qp.TrackingQP``
-is linearised about the previous solution shifted to the new node times (the nominal steady state on the
-first step or after ``set_reference``).  ``TrackingMPC`` and ``SafeMPC`` solve the very same QP; SafeMPC
-fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so with every
-V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or linearisation):
-keep the previous control and relinearise about the nominal next step; from the second consecutive fault
-on, a safe fallback (optimal avoidance if a value function is present and some human with a usable V
-has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human it
-cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
+is linearised about the previous solution shifted to the new node times (the nominal steady state on the first
+step or after ``set_reference``); a re-timed reference (``set_reference(retime=True)``, the fixed plan) is
+read on from the time of the robot's projection onto it.  ``TrackingMPC`` and ``SafeMPC`` solve the very same
+QP; SafeMPC fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so
+with every V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or
+linearisation): keep the previous control and relinearise about the nominal next step; from the second
+consecutive fault on, a safe fallback (optimal avoidance if a value function is present and some human with a
+usable V has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human
+it cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
 instead of the QP's input and counts it; on a step where a designated human has HJI rows a following traffic
 car (``followers``) is the exception, as its rows are (``MPCSettings.traffic_hji_weight``): still flagged in
 the log, it is trusted to brake and the human's rows hold.
