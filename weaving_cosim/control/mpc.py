@@ -263,7 +263,7 @@ class TrackingMPC:
             self._t_ref = t
             ds, e, dpsi = tracking_errors_kernel(traj.data, robot[0], robot[1], robot[2], t)  # robot, t checked
         tau = node_times(t, s)
-        extended = traj.sample_into(tau + (self._t_ref - t) if self._retime else tau, self._ref)
+        extended = traj.sample_into(tau + (self._t_ref - t), self._ref)  # tau + 0.0 when tracked in time
         q_now = np.array([ds, robot[3], robot[4], robot[5], dpsi, e])
         ref = self._ref
         if self._u_applied is None:

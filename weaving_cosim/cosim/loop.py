@@ -313,10 +313,11 @@ def run_scenario(scenario: Scenario, out_dir=None, progress: bool = False, *, co
     (``highway_backend``).
 
     ``controller``/``planner``/``value_function`` override the objects the scenario names (tests, sweeps);
-    ``gui`` overrides ``sumo.gui``.  A controller has ``control.TrackingMPC``'s ``set_reference(traj, retime)``
-    and ``step(robot, humans, t, n_designated)``.  A planner (``planning.InteractionPlanner`` API: ``observe``, ``due``,
-    ``plan(t, robot, humans, road, human_ids) -> NominalTrajectory``) observes at every SUMO step and
-    replaces the controller's reference whenever it is due; without one the fixed lane change is used.
+    ``gui`` overrides ``sumo.gui``.  A controller has ``control.TrackingMPC``'s ``set_reference(traj,
+    retime)`` and ``step(robot, humans, t, n_designated)``.  A planner (``planning.InteractionPlanner`` API:
+    ``observe``, ``due``, ``plan(t, robot, humans, road, human_ids) -> NominalTrajectory``) observes at every
+    SUMO step and replaces the controller's reference whenever it is due; without one the fixed lane change
+    is used.
     """
     setup = prepare(scenario, controller, planner, value_function, gui)
     conn = None
