@@ -42,9 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
-from .build import AXIS_NAMES, DELTA_RANGE, RANGES
+from .build import AXIS_NAMES, DELTA_RANGE, RANGES, default_game
 from .grid import Grid
-from .slew_game import SlewGame
 from .solver import SolverSettings
 from .vehicle_game import VehicleGame
 
@@ -174,9 +173,9 @@ def band_set(name: str, resolution: BandResolution, edges=SPEED_EDGES, note: str
         if not (a0 < a1 and b0 < b1 and b0 - a1 > 2 * edge):
             raise ValueError(f"band set {name!r}: bands {a0:g}-{b0:g} and {a1:g}-{b1:g} must be sorted and overlap "
                              f"by more than 2 edge = {2 * edge:g} m/s")
-    game_type = SlewGame if resolution.delta_nodes else VehicleGame
-    game = game_type(steer_terms=resolution.steer_terms)
-    bands = tuple(Band(e, band_grid(e, resolution), resolution.settings, game) for e in edges)
+    grids = [band_grid(e, resolution) for e in edges]
+    game = default_game(grids[0].ndim, resolution.steer_terms)
+    bands = tuple(Band(e, g, resolution.settings, game) for e, g in zip(edges, grids))
     return BandSet(name, bands, note, edge)
 
 

@@ -166,17 +166,20 @@ def resolve(preset_or_grid, settings: SolverSettings | None) -> tuple[str, Grid,
     return "custom", grid, settings or SolverSettings()
 
 
+def default_game(ndim: int, steer_terms: bool = False, low_speed=None) -> VehicleGame:
+    """The game of a ``ndim``-D grid: 7 ``VehicleGame``, 8 ``SlewGame`` (``low_speed`` only for the 8-D one)."""
+    if ndim == 8:
+        return SlewGame(steer_terms=steer_terms, low_speed=low_speed)
+    return VehicleGame(steer_terms=steer_terms)
+
+
 def game_for(grid: Grid, game: VehicleGame | None = None, preset: str | None = None) -> VehicleGame:
-    """``game``, or the default game of the grid's dimension (7: ``VehicleGame``, 8: ``SlewGame``; with the
-    ``steer_terms`` and ``low_speed`` of ``preset`` when that names one of ``PRESETS``), checked against the
-    grid."""
+    """``game``, or the default game of the grid's dimension (``default_game``, with the ``steer_terms`` and
+    ``low_speed`` of ``preset`` when that names one of ``PRESETS``), checked against the grid."""
     if game is None:
         spec = PRESETS.get(preset) if preset is not None else None
-        steer = spec.steer_terms if spec is not None else False
-        if grid.ndim == 8:
-            game = SlewGame(steer_terms=steer, low_speed=spec.low_speed if spec is not None else None)
-        else:
-            game = VehicleGame(steer_terms=steer)
+        game = default_game(grid.ndim, spec.steer_terms if spec is not None else False,
+                            spec.low_speed if spec is not None else None)
     if not isinstance(game, VehicleGame):
         raise ValueError(f"game must be a VehicleGame or SlewGame, got {type(game).__name__}")
     if game.ndim != grid.ndim:
