@@ -93,11 +93,12 @@ def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model(crawl):
             np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, rtol=1e-9, atol=1e-9)
 
 
-def test_osqp_is_set_up_once_and_updated_in_place():
+def test_osqp_is_set_up_once_per_kind_of_step_and_updated_in_place():
+    """One OSQP instance for the steps without HJI rows and one for those with them (``TrackingQP.push``)."""
     ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
     res = run_swerve(ctrl, duration=2.0)
     assert res.series("constrained").any() and not res.series("constrained").all()
-    assert ctrl.qp.n_setups == 1 and ctrl.qp.n_updates == len(res.infos) - 1
+    assert ctrl.qp.n_setups == 2 and ctrl.qp.n_updates == len(res.infos) - 2
 
 
 def test_duality_gap_test_only_on_steps_without_hji_rows():
@@ -106,7 +107,7 @@ def test_duality_gap_test_only_on_steps_without_hji_rows():
     seen = []
     for human in ([0.0, 40.0, 0.0, 8.0], [0.0, 3.0, 0.0, 8.0], [0.0, 40.0, 0.0, 8.0]):  # far, critical, far
         _, info = ctrl.step([0, 0, 0, 8.0, 0, 0], [human], 0.0)
-        seen.append((bool(info.constrained.any()), ctrl.qp._solver.settings.check_dualgap))
+        seen.append((bool(info.constrained.any()), ctrl.qp.solver.settings.check_dualgap))
     assert seen == [(False, 1), (True, 0), (False, 1)]
 
 

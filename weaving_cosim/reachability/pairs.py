@@ -50,10 +50,13 @@ def _relative_kernel(robot, others, x_rel):
 
 
 @njit(cache=True)
-def pairs_kernel(robot, others, values, shape, lo, spacing, periodic, strides, clamp, x_rel, out, inside):
-    """x_rel (k, 7) of the robot (6,) against ``others`` (k, >= 4) and the interpolation (``out`` (k, 8): V,
-    grad V; ``inside`` (k,)) of ``interpolation.interp_kernel`` at them."""
+def pairs_kernel(robot, others, delta, values, shape, lo, spacing, periodic, strides, clamp, x_rel, out, inside):
+    """x_rel (k, 7) of the robot (6,) against ``others`` (k, >= 4), or (k, 8) with the robot's steering angle
+    ``delta`` last (the slew game's state), and the interpolation (``out`` (k, ndim + 1): V, grad V;
+    ``inside`` (k,)) of ``interpolation.interp_kernel`` at them."""
     _relative_kernel(robot, others, x_rel)
+    if x_rel.shape[1] > N_STATE:
+        x_rel[:, N_STATE] = delta
     interp_kernel(values, shape, lo, spacing, periodic, strides, x_rel, clamp, out, inside)
 
 
@@ -81,17 +84,18 @@ def evaluate_pairs(value_function, robot, others, sizes=None, delta: float | Non
                    ) -> tuple[np.ndarray, ValueQuery]:
     """(x_rel (k, 7), or (k, 8) with ``delta`` given, and the ``ValueQuery`` with the size correction) of
     ``robot`` (6,) against ``others`` (k, 4) = (x, y, psi, v), boxes ``sizes`` (k, 2) (None: the solved
-    human box); ``delta``: the robot's steering angle [rad] for an 8-D (slew game) value function.  A 7-D
-    grid ``ValueFunction`` is read in one compiled call (``pairs_kernel``); any other ``ValueFunctionLike``
-    through its ``evaluate``.  Inputs are checked by the caller (``control.inputs``)."""
+    human box); ``delta``: the robot's steering angle [rad] for an 8-D (slew game) value function.  A grid
+    ``ValueFunction`` of that dimension is read in one compiled call (``pairs_kernel``); any other
+    ``ValueFunctionLike`` through its ``evaluate``.  Inputs are checked by the caller (``control.inputs``)."""
     robot = np.ascontiguousarray(robot, dtype=np.float64).reshape(6)
     others = np.ascontiguousarray(others, dtype=np.float64).reshape(-1, 4)
     vf = value_function
-    if delta is None and isinstance(vf, ValueFunction) and vf.grid.ndim == N_STATE:
+    ndim = N_STATE if delta is None else N_STATE + 1
+    if isinstance(vf, ValueFunction) and vf.grid.ndim == ndim:
         k = others.shape[0]
-        x_rel, out, inside = np.empty((k, N_STATE)), np.empty((k, N_STATE + 1)), np.empty(k, dtype=np.bool_)
-        pairs_kernel(robot, others, vf.values.reshape(-1), *vf.geometry, vf.out_of_grid != "inf", x_rel, out,
-                     inside)
+        x_rel, out, inside = np.empty((k, ndim)), np.empty((k, ndim + 1)), np.empty(k, dtype=np.bool_)
+        pairs_kernel(robot, others, 0.0 if delta is None else float(delta), vf.values.reshape(-1), *vf.geometry,
+                     vf.out_of_grid != "inf", x_rel, out, inside)
         query = vf.query_from(x_rel, out, inside)
     else:
         x_rel = relative_state(robot, others)
