@@ -93,12 +93,11 @@ def test_qp_dynamics_rows_are_the_trapezoid_of_the_nonlinear_model(crawl):
             np.testing.assert_allclose(resid[6 * k:6 * k + 6], defect, rtol=1e-9, atol=1e-9)
 
 
-def test_osqp_is_set_up_once_per_kind_of_step_and_updated_in_place():
-    """One OSQP instance for the steps without HJI rows and one for those with them (``TrackingQP.push``)."""
+def test_osqp_is_set_up_once_and_updated_in_place():
     ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
     res = run_swerve(ctrl, duration=2.0)
     assert res.series("constrained").any() and not res.series("constrained").all()
-    assert ctrl.qp.n_setups == 2 and ctrl.qp.n_updates == len(res.infos) - 2
+    assert ctrl.qp.n_setups == 1 and ctrl.qp.n_updates == len(res.infos) - 1
 
 
 def test_duality_gap_test_only_on_steps_without_hji_rows():
@@ -107,7 +106,7 @@ def test_duality_gap_test_only_on_steps_without_hji_rows():
     seen = []
     for human in ([0.0, 40.0, 0.0, 8.0], [0.0, 3.0, 0.0, 8.0], [0.0, 40.0, 0.0, 8.0]):  # far, critical, far
         _, info = ctrl.step([0, 0, 0, 8.0, 0, 0], [human], 0.0)
-        seen.append((bool(info.constrained.any()), ctrl.qp.solver.settings.check_dualgap))
+        seen.append((bool(info.constrained.any()), ctrl.qp._solver.settings.check_dualgap))
     assert seen == [(False, 1), (True, 0), (False, 1)]
 
 
@@ -362,3 +361,40 @@ def test_analytic_value_function_gradient_is_exact():
         fd = (VF.evaluate(x + d).value - VF.evaluate(x - d).value) / 2e-6
         np.testing.assert_allclose(q.gradient[:, j], fd, rtol=1e-5, atol=1e-6)
     assert VF.evaluate([0, LANE, 0, 8, 0, 8, 0]).value == pytest.approx(0.5)
+
+
+def test_each_step_solves_its_qp():
+    """Against an exact solve (OSQP to 1e-7) of the same QP, without the preconditioning (``qp``): the first
+    input of every step of a swerve, whose steps change between with and without HJI rows, is within
+    1 mrad of the QP's optimum (0.2 mrad at most on this loop), and Fx within 0.4 kN on the steps without rows
+    (0.19 kN) and 3 kN with them (2.2 kN, median 31 N).  Fx is the loose direction where the L1 HJI slack
+    is active: the cost is nearly flat along it, within OSQP's tolerances (eps_abs = eps_rel = 1e-3)."""
+    import osqp
+
+    ctrl = SafeMPC(VF, NominalTrajectory.arc(8.0, 0.0, 5.0))
+    qp, errors, kinds = ctrl.qp, [], []
+    solve = qp.solve
+
+    def checked(q_warm, u_warm, reset_dual=False):
+        sol = solve(q_warm, u_warm, reset_dual)
+        lay = qp.layout
+        rows, cols, vals = qp.triplets()
+        p_rows, p_cols, p_vals, q_lin = qp.cost()
+        l, u = qp.bounds()
+        exact = osqp.OSQP()
+        exact.setup(sp.csc_matrix((p_vals, (p_rows, p_cols)), shape=(lay.n_var, lay.n_var)), q_lin,
+                    sp.csc_matrix((vals, (rows, cols)), shape=(lay.n_con, lay.n_var)), np.maximum(l, -1e30),
+                    np.minimum(u, 1e30), verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=100000, polishing=True)
+        res = exact.solve(raise_error=False)
+        assert res.info.status == "solved"
+        u0 = res.x[lay.var_u:lay.var_u + 2] * [ctrl.settings.delta_scale, ctrl.settings.fx_scale]
+        errors.append(np.abs(sol.u[0] - u0))
+        kinds.append(bool(np.isfinite(l[slice(*lay.rows["hji"])]).any()))
+        return sol
+
+    qp.solve = checked
+    run_swerve(ctrl, duration=3.0)
+    errors, kinds = np.array(errors), np.array(kinds)
+    assert kinds.any() and (np.diff(kinds.astype(int)) != 0).sum() >= 2  # both kinds, changing back and forth
+    assert errors[:, 0].max() < 1e-3
+    assert errors[~kinds, 1].max() < 400.0 and errors[kinds, 1].max() < 3000.0

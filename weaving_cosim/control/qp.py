@@ -22,8 +22,8 @@ linearisation point (without it, far from the plan the step jumped into saturate
 linearisation made the next QP infeasible).
 
 The sparsity pattern is fixed at construction, without the dynamics rows' structural zeros
-(``linearize.PATH_A_PATTERN``; ADMM's cost per iteration is the KKT factor's, whose fill they set).  ``qp_layout.Layout`` maps every block to its slice of the
-constraint/cost triplet lists and every row group to its row range; the values are refilled in place
+(``linearize.PATH_A_PATTERN``: they would only add fill to the KKT factor that every ADMM iteration solves
+with).  ``qp_layout.Layout`` maps every block to its slice of the constraint/cost triplet lists and every row group to its row range; the values are refilled in place
 each step by one compiled kernel and passed to ``OSQP.update`` in CSC order (never rebuilt).
 
 Preconditioning (``MPCSettings.osqp_steer_reach``): OSQP solves for z' = S^-1 z (P' = S P S, q' = S q,
@@ -246,12 +246,9 @@ class TrackingQP:
         self._p_err, self._p_udiag, self._p_uoff = (self._p_vals[pb[k]] for k in ("err", "udiag", "uoff"))
         self._hji_rows = slice(*lay.rows["hji"])
         self._hji_slacks = slice(lay.var_hji_slack, lay.var_hji_slack + lay.n_hji_rows)
-        self._solvers: dict[bool, osqp.OSQP] = {}
-        """One OSQP instance per kind of step, keyed by whether it has HJI rows (``push``)."""
-        self._kind = False
-        self._last_kind: bool | None = None
+        self._solver = None
         self.n_setups = 0
-        """OSQP setups so far: one per kind of step (without, with HJI rows); every later step updates in place."""
+        """OSQP setups so far (1 after the first step: every later step updates in place)."""
         self.n_updates = 0
         self._x_warm = np.zeros(lay.n_var)
         z_scale = np.ones(lay.n_var)
@@ -261,10 +258,16 @@ class TrackingQP:
         """S of the preconditioning (module docstring): OSQP's variables are z / S."""
         self._a_mult = z_scale[self._ca[lay.a_order]]
         self._p_mult = z_scale[self._rp[lay.p_order]] * z_scale[self._cp[lay.p_order]]
+        self._dualgap = int(settings.osqp_check_dualgap)
+        """OSQP's check_dualgap for the assembled step (``osqp_check_dualgap`` or, with HJI rows, ``_hji``)."""
 
     def triplets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows, cols, values) of the constraint matrix in construction order (a copy; see ``qp_layout.Layout``)."""
         return self._ra.copy(), self._ca.copy(), self._a_vals.copy()
+
+    def cost(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, values) of the cost matrix P's upper triangle in construction order and q (copies)."""
+        return self._rp.copy(), self._cp.copy(), self._p_vals.copy(), self._q.copy()
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """(l, u) of the constraint rows (copies)."""
@@ -284,12 +287,14 @@ class TrackingQP:
         self._weights[16] = self.settings.w_prox if w_prox is None else float(w_prox)
         ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
                              self.settings.steer_terms, self._blend, self._weights, self._a_dyn, self.layout.dyn_pos,
-                             self._a_pow, self._l, self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
+                             self._a_pow, self._l, self._u, self._p_err, self._p_udiag, self._p_uoff, self._q,
+                             self._rows, self._var)
         if hji_weight is not None:
             self._q[self._hji_slacks] *= hji_weight
         self._a_hji[:, 0:2] = hji_m * self._scale
         self._l[self._hji_rows] = hji_lower
-        self._kind = bool(np.isfinite(hji_lower).any())
+        s = self.settings
+        self._dualgap = int(s.osqp_check_dualgap_hji if np.isfinite(hji_lower).any() else s.osqp_check_dualgap)
         return bool(ok)
 
     def cap_speed(self, upper: np.ndarray) -> None:
@@ -297,65 +302,49 @@ class TrackingQP:
         rows = slice(*self.layout.rows["ux"])
         np.minimum(self._u[rows], upper, out=self._u[rows])
 
-    @property
-    def solver(self) -> osqp.OSQP | None:
-        """The OSQP instance of the last ``push`` (None before the first)."""
-        return self._solvers.get(self._kind)
-
     def push(self) -> None:
-        """Hand the assembled data to the OSQP instance of this kind of step (with or without HJI rows): setup
-        on its first step, in-place update afterwards.  Each instance keeps its own adapted rho and its own
-        duality-gap test (``MPCSettings.osqp_check_dualgap`` / ``_hji``): with one instance for both, rho
-        adapted on the steps without rows (0.0003-0.02 on the 8-D swerve) was a poor start on those with rows
-        (which settle at 0.06-0.15) and back, and every change of kind cost a rho update (a refactorisation)
-        and 50 iterations to reach it.
+        """Hand the assembled data to OSQP: setup on the first call, in-place update afterwards, with
+        OSQP's duality-gap test set for the step (``MPCSettings.osqp_check_dualgap`` / ``_hji``).
 
         After the setup the updates and solves call the extension object behind ``osqp.OSQP`` (osqp 1.x,
         its ``_solver``) directly: the wrapper's copies, bound clipping and result namespace cost about
         40 us a step, 10 % of a typical step."""
         lay = self.layout
-        solver = self._solvers.get(self._kind)
-        if solver is None:
+        if self._solver is None:
             s = self.settings
-            solver = self._solvers[self._kind] = osqp.OSQP()
+            self._solver = osqp.OSQP()
             self.n_setups += 1
             zs = self._z_scale
-            solver.setup(_csc(self._rp, self._cp, self._p_vals * zs[self._rp] * zs[self._cp], lay.p_order,
-                              (lay.n_var, lay.n_var)), self._q * zs,
-                         _csc(self._ra, self._ca, self._a_vals * zs[self._ca], lay.a_order, (lay.n_con, lay.n_var)),
-                         self._l, self._u, verbose=False, warm_starting=True, polishing=False, eps_abs=s.osqp_eps_abs,
-                         eps_rel=s.osqp_eps_rel, max_iter=s.osqp_max_iter, rho=s.osqp_rho, alpha=s.osqp_alpha,
-                         scaling=int(s.osqp_scaling), adaptive_rho_interval=s.osqp_adaptive_rho_interval,
-                         check_termination=5,
-                         check_dualgap=int(s.osqp_check_dualgap_hji if self._kind else s.osqp_check_dualgap))
+            self._solver.setup(_csc(self._rp, self._cp, self._p_vals * zs[self._rp] * zs[self._cp], lay.p_order,
+                                    (lay.n_var, lay.n_var)), self._q * zs,
+                               _csc(self._ra, self._ca, self._a_vals * zs[self._ca], lay.a_order,
+                                    (lay.n_con, lay.n_var)), self._l, self._u, verbose=False, warm_starting=True,
+                               polishing=False, eps_abs=s.osqp_eps_abs, eps_rel=s.osqp_eps_rel,
+                               max_iter=s.osqp_max_iter, rho=s.osqp_rho, alpha=s.osqp_alpha,
+                               scaling=int(s.osqp_scaling), adaptive_rho_interval=s.osqp_adaptive_rho_interval,
+                               check_termination=5, check_dualgap=self._dualgap)
+            self._ext = self._solver._solver
             self._infinity = float(osqp.constant("OSQP_INFTY"))
             self._l_osqp, self._u_osqp = np.empty(lay.n_con), np.empty(lay.n_con)
-            self._ext = solver._solver
         else:
-            self._ext = solver._solver
             self.n_updates += 1
             np.maximum(self._l, -self._infinity, out=self._l_osqp)  # OSQP's update takes bounds within +-OSQP_INFTY
             np.minimum(self._u, self._infinity, out=self._u_osqp)
             self._ext.update_data_vec(q=self._q * self._z_scale, l=self._l_osqp, u=self._u_osqp)
             self._ext.update_data_mat(P_x=self._p_vals[lay.p_order] * self._p_mult, P_i=None,
                                       A_x=self._a_vals[lay.a_order] * self._a_mult, A_i=None)
+            if self._solver.settings.check_dualgap != self._dualgap:
+                self._solver.update_settings(check_dualgap=self._dualgap)
 
     def solve(self, q_warm: np.ndarray, u_warm: np.ndarray, reset_dual: bool = False) -> QPSolution:
-        """Solve from the primal warm start (q_warm (N+1, 6), u_warm (N+1, 2) SI; slacks 0) and the last
-        solve's dual (zero with ``reset_dual``; from the other instance after a change of kind, ``push``)."""
+        """Solve from the primal warm start (q_warm (N+1, 6), u_warm (N+1, 2) SI; slacks 0)."""
         lay = self.layout
         x = self._x_warm
         x[:] = 0.0
         x[lay.var_q:lay.var_u] = q_warm.reshape(-1)
         x[lay.var_u:lay.var_env_slack] = (u_warm / self._scale).reshape(-1)
         x /= self._z_scale
-        y = None
-        if reset_dual:
-            y = np.zeros(lay.n_con)
-        elif self._last_kind is not None and self._last_kind != self._kind:
-            y = self._solvers[self._last_kind]._solver.solution.y
-        self._last_kind = self._kind
-        self._ext.warm_start(x, y)
+        self._ext.warm_start(x, np.zeros(lay.n_con) if reset_dual else None)
         self._ext.solve()
         info = self._ext.info
         if info.status_val == osqp.SolverStatus.OSQP_SIGINT:  # OSQP caught Ctrl-C (``interrupt``): stop, never a hold
