@@ -23,7 +23,7 @@ from numba import njit
 
 from ..validation import as_batch, broadcast_batch, check_positive
 from ..vehicles.bicycle import front_slip_terms, resistance
-from ..vehicles.low_speed import LowSpeedSettings, blend_weight, packed_blend
+from ..vehicles.low_speed import LowSpeedSettings, blend_weight, kinematic_accel, packed_blend
 from ..vehicles.params import (P_A, P_B, P_BRAKE_FRONT, P_CAF, P_CAR, P_DRAG1, P_G, P_H, P_IZZ, P_M, P_MU,
                                X1, VehicleParams)
 
@@ -136,19 +136,23 @@ def kinematic_jacobian(ux, uy, r, delta, fx, p, tau, hold, jac):
     ``hold``: the standstill hold as in the plant (dUx_k = 0 at Ux <= 0 against a net backward force, where
     no input moves the car); without it dUx_k = F / m there too (the QP, whose Ux >= ux_min row stands in
     for the hold: every braking force at a standstill acts as F = 0, which the row lets the QP choose)."""
+    dux, duy, dr = kinematic_accel(ux, uy, r, delta, fx, p, tau)  # with the hold
     m = p[P_M]
     wheelbase = p[P_A] + p[P_B]
+    b = p[P_B]
     moving = ux > 0.0
     v = ux if moving else 0.0
-    dux = (fx - resistance(v, p)) / m
-    ddux_dux = -p[P_DRAG1] / m if moving else 0.0
-    ddux_dfx = 1.0 / m
-    if hold and not moving and dux < 0.0:
-        dux, ddux_dux, ddux_dfx = 0.0, 0.0, 0.0
     t = math.tan(delta)
     kappa, dkappa = t / wheelbase, (1.0 + t * t) / wheelbase
+    free = (fx - resistance(v, p)) / m
+    held = not moving and free < 0.0
+    ddux_dux = -p[P_DRAG1] / m if moving else 0.0
+    ddux_dfx = 1.0 / m
+    if held and hold:
+        ddux_dux, ddux_dfx = 0.0, 0.0
+    elif held:  # dUy_k, dr_k are affine in dUx_k: add back the force the hold took away
+        dux, duy, dr = free, duy + free * b * kappa, dr + free * kappa
     dv = 1.0 if moving else 0.0
-    b = p[P_B]
     for i in range(3):
         for j in range(5):
             jac[i, j] = 0.0
@@ -161,7 +165,7 @@ def kinematic_jacobian(ux, uy, r, delta, fx, p, tau, hold, jac):
     jac[2, 2] = -1.0 / tau
     jac[2, 3] = (dux + v / tau) * dkappa
     jac[2, 4] = kappa * ddux_dfx
-    return dux, dux * b * kappa + (v * b * kappa - uy) / tau, dux * kappa + (v * kappa - r) / tau
+    return dux, duy, dr
 
 
 @njit(cache=True)
