@@ -79,3 +79,27 @@ def test_controller_rows_with_boxes(coarse):
         as_humans(np.hstack([h, np.zeros((30, 2))]))
     with pytest.raises(ValueError, match=r"\(k, 6\)"):
         as_humans(np.zeros((2, 5)))
+
+
+@pytest.mark.parametrize("out_of_grid", ["inf", "conservative"])
+def test_one_call_on_an_8d_value_function_is_the_evaluate_path(out_of_grid):
+    """The slew game's V (steering angle as the 8th state): ``evaluate_pairs`` with ``delta`` gives exactly
+    (bit for bit) ``relative_state`` + ``with_steering`` + ``ValueFunction.evaluate``, off the grid too."""
+    from weaving_cosim.reachability import ValueFunction
+    from weaving_cosim.reachability.build import slew_grid
+    from weaving_cosim.reachability.pairs import with_steering
+
+    grid = slew_grid((7, 5, 5, 3, 3, 3, 3, 5))
+    x = grid.states()
+    values = np.hypot(x[..., 0] / 4.0, x[..., 1]) - 1.0 + 0.1 * x[..., 7] + 0.05 * x[..., 3] * x[..., 2]
+    vf = ValueFunction(grid, values, X1, None, out_of_grid=out_of_grid)
+    h = others(300, seed=1)
+    for delta in (-0.3, 0.0, 0.17):
+        x_rel, q = evaluate_pairs(vf, ROBOT, h, delta=delta)
+        ref_x = with_steering(relative_state(ROBOT, h), delta)
+        ref = vf.evaluate(ref_x)
+        np.testing.assert_array_equal(x_rel, ref_x)
+        np.testing.assert_array_equal(q.status, ref.status)
+        np.testing.assert_array_equal(q.value, ref.value)
+        np.testing.assert_array_equal(q.gradient, ref.gradient)
+    assert len(set(q.status.tolist())) >= 2
