@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from weaving_cosim.control.linearize import (PATH_A_PATTERN, PATH_B_ROWS, body_control_jacobian, low_speed_jacobian,
-                                             path_dynamics_jacobian)
+from weaving_cosim.control.linearize import body_control_jacobian, low_speed_jacobian, path_dynamics_jacobian
 from weaving_cosim.control.safety import hji_constraint
 from weaving_cosim.reachability.relative_dynamics import relative_dynamics
 from weaving_cosim.vehicles import X1, PathBicycle
@@ -43,28 +42,6 @@ def test_path_jacobian_matches_central_differences(steer_terms):
             b_fd[:, j] = (model.derivative(q, u + d, ref) - model.derivative(q, u - d, ref)) / (2 * h)
         np.testing.assert_allclose(a_mat, a_fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(a_mat).max()))
         np.testing.assert_allclose(b_mat, b_fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(b_mat).max()))
-
-
-@pytest.mark.parametrize("steer_terms", [True, False])
-def test_path_jacobian_is_zero_outside_the_qp_sparsity_pattern(steer_terms):
-    """The QP drops the entries outside ``PATH_A_PATTERN`` / ``PATH_B_ROWS`` (``qp_layout``): at random states,
-    saturated tires, in the low-speed blend and at a standstill, A and B are exactly zero there, and the
-    pattern is not wider than the model (every kept entry is nonzero at some state)."""
-    rng = np.random.default_rng(4)
-    points = list(_random_points(rng, 200))
-    points += [(np.array([0, ux, 0.1, 0.05, 0.02, 0.3]), np.array([0.1, f]), np.array([2.0, 0.01]))
-               for ux in (0.0, 0.5, 1.0, 2.0, 2.9) for f in (-3000.0, 0.0, 2000.0)]
-    seen_a, seen_b = np.zeros((6, 6), dtype=bool), np.zeros(6, dtype=bool)
-    for low in (None, LowSpeedSettings()):
-        for q, u, ref in points:
-            if low is None and q[1] <= 0:
-                continue
-            _, a_mat, b_mat = path_dynamics_jacobian(q, u, ref, X1, steer_terms, low)
-            assert not a_mat[~PATH_A_PATTERN].any() and not b_mat[~PATH_B_ROWS].any()
-            seen_a |= a_mat != 0
-            seen_b |= (b_mat != 0).any(axis=1)
-    np.testing.assert_array_equal(seen_a, PATH_A_PATTERN)
-    np.testing.assert_array_equal(seen_b, PATH_B_ROWS)
 
 
 def test_fiala_jacobian_branches():

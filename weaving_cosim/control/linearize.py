@@ -10,8 +10,7 @@ the sign of Fx, load transfer, tan(alpha_f) = (z - tan delta) / (1 + z tan delta
 
 ``kinematic_jacobian`` and ``low_speed_jacobian`` do the same for the plant's low-speed form
 (``vehicles.low_speed``: the kinematic bicycle below v_kin, blended into the dynamic one up to v_dyn).
-``path_jacobian`` adds the path-frame kinematics of ``PathBicycle`` (state (ds, Ux, Uy, r, dpsi, e));
-``PATH_A_PATTERN`` and ``PATH_B_ROWS`` are the entries it can make nonzero (the QP's sparsity, ``qp_layout``).
+``path_jacobian`` adds the path-frame kinematics of ``PathBicycle`` (state (ds, Ux, Uy, r, dpsi, e)).
 """
 
 from __future__ import annotations
@@ -194,20 +193,6 @@ def low_speed_jacobian(ux, uy, r, delta, fx, p, steer_terms, ls, hold, jac, work
     jac[1, 0] += (dy - ky) * dw
     jac[2, 0] += (dr - kr) * dw
     return w * dx + (1.0 - w) * kx, w * dy + (1.0 - w) * ky, w * dr + (1.0 - w) * kr
-
-
-PATH_A_PATTERN = np.zeros((6, 6), dtype=bool)
-"""Entries of A = df/dq that ``path_jacobian`` writes: no f_i depends on ds or e (the path frame's speed
-along the reference, Ux cos dpsi - Uy sin dpsi, has no curvature factor), and the body accelerations depend on
-(Ux, Uy, r) only."""
-PATH_A_PATTERN[0, [1, 2, 4]] = True
-PATH_A_PATTERN[1:4, 1:4] = True
-PATH_A_PATTERN[4, 1:5] = True
-PATH_A_PATTERN[5, [1, 2, 4]] = True
-PATH_A_PATTERN.flags.writeable = False
-PATH_B_ROWS = np.array([False, True, True, True, False, False])
-"""Rows of B = df/du that ``path_jacobian`` writes (the inputs act on the body accelerations only)."""
-PATH_B_ROWS.flags.writeable = False
 
 
 @njit(cache=True)

@@ -21,9 +21,8 @@ the paper's cost, a proximal term w_prox sum_k |u~_k - ubar~_k|^2 keeps the sing
 linearisation point (without it, far from the plan the step jumped into saturated-tire states whose
 linearisation made the next QP infeasible).
 
-The sparsity pattern is fixed at construction, without the dynamics rows' structural zeros
-(``linearize.PATH_A_PATTERN``: they would only add fill to the KKT factor that every ADMM iteration solves
-with).  ``qp_layout.Layout`` maps every block to its slice of the constraint/cost triplet lists and every row group to its row range; the values are refilled in place
+The sparsity pattern is fixed at construction.  ``qp_layout.Layout`` maps every block to its slice of the
+constraint/cost triplet lists and every row group to its row range; the values are refilled in place
 each step by one compiled kernel and passed to ``OSQP.update`` in CSC order (never rebuilt).
 
 Preconditioning (``MPCSettings.osqp_steer_reach``): OSQP solves for z' = S^-1 z (P' = S P S, q' = S q,
@@ -36,7 +35,6 @@ crept (200-iteration cap on the median such step); in units of the reach the wed
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,8 +56,8 @@ no slip; G = (tan(alpha_sl) U, mu g / U) would close at a standstill and open wi
 
 
 @njit(cache=True)
-def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms, ls, w, a_dyn, dyn_pos, a_pow, l,
-                    u, p_err, p_udiag, p_uoff, q_lin, rows, var):
+def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms, ls, w, a_dyn, a_pow, l, u,
+                    p_err, p_udiag, p_uoff, q_lin, rows, var):
     """Fill the step-dependent QP data in place.
 
     ``ref`` (N+1, 8) trajectory samples at ``tau``; ``qbar`` (N+1, 6), ``ubar`` (N+1, 2) linearisation
@@ -86,32 +84,26 @@ def assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, n_short, p, steer_terms
             acc -= b_m[k, i, 0] * ubar[k, 0] + b_m[k, i, 1] * ubar[k, 1]
             c[k, i] = acc
     r_dyn = rows[1]
-    row = np.empty(16)
     for k in range(n):
         h = tau[k + 1] - tau[k]
         hh = 0.5 * h
         short = k < n_short
         for i in range(6):
+            base = (6 * k + i) * 16
             for j in range(6):
                 eye = 1.0 if i == j else 0.0
-                row[j] = -(eye + hh * a_m[k, i, j])
-                row[6 + j] = eye - hh * a_m[k + 1, i, j]
+                a_dyn[base + j] = -(eye + hh * a_m[k, i, j])
+                a_dyn[base + 6 + j] = eye - hh * a_m[k + 1, i, j]
             if short:
-                row[12] = -hh * (b_m[k, i, 0] + b_m[k + 1, i, 0]) * s_d
-                row[13] = -hh * (b_m[k, i, 1] + b_m[k + 1, i, 1]) * s_f
-                row[14] = 0.0
-                row[15] = 0.0
+                a_dyn[base + 12] = -hh * (b_m[k, i, 0] + b_m[k + 1, i, 0]) * s_d
+                a_dyn[base + 13] = -hh * (b_m[k, i, 1] + b_m[k + 1, i, 1]) * s_f
+                a_dyn[base + 14] = 0.0
+                a_dyn[base + 15] = 0.0
             else:
-                row[12] = -hh * b_m[k, i, 0] * s_d
-                row[13] = -hh * b_m[k, i, 1] * s_f
-                row[14] = -hh * b_m[k + 1, i, 0] * s_d
-                row[15] = -hh * b_m[k + 1, i, 1] * s_f
-            for e in range(16):
-                pos = dyn_pos[k, i, e]
-                if pos >= 0:
-                    a_dyn[pos] = row[e]
-                elif row[e] != 0.0 and not math.isnan(row[e]):  # NaN: a non-finite linearisation, returned
-                    raise ValueError("dynamics entry outside the QP's sparsity pattern (linearize.PATH_A_PATTERN)")
+                a_dyn[base + 12] = -hh * b_m[k, i, 0] * s_d
+                a_dyn[base + 13] = -hh * b_m[k, i, 1] * s_f
+                a_dyn[base + 14] = -hh * b_m[k + 1, i, 0] * s_d
+                a_dyn[base + 15] = -hh * b_m[k + 1, i, 1] * s_f
             rhs = hh * (c[k, i] + c[k + 1, i])
             l[r_dyn + 6 * k + i] = rhs
             u[r_dyn + 6 * k + i] = rhs
@@ -286,9 +278,8 @@ class TrackingQP:
         """
         self._weights[16] = self.settings.w_prox if w_prox is None else float(w_prox)
         ok = assemble_kernel(tau, ref, qbar, ubar, q_now, u_prev, self.settings.n_short, self._packed,
-                             self.settings.steer_terms, self._blend, self._weights, self._a_dyn, self.layout.dyn_pos,
-                             self._a_pow, self._l, self._u, self._p_err, self._p_udiag, self._p_uoff, self._q,
-                             self._rows, self._var)
+                             self.settings.steer_terms, self._blend, self._weights, self._a_dyn, self._a_pow, self._l,
+                             self._u, self._p_err, self._p_udiag, self._p_uoff, self._q, self._rows, self._var)
         if hji_weight is not None:
             self._q[self._hji_slacks] *= hji_weight
         self._a_hji[:, 0:2] = hji_m * self._scale

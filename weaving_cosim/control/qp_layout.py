@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .linearize import PATH_A_PATTERN, PATH_B_ROWS
 from .settings import MPCSettings
 
 NQ, NU = 6, 2
@@ -37,9 +36,6 @@ class Layout:
     a_order: np.ndarray
     """Permutation: A triplet list -> CSC data order."""
     p_order: np.ndarray
-    dyn_pos: np.ndarray
-    """(N, 6, 16) index into the "dyn" block of each dynamics row's 16 entries (``qp.assemble_kernel``'s
-    order), -1 where the entry is structurally zero (``linearize.PATH_A_PATTERN``, ``PATH_B_ROWS``)."""
 
 
 def build_structure(s: MPCSettings, b_rear: float):
@@ -67,23 +63,14 @@ def build_structure(s: MPCSettings, b_rear: float):
         row += n_rows
 
     block("init", [(i, iq(0, i), 1.0) for i in range(NQ)], NQ)
-    # dynamics row (k, i): entries 0-5 on q_k, 6-11 on q_{k+1}, 12-13 on u_k, 14-15 on u_{k+1} (``qp``), those
-    # that the model can make nonzero only: I + h/2 A on the pattern of A plus its diagonal, B on its rows,
-    # u_{k+1} on the long (FOH) steps
-    on_q = PATH_A_PATTERN | np.eye(NQ, dtype=bool)
-    dyn, dyn_pos = [], np.full((n, NQ, 2 * NQ + 2 * NU), -1, dtype=np.int64)
+    dyn = []
     for k in range(n):
         for i in range(NQ):
             r_off = NQ * k + i
-            cand = [(j, iq(k, j)) for j in range(NQ) if on_q[i, j]]
-            cand += [(NQ + j, iq(k + 1, j)) for j in range(NQ) if on_q[i, j]]
-            if PATH_B_ROWS[i]:
-                cand += [(2 * NQ + c, iu(k, c)) for c in range(NU)]
-                if k >= s.n_short:
-                    cand += [(2 * NQ + NU + c, iu(k + 1, c)) for c in range(NU)]
-            for e, col in cand:
-                dyn_pos[k, i, e] = len(dyn)
-                dyn.append((r_off, col, 1.0))
+            dyn += [(r_off, iq(k, j), 1.0) for j in range(NQ)]
+            dyn += [(r_off, iq(k + 1, j), 1.0) for j in range(NQ)]
+            dyn += [(r_off, iu(k, c), 1.0) for c in range(NU)]
+            dyn += [(r_off, iu(k + 1, c), 1.0) for c in range(NU)]
     block("dyn", dyn, NQ * n)
     block("ux", [(k - 1, iq(k, IUX), 1.0) for k in range(1, n + 1)], n)
     block("ubound", [(NU * k + c, iu(k, c), 1.0) for k in range(n + 1) for c in range(NU)], NU * (n + 1))
@@ -131,6 +118,6 @@ def build_structure(s: MPCSettings, b_rear: float):
     p_order = np.lexsort((np.asarray(rows_p), np.asarray(cols_p)))
     layout = Layout(n_steps=n, n_hji_rows=n_hji, n_var=n_var, n_con=n_con, var_q=var_q, var_u=var_u,
                     var_env_slack=var_env, var_hji_slack=var_hji, rows=row_groups, a_blocks=blocks,
-                    p_blocks=p_blocks, a_order=a_order, p_order=p_order, dyn_pos=dyn_pos)
+                    p_blocks=p_blocks, a_order=a_order, p_order=p_order)
     return layout, (np.asarray(rows_a), np.asarray(cols_a), np.asarray(vals_a)), (np.asarray(rows_p),
                                                                                 np.asarray(cols_p))
