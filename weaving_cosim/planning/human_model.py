@@ -26,10 +26,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..validation import check_number_fields
 from .actions import RobotRollout
+from .chunks import check_threads, chunk_bounds, numba_threads
 from .reward import RewardWeights, discounts, interaction_step
 
 YIELD, ACCELERATE, KEEP, CARELESS = 0, 1, 2, 3
@@ -155,9 +156,9 @@ def _first_change(bits, c):
 
 
 @njit(cache=True, fastmath=True)
-def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look, lanes,
-                 lane_width, length, width, p, dt, wv, disc, store, out):
-    """Every sample j against every candidate c, sharing work with candidate c - 1 (the candidates of an
+def _tree_kernel(c0, c1, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look,
+                 lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any):
+    """Every sample j against the candidates c0 <= c < c1, sharing work with candidate c - 1 (the candidates of an
     action tree in lexicographic order share the states of their common plies; the lateral and the
     longitudinal command are separate, so siblings often share the robot's s and v to the end).  Step k
     of the human reads the robot's (s, y, v) at k and s at k + n_look; with m the first robot state at
@@ -169,11 +170,10 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
     state, same command, same noise): reused whole while k + 1 < rf, else rescored.  Candidates outer,
     samples inner: each candidate's robot states are read once.
 
-    Returns the discounted interaction reward and the collided flag (S, C); fills ``out`` (S, C, T + 1, 4)
-    with the human states when ``store``."""
-    n_s, (n_c, t1) = intents.shape[0], rs.shape
-    reward = np.zeros((n_s, n_c))
-    hit_any = np.zeros((n_s, n_c), dtype=np.bool_)
+    Candidate c0 shares nothing (a chunk of ``_tree_chunks``), so any split gives the same numbers.  Writes
+    the discounted interaction reward and the collided flag into columns c0 .. c1 - 1 of ``reward`` and
+    ``hit_any`` (S, C), and the human states into ``out`` (S, C, T + 1, 4) when ``store``."""
+    n_s, t1 = intents.shape[0], rs.shape[1]
     buf = np.empty((n_s, t1, 4))
     cmd = np.empty((n_s, t1, 2))
     cum = np.zeros((n_s, t1))
@@ -182,8 +182,8 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
     for j in range(n_s):
         buf[j, 0, 0], buf[j, 0, 1], buf[j, 0, 2], buf[j, 0, 3] = h0[0], h0[1], h0[2], h0[3]
     kc_look, kc_now, rf = 0, 0, 0
-    for c in range(n_c):
-        if c > 0:
+    for c in range(c0, c1):
+        if c > c0:
             m_s = _first_change(bits_s, c)
             m = min(m_s, _first_change(bits_y, c), _first_change(bits_v, c))
             kc_look, kc_now = max(min(m, m_s - n_look), 0), m
@@ -193,7 +193,7 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
             kc = kc_look if intent == YIELD or intent == ACCELERATE else kc_now
             k0 = max(min(kc, rf - 1), 0)
             s, y, v, vy = buf[j, k0, 0], buf[j, k0, 1], buf[j, k0, 2], buf[j, k0, 3]
-            reuse = c > 0
+            reuse = c > c0
             for k in range(k0, t1 - 1):
                 if k < kc:
                     s, y, v, vy = buf[j, k + 1, 0], buf[j, k + 1, 1], buf[j, k + 1, 2], buf[j, k + 1, 3]
@@ -218,7 +218,15 @@ def _tree_kernel(intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, 
             reward[j, c], hit_any[j, c] = cum[j, t1 - 1], cum_hit[j, t1 - 1]
             if store:
                 out[j, c] = buf[j]
-    return reward, hit_any
+
+
+@njit(cache=True, parallel=True)
+def _tree_chunks(bounds, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look,
+                 lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any):
+    """``_tree_kernel`` on the candidate chunks bounds[i] .. bounds[i + 1], one numba thread each."""
+    for i in prange(bounds.size - 1):
+        _tree_kernel(bounds[i], bounds[i + 1], intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v,
+                     bits_x, n_look, lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any)
 
 
 @dataclass(frozen=True)
@@ -248,7 +256,9 @@ def draw_samples(rng: np.random.Generator, posterior, n_samples: int, n_steps: i
     return HumanSamples(intents=intents, scales=scales, noise=noise)
 
 
-def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, wv, disc, store):
+def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, wv, disc, store,
+              threads=1):
+    threads = check_threads(threads)
     h0 = np.asarray(human0, dtype=float)
     if h0.shape != (4,) or not np.isfinite(h0).all():
         raise ValueError(f"human0 must be a finite (s, y, v, vy) state, got {human0!r}")
@@ -261,10 +271,16 @@ def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, 
     n_look = int(round(params.anticipation / dt))
     out = np.empty((samples.intents.size, n_c, t1, 4) if store else (1, 1, 1, 4))
     bits = [np.ascontiguousarray(a).view(np.int64) for a in (robot.s, robot.y, robot.v, cross)]
-    reward, hit = _tree_kernel(samples.intents, samples.scales, samples.noise, h0, robot.s, robot.y, robot.v,
-                               cross, *bits, n_look, np.asarray(lanes, dtype=float), float(lane_width), float(length),
-                               float(width), params.packed(), float(dt), np.asarray(wv, dtype=float),
-                               np.asarray(disc, dtype=float), store, out)
+    reward = np.zeros((samples.intents.size, n_c))
+    hit = np.zeros((samples.intents.size, n_c), dtype=np.bool_)
+    args = (samples.intents, samples.scales, samples.noise, h0, robot.s, robot.y, robot.v, cross, *bits, n_look,
+            np.asarray(lanes, dtype=float), float(lane_width), float(length), float(width), params.packed(), float(dt),
+            np.asarray(wv, dtype=float), np.asarray(disc, dtype=float), store, out, reward, hit)
+    if threads == 1:
+        _tree_kernel(0, n_c, *args)
+    else:
+        with numba_threads(threads):
+            _tree_chunks(chunk_bounds(n_c, threads), *args)
     return reward, hit, out
 
 
@@ -281,10 +297,11 @@ def sample_human(params: HumanModelParams, samples: HumanSamples, human0, robot:
 
 def score_interaction(params: HumanModelParams, samples: HumanSamples, human0, robot: RobotRollout,
                       cross: np.ndarray | None, lanes: tuple[float, float], lane_width: float, length: float,
-                      width: float, dt: float, weights: RewardWeights) -> tuple[np.ndarray, np.ndarray]:
+                      width: float, dt: float, weights: RewardWeights, threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Discounted interaction reward (S, C) of each sample against each candidate and whether that
     outcome collides (S, C): the ``sample_human`` rollout scored by ``reward.interaction_step`` on the
     fly (no trajectory storage); ``cross`` (C, T + 1) from ``reward.crossover_weight`` (None: no crossover
-    bonus), ``width`` the car width of the overlap test."""
+    bonus), ``width`` the car width of the overlap test; the candidates in ``threads`` chunks on as many
+    numba threads (``chunks``: the same numbers)."""
     return _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt,
-                     weights.interaction_vector(length), discounts(weights, robot.s.shape[1] - 1), False)[:2]
+                     weights.interaction_vector(length), discounts(weights, robot.s.shape[1] - 1), False, threads)[:2]

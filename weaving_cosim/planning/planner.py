@@ -61,6 +61,10 @@ class PlannerSettings:
     """Observed transitions needed before the intent posterior replaces the prior."""
     max_gap: float = 1.0
     """An observation gap longer than this [s] restarts a human's history."""
+    threads: int = 1
+    """numba threads scoring the candidates, each a contiguous chunk of them (``chunks``: the same plans for any
+    count).  1 suits batch runs, whose worker processes already share out the cores; a single run on a machine
+    with idle cores gains from more (BENCHMARKS.md, "The planner in traffic")."""
     length: float = X1.length
     width: float = X1.width
     seed: int = 0
@@ -74,6 +78,8 @@ class PlannerSettings:
             raise ValueError(f"PlannerSettings.traffic_samples must be an int >= 1, got {self.traffic_samples!r}")
         if not isinstance(self.max_sampled, int) or self.max_sampled < 1:
             raise ValueError(f"PlannerSettings.max_sampled must be an int >= 1, got {self.max_sampled!r}")
+        if not isinstance(self.threads, int) or isinstance(self.threads, bool) or self.threads < 1:
+            raise ValueError(f"PlannerSettings.threads must be an int >= 1, got {self.threads!r}")
         for name in ("horizon", "interaction_range", "lateral_range", "conflict_distance", "max_gap", "length",
                      "width"):
             v = getattr(self, name)
@@ -310,7 +316,7 @@ class InteractionPlanner:
                                    (min(road.lane_y), max(road.lane_y)))
         tree = (lib.n_actions, lib.n_plies, lib.steps_per_ply)
         base, hit_cars = candidate_reward(st.reward, traj, road, road.lane_y[self._goal_lane], targets[0], lib.dt,
-                                          committed[0], tracks, st.length, st.width, tree)
+                                          committed[0], tracks, st.length, st.width, tree, st.threads)
         returns, collided = np.empty((st.n_samples, base.size)), np.empty((st.n_samples, base.size), dtype=bool)
         returns[:], collided[:] = base, hit_cars
         posterior, source = {}, "none"
@@ -380,4 +386,4 @@ class InteractionPlanner:
         lanes = (road.lane_y[road.lane_at(hs[1])], self._tracks[key].goal_y)
         cross = crossover_weight(st.reward, traj, road) if first else None
         return score_interaction(st.human, samples, hs, traj, cross, lanes, road.lane_width, st.length, st.width,
-                                 lib.dt, st.reward)
+                                 lib.dt, st.reward, st.threads)

@@ -23,10 +23,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..validation import check_number_fields
 from .actions import RobotRollout
+from .chunks import check_threads, chunk_bounds, numba_threads
 from ..road import WeavingRoad
 
 
@@ -157,26 +158,25 @@ def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
 
 
 @njit(cache=True, fastmath=True)
-def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
-                      n_plies, robot_first):
+def _candidate_kernel(c0, c1, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
+                      n_plies, robot_first, out, hit_any):
     """Robot-only terms plus every near car's proximity and overlap (pairs beyond q = 40 on one axis
     skipped), per candidate; with ``n_plies`` > 0 the candidates are a lexicographic tree and step k of candidate c (which reads states k .. k + 1)
     is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L]).  The
     states that differ among the ``branching`` candidates of one last-ply group check only the cars
-    ``_near_cars`` finds near that group."""
-    n_c, t1 = s.shape
+    ``_near_cars`` finds near that group.  Writes candidates c0 .. c1 - 1 (c0 a multiple of ``branching``,
+    sharing nothing: a chunk of ``_candidate_chunks``) into ``out`` and ``hit_any`` (C,)."""
+    t1 = s.shape[1]
     (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
     reach = math.sqrt(40.0) * (1.0 + 1e-9)  # beyond reach * sigma on either axis q >= 40: terms exactly 0
     cut_y = width + reach * wv[4]
-    out = np.empty(n_c)
-    hit_any = np.zeros(n_c, dtype=np.bool_)
     cum = np.zeros(t1)
     cum_hit = np.zeros(t1, dtype=np.bool_)
     i_group = robot_first[n_plies - 1] if n_plies > 0 else t1
     group, n_group = np.zeros_like(near), np.zeros_like(n_near)
-    for c in range(n_c):
+    for c in range(c0, c1):
         k0 = 0
-        if c > 0 and n_plies > 0:
+        if c > c0 and n_plies > 0:
             z, q = 0, c
             while q % branching == 0 and z < n_plies:
                 z += 1
@@ -210,12 +210,21 @@ def _candidate_kernel(s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, wi
             cum_hit[i] = cum_hit[k] | h
         out[c] = cum[t1 - 1]
         hit_any[c] = cum_hit[t1 - 1]
-    return out, hit_any
+
+
+@njit(cache=True, parallel=True)
+def _candidate_chunks(bounds, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
+                      n_plies, robot_first, out, hit_any):
+    """``_candidate_kernel`` on the candidate chunks bounds[i] .. bounds[i + 1], one numba thread each."""
+    for i in prange(bounds.size - 1):
+        _candidate_kernel(bounds[i], bounds[i + 1], s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv,
+                          disc, branching, n_plies, robot_first, out, hit_any)
 
 
 def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, goal_y: float, lane_y: float,
                      dt: float, a_prev: float, cars: np.ndarray | None = None, length: float = 0.0,
-                     width: float = 0.0, tree: tuple[int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     width: float = 0.0, tree: tuple[int, int, int] | None = None,
+                     threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Discounted robot-only terms plus the proximity/collision terms against deterministic car tracks,
     per candidate: (reward (C,), collides with a car (C,)).
 
@@ -224,7 +233,9 @@ def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, go
     (``traffic.constant_velocity``), boxes ``length`` x ``width``.  ``tree`` = (actions per ply, plies,
     steps per ply) when the candidates are ``ActionLibrary.sequences()`` (work shared along the tree).
     Cars a step's candidates all pass at q >= 40 are skipped (their terms are exactly 0), so the cost
-    grows with the cars near the robot only."""
+    grows with the cars near the robot only.  ``threads``: the candidates in as many chunks on as many numba
+    threads (``chunks``: the same numbers)."""
+    threads = check_threads(threads)
     n_c, t1 = traj.s.shape
     cars = np.zeros((0, t1, 2)) if cars is None else np.asarray(cars, dtype=float)
     if cars.ndim != 3 or cars.shape[1:] != (t1, 2) or not np.isfinite(cars).all():
@@ -238,7 +249,13 @@ def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, go
     wv = w.interaction_vector(length)
     obs_s, obs_y = np.ascontiguousarray(cars[:, :, 0]), np.ascontiguousarray(cars[:, :, 1])
     near, n_near = _step_bounds(traj.s, traj.y, traj.v, obs_s, obs_y, float(length), float(width), wv)
-    return _candidate_kernel(traj.s, traj.y, traj.v, traj.ay, np.ascontiguousarray(traj.a),
-                             _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, n_near,
-                             float(length),
-                             float(width), wv, discounts(w, t1 - 1), branching, n_plies, robot_first)
+    out, hit = np.empty(n_c), np.zeros(n_c, dtype=np.bool_)
+    args = (traj.s, traj.y, traj.v, traj.ay, np.ascontiguousarray(traj.a),
+            _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, n_near, float(length),
+            float(width), wv, discounts(w, t1 - 1), branching, n_plies, robot_first, out, hit)
+    if threads == 1:
+        _candidate_kernel(0, n_c, *args)
+    else:
+        with numba_threads(threads):
+            _candidate_chunks(chunk_bounds(n_c, threads, branching), *args)
+    return out, hit
