@@ -1,16 +1,22 @@
-"""The planner's scoring kernels on several numba threads (``PlannerSettings.threads``): the candidates split
-into contiguous chunks, one thread each (``prange`` over the chunks).
+"""The planner's scoring kernels on several threads (``PlannerSettings.threads``): the candidates split into
+contiguous chunks, each scored by the same compiled kernel (``nogil``) on its own Python thread.
 
 The kernels share work between consecutive candidates only where it is exact (bit-equal robot states, or
 plies shared by construction) and start each chunk from scratch, so the scores do not depend on the split.
+Plain threads rather than numba's ``parallel``: its GNU OpenMP layer kills a process forked after its parent
+ran a parallel region (the batch fork server runs a case before it forks), and spins between regions.
 """
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+import os
+from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
+
+_pool: ThreadPoolExecutor | None = None
+_pool_key: tuple[int, int] | None = None
+"""(process id, workers) of ``_pool``: a forked child, which has none of its parent's threads, makes its own."""
 
 
 def check_threads(threads) -> int:
@@ -19,20 +25,28 @@ def check_threads(threads) -> int:
     return int(threads)
 
 
-def chunk_bounds(n: int, chunks: int, align: int = 1) -> np.ndarray:
-    """Bounds 0 = b_0 < ... < b_m = n (int64) of m <= ``chunks`` near-equal chunks whose inner bounds are
-    multiples of ``align``."""
+def chunk_bounds(n: int, chunks: int, align: int = 1) -> list[int]:
+    """Bounds 0 = b_0 < ... < b_m = n of m <= ``chunks`` near-equal chunks whose inner bounds are multiples of
+    ``align``."""
     units = -(-n // align)
-    edges = np.unique(np.minimum(align * np.round(np.linspace(0, units, min(chunks, units) + 1)).astype(np.int64), n))
-    return edges if edges.size > 1 else np.array([0, n], dtype=np.int64)
+    m = max(1, min(chunks, units))
+    return [min(align * (units * i // m), n) for i in range(m + 1)]
 
 
-@contextmanager
-def numba_threads(n: int):
-    """numba's thread count for the calling thread set to ``n`` (at most ``NUMBA_NUM_THREADS``), restored after."""
-    prev = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+def run_chunks(kernel, n: int, threads: int, align: int, args: tuple) -> None:
+    """``kernel(c0, c1, *args)`` over the chunks of ``chunk_bounds(n, threads, align)``: the first on the calling
+    thread, the others on a pool's threads (``kernel`` must release the GIL: ``njit(nogil=True)``)."""
+    global _pool, _pool_key
+    bounds = chunk_bounds(n, check_threads(threads), align)
+    if len(bounds) == 2:
+        kernel(0, n, *args)
+        return
+    key = (os.getpid(), len(bounds) - 2)
+    if _pool_key != key:
+        _pool, _pool_key = ThreadPoolExecutor(max_workers=key[1], thread_name_prefix="planner-chunk"), key
+    rest = [_pool.submit(kernel, c0, c1, *args) for c0, c1 in zip(bounds[1:-1], bounds[2:])]
     try:
-        yield
+        kernel(bounds[0], bounds[1], *args)
     finally:
-        numba.set_num_threads(prev)
+        for f in rest:
+            f.result()

@@ -26,11 +26,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..validation import check_number_fields
 from .actions import RobotRollout
-from .chunks import check_threads, chunk_bounds, numba_threads
+from .chunks import run_chunks
 from .reward import RewardWeights, discounts, interaction_step
 
 YIELD, ACCELERATE, KEEP, CARELESS = 0, 1, 2, 3
@@ -155,7 +155,7 @@ def _first_change(bits, c):
     return bits.shape[1]
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _tree_kernel(c0, c1, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look,
                  lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any):
     """Every sample j against the candidates c0 <= c < c1, sharing work with candidate c - 1 (the candidates of an
@@ -170,7 +170,7 @@ def _tree_kernel(c0, c1, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, 
     state, same command, same noise): reused whole while k + 1 < rf, else rescored.  Candidates outer,
     samples inner: each candidate's robot states are read once.
 
-    Candidate c0 shares nothing (a chunk of ``_tree_chunks``), so any split gives the same numbers.  Writes
+    Candidate c0 shares nothing (a chunk: ``chunks``), so any split gives the same numbers.  Writes
     the discounted interaction reward and the collided flag into columns c0 .. c1 - 1 of ``reward`` and
     ``hit_any`` (S, C), and the human states into ``out`` (S, C, T + 1, 4) when ``store``."""
     n_s, t1 = intents.shape[0], rs.shape[1]
@@ -220,15 +220,6 @@ def _tree_kernel(c0, c1, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, 
                 out[j, c] = buf[j]
 
 
-@njit(cache=True, parallel=True)
-def _tree_chunks(bounds, intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v, bits_x, n_look,
-                 lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any):
-    """``_tree_kernel`` on the candidate chunks bounds[i] .. bounds[i + 1], one numba thread each."""
-    for i in prange(bounds.size - 1):
-        _tree_kernel(bounds[i], bounds[i + 1], intents, scales, noise, h0, rs, ry, rv, cross, bits_s, bits_y, bits_v,
-                     bits_x, n_look, lanes, lane_width, length, width, p, dt, wv, disc, store, out, reward, hit_any)
-
-
 @dataclass(frozen=True)
 class HumanSamples:
     """Common random numbers of S human samples: intent (S,), scales (S, 2) of (a_yield or a_accel,
@@ -258,7 +249,6 @@ def draw_samples(rng: np.random.Generator, posterior, n_samples: int, n_steps: i
 
 def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt, wv, disc, store,
               threads=1):
-    threads = check_threads(threads)
     h0 = np.asarray(human0, dtype=float)
     if h0.shape != (4,) or not np.isfinite(h0).all():
         raise ValueError(f"human0 must be a finite (s, y, v, vy) state, got {human0!r}")
@@ -276,11 +266,7 @@ def _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, 
     args = (samples.intents, samples.scales, samples.noise, h0, robot.s, robot.y, robot.v, cross, *bits, n_look,
             np.asarray(lanes, dtype=float), float(lane_width), float(length), float(width), params.packed(), float(dt),
             np.asarray(wv, dtype=float), np.asarray(disc, dtype=float), store, out, reward, hit)
-    if threads == 1:
-        _tree_kernel(0, n_c, *args)
-    else:
-        with numba_threads(threads):
-            _tree_chunks(chunk_bounds(n_c, threads), *args)
+    run_chunks(_tree_kernel, n_c, threads, 1, args)
     return reward, hit, out
 
 
@@ -302,6 +288,6 @@ def score_interaction(params: HumanModelParams, samples: HumanSamples, human0, r
     outcome collides (S, C): the ``sample_human`` rollout scored by ``reward.interaction_step`` on the
     fly (no trajectory storage); ``cross`` (C, T + 1) from ``reward.crossover_weight`` (None: no crossover
     bonus), ``width`` the car width of the overlap test; the candidates in ``threads`` chunks on as many
-    numba threads (``chunks``: the same numbers)."""
+    threads (``chunks``: the same numbers)."""
     return _run_tree(params, samples, human0, robot, cross, lanes, lane_width, length, width, dt,
                      weights.interaction_vector(length), discounts(weights, robot.s.shape[1] - 1), False, threads)[:2]

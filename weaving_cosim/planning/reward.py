@@ -23,11 +23,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..validation import check_number_fields
 from .actions import RobotRollout
-from .chunks import check_threads, chunk_bounds, numba_threads
+from .chunks import run_chunks
 from ..road import WeavingRoad
 
 
@@ -157,7 +157,7 @@ def _step_bounds(s, y, v, obs_s, obs_y, length, width, wv):
     return near, n_near
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def _candidate_kernel(c0, c1, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
                       n_plies, robot_first, out, hit_any):
     """Robot-only terms plus every near car's proximity and overlap (pairs beyond q = 40 on one axis
@@ -165,7 +165,7 @@ def _candidate_kernel(c0, c1, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, le
     is reused from c - 1 when state k + 1 depends only on shared plies (k + 1 < robot_first[L]).  The
     states that differ among the ``branching`` candidates of one last-ply group check only the cars
     ``_near_cars`` finds near that group.  Writes candidates c0 .. c1 - 1 (c0 a multiple of ``branching``,
-    sharing nothing: a chunk of ``_candidate_chunks``) into ``out`` and ``hit_any`` (C,)."""
+    sharing nothing: a chunk, ``chunks``) into ``out`` and ``hit_any`` (C,)."""
     t1 = s.shape[1]
     (w_lane, gain, w_out, w_speed, v_min, v_max, w_acc, w_jerk, ws, we, lw, goal_y, lane_y, dt, a_prev) = rv
     reach = math.sqrt(40.0) * (1.0 + 1e-9)  # beyond reach * sigma on either axis q >= 40: terms exactly 0
@@ -212,15 +212,6 @@ def _candidate_kernel(c0, c1, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, le
         hit_any[c] = cum_hit[t1 - 1]
 
 
-@njit(cache=True, parallel=True)
-def _candidate_chunks(bounds, s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv, disc, branching,
-                      n_plies, robot_first, out, hit_any):
-    """``_candidate_kernel`` on the candidate chunks bounds[i] .. bounds[i + 1], one numba thread each."""
-    for i in prange(bounds.size - 1):
-        _candidate_kernel(bounds[i], bounds[i + 1], s, y, v, ay, a, rv, obs_s, obs_y, near, n_near, length, width, wv,
-                          disc, branching, n_plies, robot_first, out, hit_any)
-
-
 def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, goal_y: float, lane_y: float,
                      dt: float, a_prev: float, cars: np.ndarray | None = None, length: float = 0.0,
                      width: float = 0.0, tree: tuple[int, int, int] | None = None,
@@ -233,9 +224,8 @@ def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, go
     (``traffic.constant_velocity``), boxes ``length`` x ``width``.  ``tree`` = (actions per ply, plies,
     steps per ply) when the candidates are ``ActionLibrary.sequences()`` (work shared along the tree).
     Cars a step's candidates all pass at q >= 40 are skipped (their terms are exactly 0), so the cost
-    grows with the cars near the robot only.  ``threads``: the candidates in as many chunks on as many numba
+    grows with the cars near the robot only.  ``threads``: the candidates in as many chunks on as many
     threads (``chunks``: the same numbers)."""
-    threads = check_threads(threads)
     n_c, t1 = traj.s.shape
     cars = np.zeros((0, t1, 2)) if cars is None else np.asarray(cars, dtype=float)
     if cars.ndim != 3 or cars.shape[1:] != (t1, 2) or not np.isfinite(cars).all():
@@ -253,9 +243,5 @@ def candidate_reward(w: RewardWeights, traj: RobotRollout, road: WeavingRoad, go
     args = (traj.s, traj.y, traj.v, traj.ay, np.ascontiguousarray(traj.a),
             _robot_vector(w, road, goal_y, lane_y, dt, a_prev), obs_s, obs_y, near, n_near, float(length),
             float(width), wv, discounts(w, t1 - 1), branching, n_plies, robot_first, out, hit)
-    if threads == 1:
-        _candidate_kernel(0, n_c, *args)
-    else:
-        with numba_threads(threads):
-            _candidate_chunks(chunk_bounds(n_c, threads, branching), *args)
+    run_chunks(_candidate_kernel, n_c, threads, branching, args)
     return out, hit
