@@ -43,6 +43,8 @@ def run_chunks(kernel, n: int, threads: int, align: int, args: tuple) -> None:
         return
     key = (os.getpid(), len(bounds) - 2)
     if _pool_key != key:
+        if _pool is not None and _pool_key[0] == key[0]:
+            _pool.shutdown(wait=False)  # another thread count in this process (a forked child has no threads to stop)
         _pool, _pool_key = ThreadPoolExecutor(max_workers=key[1], thread_name_prefix="planner-chunk"), key
     rest = [_pool.submit(kernel, c0, c1, *args) for c0, c1 in zip(bounds[1:-1], bounds[2:])]
     try:
