@@ -30,9 +30,10 @@ def test_highway_demand_per_main_lane(level, per_lane):
 
 @pytest.mark.slow
 def test_safe_mpc_keeps_v_at_eps_at_highway_speed():
-    """highway_careless at 28 m/s on the 8-D speed bands (bands-slew-medium, built on first use, ~17 min on 2
+    """highway_careless at 28 m/s on the 8-D speed bands (bands-slew-speed, built on first use, ~54 min on 2
     cores): MPC+HJI holds V >= eps (0.4 m) as the careless human drifts in 4 m ahead; tracking-only MPC
-    lets V fall well below it (measured: 0.394 against -0.310; on bands-cheap 0.400 against 0.004)."""
+    lets V fall well below it (measured: 0.398 against -0.166; on bands-slew-medium 0.394 against -0.310, on
+    bands-cheap 0.400 against 0.004)."""
     import warnings
 
     from weaving_cosim.cosim import run_scenario

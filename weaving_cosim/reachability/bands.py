@@ -30,8 +30,8 @@ robot towards it, measured on ``highway_careless``).  States beyond these axes a
 unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.  ``BAND_SETS`` holds the
 presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
 seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``, and
-``bands-slew-medium`` at the paper's x_rel and y_rel spacing with the cos/sin(delta) terms: the highway
-scenarios' V).
+``bands-slew-medium`` at the paper's x_rel and y_rel spacing with the cos/sin(delta) terms, and
+``bands-slew-speed``, the same with 9 nodes on each speed axis).
 """
 
 from __future__ import annotations
@@ -190,6 +190,11 @@ axis, with the cos/sin(delta) terms, to 2 s: on ``bands-slew-cheap``'s 5 m x 1.2
 at contact (the highway sweep, issue 18: 14 collisions in 86 safe starts, 6 in 68 here).  Solved to 3 s instead
 (x_rel to +-37.9 m, 33 min against 17 on 2 cores) the sweep gave 7 in 72: the 2 s tube is kept."""
 
+SLEW_SPEED_RESOLUTION = BandResolution(30.0 / 12, (13, 7, 9, 5, 9, 5), SolverSettings(horizon=2.0, tol=1e-3), 5,
+                                       steer_terms=True)
+"""``SLEW_MEDIUM_RESOLUTION`` with 9 nodes instead of 5 on Ux and v_H (1.5 m/s apart over a 12 m/s band): at
+8 m/s the finer speed axis was what removed the rear-end chases (``slew-speed-stop``)."""
+
 BAND_SETS = {
     "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
                             note="1-12, 10-22, 20-32, 28-40 m/s at the paper's resolution (about 10 min per band on "
@@ -204,6 +209,9 @@ BAND_SETS = {
                                   note="the 8-D slew game with the plant's cos/sin(delta) terms, x_rel spacing 2.5 m "
                                        "and 13 y_rel nodes (the paper's), 5 steering nodes: the highway sweep's V "
                                        "(issue 18; 5.4-6.5 million nodes, 4-5 min per band on 2 cores)"),
+    "bands-slew-speed": band_set("bands-slew-speed", SLEW_SPEED_RESOLUTION,
+                                 note="bands-slew-medium with 9 nodes on Ux and v_H (17-21 million nodes, 14-16 min "
+                                      "per band on 2 cores)"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
 TOP_SPEED = max(bs.speed_range[1] for bs in BAND_SETS.values())
