@@ -21,6 +21,7 @@ import numpy as np
 from ..control.trajectory import NominalTrajectory
 from ..vehicles.params import X1
 from .actions import ActionLibrary, candidate_commands, rollout
+from .chunks import check_threads
 from .hindsight import hindsight_choice
 from .human_model import INTENTS, HumanModelParams, draw_samples, score_interaction
 from .intent_filter import filter_each, transition_log_likelihoods
@@ -62,7 +63,7 @@ class PlannerSettings:
     max_gap: float = 1.0
     """An observation gap longer than this [s] restarts a human's history."""
     threads: int = 1
-    """numba threads scoring the candidates, each a contiguous chunk of them (``chunks``: the same plans for any
+    """Threads scoring the candidates, each a contiguous chunk of them (``chunks``: the same plans for any
     count).  1 suits batch runs, whose worker processes already share out the cores; a single run on a machine
     with idle cores gains from more (BENCHMARKS.md, "The planner in traffic")."""
     length: float = X1.length
@@ -78,8 +79,10 @@ class PlannerSettings:
             raise ValueError(f"PlannerSettings.traffic_samples must be an int >= 1, got {self.traffic_samples!r}")
         if not isinstance(self.max_sampled, int) or self.max_sampled < 1:
             raise ValueError(f"PlannerSettings.max_sampled must be an int >= 1, got {self.max_sampled!r}")
-        if not isinstance(self.threads, int) or isinstance(self.threads, bool) or self.threads < 1:
-            raise ValueError(f"PlannerSettings.threads must be an int >= 1, got {self.threads!r}")
+        try:
+            check_threads(self.threads)
+        except ValueError as exc:
+            raise ValueError(f"PlannerSettings.{exc}") from None
         for name in ("horizon", "interaction_range", "lateral_range", "conflict_distance", "max_gap", "length",
                      "width"):
             v = getattr(self, name)
