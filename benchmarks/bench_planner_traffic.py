@@ -3,7 +3,7 @@ human beside the robot plus ``--cars`` traffic cars in three lanes within 50 m (
 range), everyone moving on with noise between replans; the human alone for comparison; the cases take
 turns replan by replan in one run.  Wall time and process CPU time (the latter is what a loaded machine
 distorts least; with ``--threads`` above 1 it adds up the threads).  ``--threads 1 2`` times each case on
-one numba thread and on two (``PlannerSettings.threads``), the process then pinned to cores
+one thread and on two (``PlannerSettings.threads``), the process then pinned to cores
 ``--cpu`` .. ``--cpu`` + 1.
 
     .venv/bin/python benchmarks/bench_planner_traffic.py [--n 200] [--cars 20 40] [--max-sampled 2 1] [--cpu 0]
@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # numba's own parallel kernels; the planner's threads are its own
 
 import numpy as np
 
@@ -64,9 +65,6 @@ def main() -> None:
     ap.add_argument("--cpu", type=int, default=0, help="first core to pin the process to (-1: no pinning)")
     ap.add_argument("--threads", type=int, nargs="+", default=[1], help="PlannerSettings.threads per case")
     args = ap.parse_args()
-    if "numba" in sys.modules:
-        raise RuntimeError("numba was imported before NUMBA_NUM_THREADS was set")
-    os.environ["NUMBA_NUM_THREADS"] = str(max(args.threads))
     if args.cpu >= 0:
         os.sched_setaffinity(0, set(range(args.cpu, args.cpu + max(args.threads))))
     print(f"InteractionPlanner.plan, 4096 candidates, {args.n} replans per case, cores "
