@@ -14,11 +14,13 @@ from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, Swit
                                    node_times, simulate_closed_loop)
 from weaving_cosim.control.linearize import path_dynamics_jacobian
 from weaving_cosim.control.qp import TrackingQP
-from weaving_cosim.control.safety import capped_rows_kernel, step_rows
+from weaving_cosim.control.inputs import MODEL_UX_FLOOR
+from weaving_cosim.control.safety import (best_rate_kernel, capped_rows_kernel, slew_step_rows, step_rows,
+                                          worst_case_rows_kernel)
 from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
-from weaving_cosim.vehicles import X1
-from weaving_cosim.vehicles.low_speed import LowSpeedSettings
+from weaving_cosim.vehicles import X1, X1_HUMAN
+from weaving_cosim.vehicles.low_speed import NO_BLEND, LowSpeedSettings
 
 VF = AnalyticValueFunction()
 LANE = 3.7
@@ -295,6 +297,56 @@ def test_hji_row_cap_is_the_reach_fraction_of_the_best_reachable_value():
             assert m_rows[3 * i + j].tolist() == m[i].tolist()
         assert short[i] == pytest.approx(max(0.0, (-b[i] - lower[3 * i:3 * i + 3]).max()), abs=1e-12)
     assert (short > 0).any() and (short == 0).any()  # both capped and uncapped rows were exercised
+
+
+@pytest.mark.parametrize("slew", [False, True])
+def test_best_rate_is_the_first_rows_best_reachable_value(slew):
+    """best_rate_kernel = max of M u + b over the inputs reachable by the first row (``capped_rows_kernel``'s
+    box at reach_0), M, b from the worst-case rows kernel; on the 8-D rows through the steering rate
+    (``slew_step_rows``, the row's need in place of -b)."""
+    rng = np.random.default_rng(11)
+    k = 40
+    x = np.column_stack([rng.uniform(-10, 10, k), rng.uniform(-4, 4, k), rng.uniform(-0.5, 0.5, k),
+                         rng.uniform(2, 11, k), rng.uniform(-0.5, 0.5, k), rng.uniform(2, 11, k),
+                         rng.uniform(-0.3, 0.3, k), rng.uniform(-0.2, 0.2, k)])
+    g = rng.normal(0.0, 1.0, (k, 8))
+    u_r, tau0, p, lim = np.array([0.04, -1500.0]), 0.01, X1.packed(), X1_HUMAN.packed()
+    reach0, fx_hi = X1.delta_rate_max * tau0, X1.fx_upper(x[0, 3])
+    rate = np.empty(k)
+    best_rate_kernel(x, g, np.arange(k), u_r, p, lim, True, slew, tau0, reach0, X1.delta_max, X1.fx_min, fx_hi,
+                     MODEL_UX_FLOOR, NO_BLEND, rate)
+    m, b = np.empty((k, 2)), np.empty(k)
+    worst_case_rows_kernel(np.ascontiguousarray(x[:, :7]), np.ascontiguousarray(g[:, :7]), u_r, p, lim, True, m, b)
+    if slew:
+        mj, need = slew_step_rows(m, b, g[:, 7], u_r[0], [tau0])
+        m, need = mj[:, 0], need[:, 0]
+    else:
+        need = -b
+    deltas = (max(-X1.delta_max, u_r[0] - reach0), min(X1.delta_max, u_r[0] + reach0))
+    best = np.array([max(m[i] @ [d, f] for d in deltas for f in (X1.fx_min, fx_hi)) for i in range(k)])
+    np.testing.assert_allclose(rate, best - need, rtol=1e-12, atol=1e-9)
+    assert (rate < 0).any() and (rate > 0).any()
+
+
+def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():
+    """MPCSettings.hji_lead: a human closing fast from behind in the robot's lane (V 1.3 > eps, but V falls
+    at > 1 m/s at the robot's best input) gets rows with a 1 s look-ahead, none with the paper's rule (and
+    then the control is the tracking MPC's); a human falling back behind (V rising) gets none either way."""
+    tr = NominalTrajectory.arc(8.0, 0.0, 5.0)
+    robot, closing, receding = [0, 0, 0, 8.0, 0, 0], [[-12.0, 0.0, 0.0, 14.0]], [[-9.0, 0.0, 0.0, 5.0]]
+    info = {}
+    for lead in (0.0, 1.0):
+        for name, human in (("closing", closing), ("receding", receding)):
+            ctrl = SafeMPC(VF, tr, settings=MPCSettings(eps=0.05, hji_lead=lead))
+            info[lead, name] = ctrl.step(robot, human, 0.0)
+    u_track, _ = TrackingMPC(tr).step(robot, closing, 0.0)
+    v_close, rate_close = info[1.0, "closing"][1].values[0], info[1.0, "closing"][1].hji_rate[0]
+    assert v_close > 0.05 and rate_close < -1.0 and v_close + 1.0 * rate_close <= 0.05
+    assert info[1.0, "closing"][1].constrained.tolist() == [True]
+    assert info[0.0, "closing"][1].constrained.tolist() == [False] and np.isnan(info[0.0, "closing"][1].hji_rate[0])
+    np.testing.assert_array_equal(info[0.0, "closing"][0], u_track)
+    assert info[1.0, "receding"][1].hji_rate[0] > 0 and not info[1.0, "receding"][1].constrained.any()
+    assert info[1.0, "closing"][0][1] > u_track[1]  # the rows ask for more drive force, away from the human
 
 
 # ---------------------------------------------------------------------------------------- bad input, faults

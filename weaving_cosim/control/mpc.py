@@ -48,7 +48,7 @@ from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
                      most_critical, unverified_avoidance, value_dim)
 from .qp import TrackingQP
-from .safety import safety_rows_kernel
+from .safety import best_rate_kernel, safety_rows_kernel
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory, retimed_errors_kernel, tracking_errors_kernel
@@ -113,6 +113,7 @@ class TrackingMPC:
         self._retime = False
         self._t_ref = math.nan
         self._shortfall = np.zeros(0)
+        self._rate = np.zeros(0)
         self._slot_humans = np.zeros(0, dtype=np.int64)
         self._evaluation = (None, None)
         self.reset()
@@ -333,6 +334,7 @@ class TrackingMPC:
                         constrained=constrained, n_constraint_rows=int(constrained.sum()) * s.n_hji_steps,
                         hji_slack=hji_slack,
                         hji_shortfall=self._shortfall if self._shortfall.size == k else np.zeros(k),
+                        hji_rate=self._rate if self._rate.size == k else np.full(k, np.nan),
                         env_slack=float(sol.env_slack.max()) if sol is not None else float("nan"),
                         failures=self._failures, failure_count=self._failure_count,
                         fallback_count=self._fallback_count, unverified_count=self._unverified_count,
@@ -387,23 +389,25 @@ class SafeMPC(TrackingMPC):
         n_h = 0 if x_rel is None else x_rel.shape[0]
         self._slot_humans = np.zeros(0, dtype=np.int64)
         self._shortfall = np.zeros(n_h)
+        self._rate = np.full(n_h, np.nan)
         if query is None:
             return np.zeros(n_h, dtype=bool)
         values = np.asarray(query.value, dtype=float)
-        critical = critical_mask(values, query.status, self.settings.eps)
+        p, s = self.params, self.settings
+        x_rel, grad = np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float)
+        fx_hi = p.fx_upper(max(float(x_rel[0, 3]), POWER_SPEED_FLOOR))
+        if s.hji_lead > 0.0:
+            values = self._lead_values(values, query.status, x_rel, grad, u_prev, fx_hi)
+        critical = critical_mask(values, query.status, s.eps)
         constrained = np.zeros(n_h, dtype=bool)
         if not critical.any():
             return constrained
-        idx = most_critical(values, critical, self.settings.max_humans)
+        idx = most_critical(values, critical, s.max_humans)
         self._slot_humans = idx
-        p = self.params
         shortfall = np.empty(idx.size)
-        safety_rows_kernel(np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float),
-                           idx, u_prev, self._packed, self._vf_limits, bool(self.settings.steer_terms), self._slew, self._tau,
-                           self._reach, p.delta_max, p.fx_min,
-                           p.fx_upper(max(float(x_rel[idx[0], 3]), POWER_SPEED_FLOOR)),
-                           self.settings.hji_reach_fraction, self._rows_floor, self._rows_blend, self._hji_m,
-                           self._hji_lower, shortfall)
+        safety_rows_kernel(x_rel, grad, idx, u_prev, self._packed, self._vf_limits, bool(s.steer_terms), self._slew,
+                           self._tau, self._reach, p.delta_max, p.fx_min, fx_hi, s.hji_reach_fraction, self._rows_floor,
+                           self._rows_blend, self._hji_m, self._hji_lower, shortfall)
         self._shortfall[idx] = shortfall
         traffic = idx >= n_designated
         follower = followers(x_rel, n_designated)[idx]
@@ -413,6 +417,22 @@ class SafeMPC(TrackingMPC):
                 self._hji_weight[slot * n_j:(slot + 1) * n_j] = self.settings.traffic_hji_weight
         constrained[idx] = True
         return constrained
+
+    def _lead_values(self, values, status, x_rel, grad, u_prev, fx_hi):
+        """V + hji_lead min(0, H) of the usable pairs with a finite V (``MPCSettings.hji_lead``; H from
+        ``safety.best_rate_kernel``), V elsewhere."""
+        s, p = self.settings, self.params
+        idx = np.flatnonzero(critical_mask(values, status, math.inf))
+        if idx.size == 0:
+            return values
+        rate = np.empty(idx.size)
+        best_rate_kernel(x_rel, grad, idx, u_prev, self._packed, self._vf_limits, bool(s.steer_terms), self._slew,
+                         float(self._tau[0]), float(self._reach[0]), p.delta_max, p.fx_min, fx_hi, self._rows_floor,
+                         self._rows_blend, rate)
+        self._rate[idx] = rate
+        out = values.copy()
+        out[idx] += s.hji_lead * np.minimum(rate, 0.0)
+        return out
 
     def _viability(self, tau, query):
         if query is None:

@@ -109,13 +109,18 @@ def slew_step_rows(m, b, g7, delta0, tau):
 
 
 @njit(cache=True)
+def _best(m_d, m_f, u_r, reach_j, d_max, fx_min, fx_hi):
+    """max M_ij u over the inputs reachable by step j (``capped_rows_kernel``'s box)."""
+    d_lo = max(-d_max, u_r[0] - reach_j)
+    d_hi = min(d_max, u_r[0] + reach_j)
+    return max(m_d * d_lo, m_d * d_hi) + max(m_f * fx_min, m_f * fx_hi)
+
+
+@njit(cache=True)
 def _capped(m_d, m_f, need, u_r, reach_j, d_max, fx_min, fx_hi, fraction):
     """The capped bound of one row (``capped_rows_kernel``)."""
     now = m_d * u_r[0] + m_f * u_r[1]
-    best_f = max(m_f * fx_min, m_f * fx_hi)
-    d_lo = max(-d_max, u_r[0] - reach_j)
-    d_hi = min(d_max, u_r[0] + reach_j)
-    return min(need, now + fraction * (max(m_d * d_lo, m_d * d_hi) + best_f - now))
+    return min(need, now + fraction * (_best(m_d, m_f, u_r, reach_j, d_max, fx_min, fx_hi) - now))
 
 
 @njit(cache=True)
@@ -141,6 +146,23 @@ def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_ro
 
 
 @njit(cache=True)
+def _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac):
+    """(M_delta, M_Fx, b) of the 7-D row of human h against its worst-case input, at x_rel[h, :7] read at
+    Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together); x, g (7,) and jac
+    scratch."""
+    for c in range(7):
+        x[c] = x_rel[h, c]
+        g[c] = grad[h, c]
+    if x[3] < ux_floor:  # the same motion at the floor's speed (``inputs.model_states``)
+        scale = ux_floor / x[3] if x[3] > 0.0 else 1.0
+        x[4] *= scale
+        x[6] *= scale
+        x[3] = ux_floor
+    omega, accel = human_input_kernel(g[2], g[5], x[5], lim)
+    return _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls)
+
+
+@njit(cache=True)
 def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, reach, d_max, fx_min, fx_hi, fraction,
                        ux_floor, ls, m_rows, lower_rows, shortfall):
     """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
@@ -153,16 +175,7 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
     g = np.empty(7)
     for i in range(idx.shape[0]):
         h = idx[i]
-        for c in range(7):
-            x[c] = x_rel[h, c]
-            g[c] = grad[h, c]
-        if x[3] < ux_floor:  # the same motion at the floor's speed (``inputs.model_states``)
-            scale = ux_floor / x[3] if x[3] > 0.0 else 1.0
-            x[4] *= scale
-            x[6] *= scale
-            x[3] = ux_floor
-        omega, accel = human_input_kernel(g[2], g[5], x[5], lim)
-        m0, m1, b = _row(x, g, omega, accel, u_r, p, steer_terms, jac, ls)
+        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac)
         short = 0.0
         for j in range(n_j):
             if slew:
@@ -175,6 +188,26 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
             lower_rows[n_j * i + j] = low
             short = max(short, need - low)
         shortfall[i] = short
+
+
+@njit(cache=True)
+def best_rate_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau0, reach0, d_max, fx_min, fx_hi, ux_floor,
+                     ls, out):
+    """out[i] = the best dV/dt [m/s] the robot can reach within one period against human idx[i]'s worst-case
+    input: max M u + b over the first row's reachable box (``safety_rows_kernel``'s row j = 0, rate time
+    ``tau0``, steering reach ``reach0``), i.e. the Hamiltonian max_u min_d grad V . f linearised at u_r.  On a
+    converged V it is >= 0 outside the unsafe set; < 0 means V falls whatever the robot does."""
+    jac = np.empty((2, 3, 5))
+    x = np.empty(7)
+    g = np.empty(7)
+    for i in range(idx.shape[0]):
+        h = idx[i]
+        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac)
+        if slew:
+            m_d, m_f, need = _slew_row(m0, m1, b, grad[h, 7], u_r[0], tau0)
+        else:
+            m_d, m_f, need = m0, m1, -b
+        out[i] = _best(m_d, m_f, u_r, reach0, d_max, fx_min, fx_hi) - need
 
 
 def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):

@@ -78,6 +78,11 @@ class MPCSettings:
     ``inputs.MODEL_UX_FLOOR`` (it divides by Ux).  Identical above 3 m/s."""
     eps: float = 0.05
     """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
+    hji_lead: float = 0.0
+    """Look-ahead [s] of the HJI trigger (``SafeMPC``): a pair also gets rows while V + hji_lead min(0, H) <= eps,
+    with H the best dV/dt the robot can reach within one period (``safety.best_rate_kernel``).  On a converged
+    V, H >= 0 outside the unsafe set and the trigger is the paper's; on a finite-horizon tube H < 0 where V
+    falls whatever the robot does, and the rows come before V is within eps.  0: the paper's rule."""
     n_hji_steps: int = 3
     """Number of inputs u_0 .. u_{n-1} that carry the HJI row."""
     hji_reach_fraction: float = 0.9
@@ -129,7 +134,7 @@ class MPCSettings:
             if int(val) != val or val < 1:
                 raise ValueError(f"MPCSettings.{name} must be a positive integer, got {val!r}")
         for name in ("q_ds", "q_dpsi", "q_e", "r_ddelta", "r_dfx", "w_beta", "w_r", "w_hji", "w_prox", "w_prox_hji",
-                     "traffic_hji_weight", "eps", "ux_min", "viability_margin"):
+                     "traffic_hji_weight", "eps", "hji_lead", "ux_min", "viability_margin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"MPCSettings.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.n_hji_steps > self.n_short + 1:

@@ -32,6 +32,10 @@ class StepInfo:
     """Per human: largest sigma_HJI of its rows (0 if unconstrained)."""
     hji_shortfall: np.ndarray
     """Per human: how far -b exceeded the best M u_j the actuators can reach (the row was capped there)."""
+    hji_rate: np.ndarray
+    """Per human: the best dV/dt [m/s] the robot can reach within one period against the worst-case human
+    (``safety.best_rate_kernel``), read by the look-ahead trigger (``MPCSettings.hji_lead``); NaN where not
+    read (hji_lead 0, V not usable)."""
     env_slack: float
     """Largest envelope slack over the horizon."""
     failures: int
