@@ -331,7 +331,8 @@ def test_best_rate_is_the_first_rows_best_reachable_value(slew):
 def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():
     """MPCSettings.hji_lead: a human closing fast from behind in the robot's lane (V 1.3 > eps, but V falls
     at > 1 m/s at the robot's best input) gets rows with a 1 s look-ahead, none with the paper's rule (and
-    then the control is the tracking MPC's); a human falling back behind (V rising) gets none either way."""
+    then the control is the tracking MPC's); a human falling back behind (V rising) gets none either way.  The
+    switching baseline switches to its avoidance input on the same rule."""
     tr = NominalTrajectory.arc(8.0, 0.0, 5.0)
     robot, closing, receding = [0, 0, 0, 8.0, 0, 0], [[-12.0, 0.0, 0.0, 14.0]], [[-9.0, 0.0, 0.0, 5.0]]
     info = {}
@@ -347,6 +348,11 @@ def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():
     np.testing.assert_array_equal(info[0.0, "closing"][0], u_track)
     assert info[1.0, "receding"][1].hji_rate[0] > 0 and not info[1.0, "receding"][1].constrained.any()
     assert info[1.0, "closing"][0][1] > u_track[1]  # the rows ask for more drive force, away from the human
+    # the switching baseline's trigger is the same: avoidance with the look-ahead, tracking without
+    for lead, mode in ((0.0, "mpc"), (1.0, "avoid")):
+        _, sw = SwitchingController(VF, tr, settings=MPCSettings(eps=0.05, hji_lead=lead)).step(robot, closing, 0.0)
+        assert sw.mode == mode
+        assert (sw.hji_rate[0] == pytest.approx(rate_close, abs=1e-9)) if lead else np.isnan(sw.hji_rate[0])
 
 
 # ---------------------------------------------------------------------------------------- bad input, faults

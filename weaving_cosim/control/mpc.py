@@ -44,11 +44,11 @@ from numba import njit
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.bicycle import resistance
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from ..vehicles.low_speed import POWER_SPEED_FLOOR, packed_blend
+from ..vehicles.low_speed import POWER_SPEED_FLOOR
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
-                     most_critical, unverified_avoidance, value_dim)
+                     most_critical, unverified_avoidance)
 from .qp import TrackingQP
-from .safety import best_rate_kernel, safety_rows_kernel
+from .safety import RowModel
 from .settings import MPCSettings, node_times
 from .step_info import StepInfo
 from .trajectory import I_A, I_CURVATURE, I_V, NominalTrajectory, retimed_errors_kernel, tracking_errors_kernel
@@ -372,15 +372,8 @@ class SafeMPC(TrackingMPC):
         if not isinstance(value_function.human_limits, HumanLimits):
             raise ValueError("value_function.human_limits must be the HumanLimits the value function was solved with")
         super().__init__(reference, params=params, settings=settings, value_function=value_function)
-        self._vf_limits = value_function.human_limits.packed()
-        self._slew = value_dim(value_function) == 8
         self._ux_face = ux_face(value_function)
-        low_speed = getattr(value_function, "low_speed", None)  # the game's low-speed form: the rows' too
-        self._rows_floor = 0.0 if low_speed is not None else MODEL_UX_FLOOR
-        self._rows_blend = packed_blend(low_speed)
-        # steering reach by step j: the slew rate over tau_j = period + j dt_short from the applied steering
-        self._tau = self.settings.period + self.settings.dt_short * np.arange(self.settings.n_hji_steps)
-        self._reach = self.params.delta_rate_max * self._tau
+        self._row_model = RowModel.of(value_function, self.params, self.settings)
 
     def _safety_rows(self, x_rel, query, u_prev, n_designated) -> np.ndarray:
         self._hji_m[:] = 0.0
@@ -393,21 +386,17 @@ class SafeMPC(TrackingMPC):
         if query is None:
             return np.zeros(n_h, dtype=bool)
         values = np.asarray(query.value, dtype=float)
-        p, s = self.params, self.settings
+        s = self.settings
         x_rel, grad = np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float)
-        fx_hi = p.fx_upper(max(float(x_rel[0, 3]), POWER_SPEED_FLOOR))
         if s.hji_lead > 0.0:
-            values = self._lead_values(values, query.status, x_rel, grad, u_prev, fx_hi)
+            values, self._rate = self._row_model.lead_values(values, query.status, x_rel, grad, u_prev)
         critical = critical_mask(values, query.status, s.eps)
         constrained = np.zeros(n_h, dtype=bool)
         if not critical.any():
             return constrained
         idx = most_critical(values, critical, s.max_humans)
         self._slot_humans = idx
-        shortfall = np.empty(idx.size)
-        safety_rows_kernel(x_rel, grad, idx, u_prev, self._packed, self._vf_limits, bool(s.steer_terms), self._slew,
-                           self._tau, self._reach, p.delta_max, p.fx_min, fx_hi, s.hji_reach_fraction, self._rows_floor,
-                           self._rows_blend, self._hji_m, self._hji_lower, shortfall)
+        shortfall = self._row_model.rows(x_rel, grad, idx, u_prev, self._hji_m, self._hji_lower)
         self._shortfall[idx] = shortfall
         traffic = idx >= n_designated
         follower = followers(x_rel, n_designated)[idx]
@@ -417,22 +406,6 @@ class SafeMPC(TrackingMPC):
                 self._hji_weight[slot * n_j:(slot + 1) * n_j] = self.settings.traffic_hji_weight
         constrained[idx] = True
         return constrained
-
-    def _lead_values(self, values, status, x_rel, grad, u_prev, fx_hi):
-        """V + hji_lead min(0, H) of the usable pairs with a finite V (``MPCSettings.hji_lead``; H from
-        ``safety.best_rate_kernel``), V elsewhere."""
-        s, p = self.settings, self.params
-        idx = np.flatnonzero(critical_mask(values, status, math.inf))
-        if idx.size == 0:
-            return values
-        rate = np.empty(idx.size)
-        best_rate_kernel(x_rel, grad, idx, u_prev, self._packed, self._vf_limits, bool(s.steer_terms), self._slew,
-                         float(self._tau[0]), float(self._reach[0]), p.delta_max, p.fx_min, fx_hi, self._rows_floor,
-                         self._rows_blend, rate)
-        self._rate[idx] = rate
-        out = values.copy()
-        out[idx] += s.hji_lead * np.minimum(rate, 0.0)
-        return out
 
     def _viability(self, tau, query):
         if query is None:

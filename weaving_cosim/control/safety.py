@@ -32,15 +32,20 @@ delta_0) / tau_j, so row j is (g_7 / tau_j) delta_j + M_Fx Fx_j >= -b_7 + g_7 de
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
 from ..reachability.game import human_input_kernel
 from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
-from ..vehicles.low_speed import NO_BLEND
+from ..vehicles.low_speed import NO_BLEND, POWER_SPEED_FLOOR, packed_blend
 from ..vehicles.params import X1, VehicleParams
+from .inputs import MODEL_UX_FLOOR, critical_mask, value_dim
 from .linearize import low_speed_jacobian
+from .settings import MPCSettings
 
 
 @njit(cache=True)
@@ -208,6 +213,64 @@ def best_rate_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau0, rea
         else:
             m_d, m_f, need = m0, m1, -b
         out[i] = _best(m_d, m_f, u_r, reach0, d_max, fx_min, fx_hi) - need
+
+
+@dataclass(frozen=True, eq=False)
+class RowModel:
+    """How a controller reads the HJI rows of its value function: the robot's own model (``params``, the
+    MPC's ``steer_terms``), the human limits V was solved with, 7-D or 8-D (``slew``), the rows' Ux floor
+    and low-speed blend (the game's low-speed form at the true Ux where V has one, else the dynamic bicycle
+    at Ux >= ``inputs.MODEL_UX_FLOOR``), and per row j < n_hji_steps the rate time tau_j = period + j
+    dt_short and the steering reach delta_rate_max tau_j (``SafeMPC``)."""
+
+    params: VehicleParams
+    settings: MPCSettings
+    packed: np.ndarray
+    """``params.packed()``."""
+    limits: np.ndarray
+    slew: bool
+    floor: float
+    blend: np.ndarray
+    tau: np.ndarray
+    reach: np.ndarray
+
+    @classmethod
+    def of(cls, value_function, params: VehicleParams, settings: MPCSettings) -> "RowModel":
+        low_speed = getattr(value_function, "low_speed", None)
+        tau = settings.period + settings.dt_short * np.arange(settings.n_hji_steps)
+        return cls(params, settings, params.packed(), value_function.human_limits.packed(), value_dim(value_function) == 8,
+                   0.0 if low_speed is not None else MODEL_UX_FLOOR, packed_blend(low_speed), tau,
+                   params.delta_rate_max * tau)
+
+    def fx_hi(self, x_rel: np.ndarray) -> float:
+        """The drive-force limit at the robot's speed (power-limited above ``POWER_SPEED_FLOOR``)."""
+        return self.params.fx_upper(max(float(x_rel[0, 3]), POWER_SPEED_FLOOR))
+
+    def rows(self, x_rel, grad, idx, u_r, m_rows, lower_rows) -> np.ndarray:
+        """``safety_rows_kernel`` of the humans ``idx`` into ``m_rows``, ``lower_rows``; returns the shortfalls."""
+        p, s = self.params, self.settings
+        shortfall = np.empty(idx.size)
+        safety_rows_kernel(x_rel, grad, idx, u_r, self.packed, self.limits, bool(s.steer_terms), self.slew, self.tau,
+                           self.reach, p.delta_max, p.fx_min, self.fx_hi(x_rel), s.hji_reach_fraction, self.floor,
+                           self.blend, m_rows, lower_rows, shortfall)
+        return shortfall
+
+    def lead_values(self, values, status, x_rel, grad, u_r) -> tuple[np.ndarray, np.ndarray]:
+        """(V + hji_lead min(0, H), H) per human (``MPCSettings.hji_lead``): H from ``best_rate_kernel`` for the
+        humans with a usable, finite V; V and NaN for the others."""
+        p, s = self.params, self.settings
+        idx = np.flatnonzero(critical_mask(values, status, math.inf))
+        rate = np.full(values.shape, np.nan)
+        if idx.size == 0:
+            return values, rate
+        best = np.empty(idx.size)
+        best_rate_kernel(x_rel, grad, idx, u_r, self.packed, self.limits, bool(s.steer_terms), self.slew,
+                         float(self.tau[0]), float(self.reach[0]), p.delta_max, p.fx_min, self.fx_hi(x_rel),
+                         self.floor, self.blend, best)
+        rate[idx] = best
+        out = np.array(values, dtype=float)
+        out[idx] += s.hji_lead * np.minimum(best, 0.0)
+        return out, rate
 
 
 def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):
