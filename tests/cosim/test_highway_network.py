@@ -51,3 +51,32 @@ def test_safe_mpc_keeps_v_at_eps_at_highway_speed():
     assert not out["safe"]["collided"] and not out["safe"]["off_road"]
     assert out["safe"]["min_V"] >= eps - 0.05 and out["safe"]["clamped_steps"] == out["safe"]["unverified_steps"] == 0
     assert out["tracking"]["min_V"] < eps / 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [15, 35])
+def test_the_look_ahead_trigger_stops_the_rear_attack_at_highway_speed(seed):
+    """The highway sweep's aggressive seeds 15 and 35 (bands-slew-speed, built on first use): the human closes
+    from 6-7 m behind-left at 2-3 m/s faster and cuts in at 29-32 m/s; V (3-4 m at the start) falls 2-3 m/s
+    under the robot's best input before it is within eps, so with the paper's trigger (hji_lead 0) the first
+    rows come too late and the cars collide; with the scenario's look-ahead (robot.mpc.hji_lead) they do not."""
+    import warnings
+
+    from weaving_cosim.batch import load_sweep
+    from weaving_cosim.cosim import run_scenario
+    from weaving_cosim.scenario import scenario_from_dict
+
+    sweep = load_sweep(SCENARIO_ROOT / "sweeps" / "highway.toml")
+    case = next(c for c in sweep.cases if c.seed == seed and dict(c.overrides) == {
+        "robot.controller": "safe", "humans.0.behaviour": "aggressive"})
+    sc = sweep.scenario(case)
+    assert dict(sc.robot.mpc).get("hji_lead", 0.0) > 0
+    out = {}
+    for lead in (0.0, dict(sc.robot.mpc)["hji_lead"]):
+        d = sc.to_dict()
+        d["robot"]["mpc"]["hji_lead"] = lead
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out[lead] = run_scenario(scenario_from_dict(d, sc.source)).summary
+    assert all(s["safe_start"] for s in out.values())
+    assert out[0.0]["collided"] and not out[dict(sc.robot.mpc)["hji_lead"]]["collided"]

@@ -9,8 +9,9 @@ One SQP iteration per step (Leung et al. sec. "The MPC+HJI Tracking Controller")
 is linearised about the previous solution shifted to the new node times (the nominal steady state on the first
 step or after ``set_reference``); a re-timed reference (``set_reference(retime=True)``, the fixed plan) is
 read on from the time of the robot's projection onto it.  ``TrackingMPC`` and ``SafeMPC`` solve the very same
-QP; SafeMPC fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid), so
-with every V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or
+QP; SafeMPC fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid; with the
+look-ahead ``MPCSettings.hji_lead`` > 0, V + hji_lead min(0, H) <= eps, H the best dV/dt reachable within one
+period: ``safety.RowModel.lead_values``), so with every V > eps both produce bit-identical controls.  Faults (solver failure, non-finite solution or
 linearisation): keep the previous control and relinearise about the nominal next step; from the second
 consecutive fault on, a safe fallback (optimal avoidance if a value function is present and some human with a
 usable V has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human
@@ -345,7 +346,8 @@ class TrackingMPC:
 
 class SafeMPC(TrackingMPC):
     """MPC + HJI (Leung et al.): for each human with a usable V(x_rel) <= eps (in the grid or clamped,
-    ``reachability.off_grid``; the most critical ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
+    ``reachability.off_grid``; with ``MPCSettings.hji_lead``, V + hji_lead min(0, H) <= eps; the most critical
+    ``max_humans``), rows M u_j + b >= -sigma_HJI, j < n_hji_steps, with M, b from ``safety``.
     On an 8-D value function (the slew game's, the applied steering angle as its last state) the rows act
     through the steering rate (delta_j - delta_applied) / tau_j and Fx (``safety.slew_step_rows``).
 

@@ -79,10 +79,12 @@ class MPCSettings:
     eps: float = 0.05
     """Safety buffer: the HJI row is added when V(x_rel) <= eps."""
     hji_lead: float = 0.0
-    """Look-ahead [s] of the HJI trigger (``SafeMPC``): a pair also gets rows while V + hji_lead min(0, H) <= eps,
-    with H the best dV/dt the robot can reach within one period (``safety.best_rate_kernel``).  On a converged
-    V, H >= 0 outside the unsafe set and the trigger is the paper's; on a finite-horizon tube H < 0 where V
-    falls whatever the robot does, and the rows come before V is within eps.  0: the paper's rule."""
+    """Look-ahead [s] of the HJI trigger (``SafeMPC``'s rows, the switching baseline's avoidance): a pair is also
+    critical while V + hji_lead min(0, H) <= eps, with H the best dV/dt the robot can reach within one period
+    against the worst-case human (``safety.best_rate_kernel``).  On a converged V, H >= 0 outside the unsafe
+    set and the trigger is the paper's; on a finite-horizon tube H < 0 where V falls whatever the robot does,
+    and the safety layer acts before V is within eps.  0: the paper's rule (highway scenarios: 1 s, README
+    "Highway speeds")."""
     n_hji_steps: int = 3
     """Number of inputs u_0 .. u_{n-1} that carry the HJI row."""
     hji_reach_fraction: float = 0.9

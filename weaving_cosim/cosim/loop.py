@@ -119,7 +119,9 @@ class _Run:
         traffic_rng = np.random.default_rng([setup.scenario.seed, 1])  # not the humans' stream
         self.traffic_kf = TrafficFilters(pc.noise_std, pc.process_noise, traffic_rng) if pc.noise_std > 0 else None
         self.agent_sizes = np.array([[a.length, a.width] for a in self.agents]).reshape(-1, 2)
-        self.eps = getattr(getattr(self.controller, "settings", None), "eps", setup.scenario.value_function.eps)
+        settings = getattr(self.controller, "settings", None)
+        self.eps = getattr(settings, "eps", setup.scenario.value_function.eps)
+        self.lead = getattr(settings, "hji_lead", 0.0)
         self.receive(world.read(self.robot, 0.0), 0.0)
         self.lane_changes = LaneChanges(setup.scenario.traffic)
         self.route_end = setup.netmap.route_end(setup.robot_route)
@@ -199,12 +201,16 @@ class _Run:
 
     def binding(self, info) -> tuple[int, int, int]:
         """(index of the binding pair or -1, pairs with HJI rows, critical pairs) from the controller's
-        ``info``: the binding pair has the least usable V at or below eps as the controller saw it."""
+        ``info``: the binding pair has the least usable V at or below eps as the controller saw it (with the
+        look-ahead trigger, ``MPCSettings.hji_lead``: V + hji_lead min(0, H), H = ``info.hji_rate``)."""
         values, status = getattr(info, "values", None), getattr(info, "grid_status", None)
         constrained = getattr(info, "constrained", None)
         n_active = int(np.sum(constrained)) if constrained is not None else 0
         if values is None or status is None or np.shape(values) != (len(self.pairs_seen),):
             return -1, n_active, 0
+        rate = getattr(info, "hji_rate", None)
+        if self.lead > 0 and rate is not None:
+            values = np.asarray(values, dtype=float) + self.lead * np.minimum(np.nan_to_num(rate, nan=0.0), 0.0)
         crit = critical_mask(values, status, self.eps)
         if not crit.any():
             return -1, n_active, 0
