@@ -151,10 +151,10 @@ def capped_rows_kernel(m, need, u_r, reach, d_max, fx_min, fx_hi, fraction, m_ro
 
 
 @njit(cache=True)
-def _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac):
+def _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls):
     """(M_delta, M_Fx, b) of the 7-D row of human h against its worst-case input, at x_rel[h, :7] read at
-    Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together); x, g (7,) and jac
-    scratch."""
+    Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together)."""
+    x, g, jac = np.empty(7), np.empty(7), np.empty((2, 3, 5))
     for c in range(7):
         x[c] = x_rel[h, c]
         g[c] = grad[h, c]
@@ -168,6 +168,14 @@ def _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac)
 
 
 @njit(cache=True)
+def _step_row(m0, m1, b, slew, g7, delta0, tau_j):
+    """(M_delta, M_Fx, need) of row j: the 7-D (M, -b), or on the 8-D V ``_slew_row``."""
+    if slew:
+        return _slew_row(m0, m1, b, g7, delta0, tau_j)
+    return m0, m1, -b
+
+
+@njit(cache=True)
 def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, reach, d_max, fx_min, fx_hi, fraction,
                        ux_floor, ls, m_rows, lower_rows, shortfall):
     """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
@@ -175,18 +183,12 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
     at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together), the
     robot's accelerations in the low-speed blend ``ls``; slot i holds human idx[i]."""
     n_j = reach.shape[0]
-    jac = np.empty((2, 3, 5))
-    x = np.empty(7)
-    g = np.empty(7)
     for i in range(idx.shape[0]):
         h = idx[i]
-        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac)
+        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls)
         short = 0.0
         for j in range(n_j):
-            if slew:
-                m_d, m_f, need = _slew_row(m0, m1, b, grad[h, 7], u_r[0], tau[j])
-            else:
-                m_d, m_f, need = m0, m1, -b
+            m_d, m_f, need = _step_row(m0, m1, b, slew, grad[h, 7] if slew else 0.0, u_r[0], tau[j])
             low = _capped(m_d, m_f, need, u_r, reach[j], d_max, fx_min, fx_hi, fraction)
             m_rows[n_j * i + j, 0] = m_d
             m_rows[n_j * i + j, 1] = m_f
@@ -202,16 +204,10 @@ def best_rate_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau0, rea
     input: max M u + b over the first row's reachable box (``safety_rows_kernel``'s row j = 0, rate time
     ``tau0``, steering reach ``reach0``), i.e. the Hamiltonian max_u min_d grad V . f linearised at u_r.  On a
     converged V it is >= 0 outside the unsafe set; < 0 means V falls whatever the robot does."""
-    jac = np.empty((2, 3, 5))
-    x = np.empty(7)
-    g = np.empty(7)
     for i in range(idx.shape[0]):
         h = idx[i]
-        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls, x, g, jac)
-        if slew:
-            m_d, m_f, need = _slew_row(m0, m1, b, grad[h, 7], u_r[0], tau0)
-        else:
-            m_d, m_f, need = m0, m1, -b
+        m0, m1, b = _pair_row(x_rel, grad, h, u_r, p, lim, steer_terms, ux_floor, ls)
+        m_d, m_f, need = _step_row(m0, m1, b, slew, grad[h, 7] if slew else 0.0, u_r[0], tau0)
         out[i] = _best(m_d, m_f, u_r, reach0, d_max, fx_min, fx_hi) - need
 
 
