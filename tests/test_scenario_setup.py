@@ -44,6 +44,19 @@ def test_careless_target_lane_beyond_the_road_is_refused():
         prepare(scenario(humans__0__params__target_lane=2))
 
 
+def test_a_robot_start_off_the_along_x_part_of_its_lane_is_refused():
+    """The weave network's on-ramp bends onto the x axis at 226 m: a start before the bend is refused (the plan
+    would run off along the ramp's heading, as highway_traffic's did, issue 18), one after it is not."""
+    d = copy.deepcopy(BASE)
+    d["sumo"]["network"], d["humans"] = "weave", []
+    d["robot"].update(edge="ramp_in", position=100.0)
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.position' = 100 m puts the robot where lane "
+                                         r"ramp_in_0 heads \+0\.23\d rad from \+x"):
+        prepare(scenario_from_dict(d, "setup.toml"))
+    d["robot"]["position"] = 240.0  # the straight end, as the weave scenarios start
+    assert prepare(scenario_from_dict(d, "setup.toml")).robot_pose[2] == 0.0
+
+
 def test_duration_shorter_than_one_sumo_step_is_refused():
     with pytest.raises(ValueError, match=r"setup\.toml: key 'duration' \(0\.05 s\) must be at least one SUMO step"):
         scenario(duration=0.05)

@@ -84,9 +84,20 @@ def _network(scenario: Scenario):
     return net_file, load_network_map(net_file), route_file
 
 
+START_HEADING_TOLERANCE = 0.01
+"""[rad] The robot starts where its lane runs along +x within this: its fixed plan (``fixed_reference``: a lane
+change along the start heading) and the interaction planner (road coordinates s = x) both read the road as
+straight along +x from there."""
+
+
 def _poses_and_routes(scenario: Scenario, netmap: NetworkMap):
     src, rc, road = scenario.source, scenario.robot, netmap.road
     robot_pose = netmap.lane_pose(rc.edge, rc.lane, rc.position, f"{src}: robot (robot.edge/lane/position)")
+    if abs(robot_pose[2]) > START_HEADING_TOLERANCE:
+        raise ValueError(f"{src}: key 'robot.position' = {rc.position:g} m puts the robot where lane {rc.edge}_{rc.lane} "
+                         f"heads {robot_pose[2]:+.3f} rad from +x; the plan and the planner need the robot to start "
+                         f"on a part of its lane that runs along +x (|heading| <= {START_HEADING_TOLERANCE} rad), "
+                         f"e.g. a ramp's straight end")
     if not 0 <= rc.goal_lane < road.n_lanes:
         raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
                          f"(0..{road.n_lanes - 1}), got {rc.goal_lane}")
