@@ -28,6 +28,10 @@ delta_0, with M_Fx and b_7 = g . f - M_Fx Fx_0 as above.  The MPC's inputs are s
 from delta_0 to u_j over tau_j (the control period plus j short steps) is delta_dot_j = (delta_j -
 delta_0) / tau_j, so row j is (g_7 / tau_j) delta_j + M_Fx Fx_j >= -b_7 + g_7 delta_0 / tau_j
 (``slew_step_rows``); its reachable box, |delta_dot| <= delta_rate_max, is the slew box of the 7-D rows.
+
+The look-ahead trigger (``MPCSettings.hji_lead``) reads H = max M u + b over row 0's reachable box
+(``best_rate_kernel``): the best dV/dt within one period, the Hamiltonian linearised at the applied control.
+``RowModel`` holds what SafeMPC and the switching baseline read the rows and H with.
 """
 
 from __future__ import annotations
