@@ -215,6 +215,12 @@ def best_rate_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau0, rea
         out[i] = _best(m_d, m_f, u_r, reach0, d_max, fx_min, fx_hi) - need
 
 
+def look_ahead(values, rate, lead: float) -> np.ndarray:
+    """V + lead min(0, H) [m] per pair (``MPCSettings.hji_lead``), H = ``rate`` [m/s]; a NaN H (not read) adds 0."""
+    return np.asarray(values, dtype=float) + lead * np.minimum(np.nan_to_num(np.asarray(rate, dtype=float), nan=0.0),
+                                                               0.0)
+
+
 @dataclass(frozen=True, eq=False)
 class RowModel:
     """How a controller reads the HJI rows of its value function: the robot's own model (``params``, the
@@ -268,9 +274,7 @@ class RowModel:
                          float(self.tau[0]), float(self.reach[0]), p.delta_max, p.fx_min, self.fx_hi(x_rel),
                          self.floor, self.blend, best)
         rate[idx] = best
-        out = np.array(values, dtype=float)
-        out[idx] += s.hji_lead * np.minimum(best, 0.0)
-        return out, rate
+        return look_ahead(values, rate, s.hji_lead), rate
 
 
 def hji_constraint(x_rel, grad, u_r, u_h, params: VehicleParams = X1, steer_terms: bool = False):

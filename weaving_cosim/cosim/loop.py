@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..control.inputs import critical_mask, value_dim
+from ..control.safety import look_ahead
 from ..control.trajectory import I_HEADING, I_V, I_X, I_Y
 from ..reachability.off_grid import LABELS
 from ..reachability.pairs import evaluate_pairs
@@ -210,7 +211,7 @@ class _Run:
             return -1, n_active, 0
         rate = getattr(info, "hji_rate", None)
         if self.lead > 0 and rate is not None:
-            values = np.asarray(values, dtype=float) + self.lead * np.minimum(np.nan_to_num(rate, nan=0.0), 0.0)
+            values = look_ahead(values, rate, self.lead)
         crit = critical_mask(values, status, self.eps)
         if not crit.any():
             return -1, n_active, 0
