@@ -24,6 +24,8 @@ def run(name: str, controller: str, value_function: dict | None = None) -> dict:
     d = sc.to_dict()
     d["robot"]["controller"] = controller
     d["value_function"].update(value_function or {})
+    if d["value_function"]["path"] == "analytic":  # the paper's trigger: see ``MPCSettings.hji_lead``
+        d["robot"].setdefault("mpc", {})["hji_lead"] = 0.0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the MPC warns on each fallback step, OSQP on each solve
         return run_scenario(scenario_from_dict(d, sc.source)).summary

@@ -31,6 +31,7 @@ def scenario(name: str, **top):
     d = sc.to_dict()
     d.update(top)
     d["value_function"].update(path="analytic", eps=0.05)  # the shipped scenario's paper grid takes ~8 min
+    d["robot"].setdefault("mpc", {})["hji_lead"] = 0.0  # with the paper's trigger (``MPCSettings.hji_lead``)
     return d, sc.source
 
 

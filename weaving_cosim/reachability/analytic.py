@@ -12,6 +12,8 @@ is non-zero and the HJI row M = grad V . df/du_R acts on steering and force, as 
 tau_r > 0 credits the robot's yaw response (dV/dr = tau (g_x y - g_y x) - tau_r dV/dpsi), without which the
 human's heading authority would dominate everywhere (max_uR min_uH grad V . f < 0 on the zero level).
 With the defaults two cars side by side 3.7 m apart at equal speed have V = 0.5 (the paper's figure).
+Not a reachable set, so max_uR min_uH grad V . f is negative along much of its zero level: use it with the
+paper's trigger (``MPCSettings.hji_lead`` = 0).
 Beyond the x_rel/y_rel extent of ``bounds`` (the paper's grid box) V = +inf, gradient 0, status ``FAR``;
 beyond its other faces the formula, defined everywhere, is used as is (status ``CLAMPED``: outside the box,
 V from a closed-form extension; see ``off_grid``).
