@@ -12,8 +12,8 @@ read on from the time of the robot's projection onto it.  ``TrackingMPC`` and ``
 QP; SafeMPC fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid; with the
 look-ahead ``MPCSettings.hji_lead`` > 0, V + hji_lead min(0, H) <= eps, H the best dV/dt reachable within one
 period: ``safety.RowModel.lead_values``), so with no human critical both produce bit-identical controls.
-Faults (solver failure, non-finite solution or linearisation): keep the previous control and relinearise about the nominal next step; from the second
-consecutive fault on, a safe fallback (optimal avoidance if a value function is present and some human with a
+Faults (solver failure, non-finite solution or linearisation): keep the previous control and relinearise
+about the nominal next step; from the second consecutive fault on, a safe fallback (optimal avoidance if a value function is present and some human with a
 usable V has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human
 it cannot verify (``reachability.off_grid.UNVERIFIED``) safe: it applies ``inputs.unverified_avoidance``
 instead of the QP's input and counts it; on a step where a designated human has HJI rows a following traffic

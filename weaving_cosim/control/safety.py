@@ -244,9 +244,9 @@ class RowModel:
     def of(cls, value_function, params: VehicleParams, settings: MPCSettings) -> "RowModel":
         low_speed = getattr(value_function, "low_speed", None)
         tau = settings.period + settings.dt_short * np.arange(settings.n_hji_steps)
-        return cls(params, settings, params.packed(), value_function.human_limits.packed(), value_dim(value_function) == 8,
-                   0.0 if low_speed is not None else MODEL_UX_FLOOR, packed_blend(low_speed), tau,
-                   params.delta_rate_max * tau)
+        return cls(params, settings, params.packed(), value_function.human_limits.packed(),
+                   value_dim(value_function) == 8, 0.0 if low_speed is not None else MODEL_UX_FLOOR,
+                   packed_blend(low_speed), tau, params.delta_rate_max * tau)
 
     def fx_hi(self, x_rel: np.ndarray) -> float:
         """The drive-force limit at the robot's speed (power-limited above ``POWER_SPEED_FLOOR``)."""

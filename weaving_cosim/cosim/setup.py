@@ -94,8 +94,8 @@ def _poses_and_routes(scenario: Scenario, netmap: NetworkMap):
     src, rc, road = scenario.source, scenario.robot, netmap.road
     robot_pose = netmap.lane_pose(rc.edge, rc.lane, rc.position, f"{src}: robot (robot.edge/lane/position)")
     if abs(robot_pose[2]) > START_HEADING_TOLERANCE:
-        raise ValueError(f"{src}: key 'robot.position' = {rc.position:g} m puts the robot where lane {rc.edge}_{rc.lane} "
-                         f"heads {robot_pose[2]:+.3f} rad from +x; the plan and the planner need the robot to start "
+        raise ValueError(f"{src}: key 'robot.position' = {rc.position:g} m puts the robot where lane "
+                         f"{rc.edge}_{rc.lane} heads {robot_pose[2]:+.3f} rad from +x; the plan and the planner need the robot to start "
                          f"on a part of its lane that runs along +x (|heading| <= {START_HEADING_TOLERANCE} rad), "
                          f"e.g. a ramp's straight end")
     if not 0 <= rc.goal_lane < road.n_lanes:
