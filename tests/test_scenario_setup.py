@@ -2,14 +2,16 @@
 [robot.mpc] / [robot.planner] tables, the seed reaching the planner, and the end of the road."""
 
 import copy
+import math
 
 import numpy as np
 import pytest
 
 from weaving_cosim.cosim.components import make_controller, make_planner, mpc_settings, planner_settings
-from weaving_cosim.cosim.setup import prepare
+from weaving_cosim.cosim.setup import ENTRY_LANE_MARGIN, prepare
 from weaving_cosim.road import WeavingRoad
 from weaving_cosim.scenario import scenario_from_dict
+from weaving_cosim.vehicles.params import X1
 
 BASE = {"name": "setup", "duration": 2.0, "seed": 1,
         "sumo": {"network": "merge"},
@@ -44,17 +46,40 @@ def test_careless_target_lane_beyond_the_road_is_refused():
         prepare(scenario(humans__0__params__target_lane=2))
 
 
-def test_a_robot_start_off_the_along_x_part_of_its_lane_is_refused():
-    """The weave network's on-ramp bends onto the x axis at 226 m: a start before the bend is refused (the plan
-    would run off along the ramp's heading, as highway_traffic's did, issue 18), one after it is not."""
+def _distance_to_polyline(x, y, pts):
+    a, b = pts[:-1], pts[1:]
+    d = b - a
+    u = np.clip(((x[:, None] - a[:, 0]) * d[:, 0] + (y[:, None] - a[:, 1]) * d[:, 1]) / (d ** 2).sum(1), 0, 1)
+    return np.hypot(x[:, None] - a[:, 0] - u * d[:, 0], y[:, None] - a[:, 1] - u * d[:, 1]).min(axis=1)
+
+
+def test_a_robot_on_the_ramps_bend_first_follows_its_lane_onto_the_road_along_x():
+    """The weave network's on-ramp bends onto the x axis at 226 m.  From 100 m the fixed plan follows the ramp,
+    rounds the bend within the lane (half its width less the car's and ENTRY_LANE_MARGIN off the centre line),
+    and its lane change starts on the part along +x, where the planner may take over (plan_from_x); from the
+    straight end (240 m, as the weave scenarios start) it is the lane change alone."""
     d = copy.deepcopy(BASE)
     d["sumo"]["network"], d["humans"] = "weave", []
     d["robot"].update(edge="ramp_in", position=100.0)
-    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.position' = 100 m puts the robot where lane "
-                                         r"ramp_in_0 heads \+0\.23\d rad from \+x"):
+    run = prepare(scenario_from_dict(d, "setup.toml"))
+    ref, lane = run.reference, run.netmap.lane_ahead("ramp_in", 0, 100.0)
+    assert (ref.x[0], ref.y[0], ref.heading[0]) == pytest.approx(run.robot_pose, abs=1e-9)
+    entry = ref.x < run.plan_from_x
+    allowed = 0.5 * (3.7 - X1.width) - ENTRY_LANE_MARGIN
+    assert _distance_to_polyline(ref.x[entry], ref.y[entry], lane).max() <= allowed + 1e-6
+    assert _distance_to_polyline(ref.x[entry], ref.y[entry], lane).max() >= 0.9 * allowed  # the bend is rounded
+    assert 420.22 < run.plan_from_x < 500.0  # the ramp's bend at x = 420.22 m, the weave from 500 m
+    at_end = np.searchsorted(ref.x, run.plan_from_x)
+    assert ref.y[at_end] == pytest.approx(-9.25, abs=1e-6) and ref.heading[at_end] == pytest.approx(0.0, abs=1e-9)
+    assert np.abs(np.diff(ref.heading)).max() < 0.01 and np.all(np.diff(ref.t) > 0)
+    assert ref.y[-1] == pytest.approx(run.road.centre_y(1), abs=1e-6)  # then the lane change to the goal lane
+    d["robot"]["position"] = 240.0
+    run = prepare(scenario_from_dict(d, "setup.toml"))
+    assert run.robot_pose[2] == 0.0 and run.plan_from_x == -math.inf and ref.x[-1] > run.reference.x[0]
+    d["robot"].update(edge="ramp_out", position=150.0, goal_lane=0)  # heading down to the end of the network
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.position' = 150 m: lane ramp_out_0 never runs "
+                                         r"along \+x"):
         prepare(scenario_from_dict(d, "setup.toml"))
-    d["robot"]["position"] = 240.0  # the straight end, as the weave scenarios start
-    assert prepare(scenario_from_dict(d, "setup.toml")).robot_pose[2] == 0.0
 
 
 def test_duration_shorter_than_one_sumo_step_is_refused():

@@ -95,3 +95,37 @@ def test_from_path_recovers_circle_curvature_and_time():
     np.testing.assert_allclose(tr.a[1:-1], tr.v[1:-1] * 5.0 / tr.s[-1], rtol=1e-3)
     with pytest.raises(ValueError, match="v must be > 0"):
         NominalTrajectory.from_path(x, y, 0.0)
+
+
+def test_rounded_polyline_is_lines_and_tangent_arcs():
+    """A right-angle corner of radius 3 m: length 2 (10 - 3) + 3 pi / 2, the arc's mid-point R (sqrt 2 - 1)
+    inside the corner, curvature 1 / R on the arc only, heading and position continuous."""
+    traj = NominalTrajectory.rounded_polyline([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]], [3.0], speed=5.0, dt=0.01)
+    assert traj.s[-1] == pytest.approx(14.0 + 1.5 * math.pi, abs=1e-9)
+    assert (traj.x[-1], traj.y[-1], traj.heading[-1]) == pytest.approx((10.0, 10.0, 0.5 * math.pi), abs=1e-9)
+    on_arc = (traj.s > 7.0 + 1e-6) & (traj.s < 7.0 + 1.5 * math.pi - 1e-6)
+    lines = (traj.s < 7.0 - 1e-6) | (traj.s > 7.0 + 1.5 * math.pi + 1e-6)
+    assert np.allclose(traj.curvature[on_arc], 1 / 3) and (traj.curvature[lines] == 0.0).all()
+    centre = np.array([7.0, 3.0])
+    assert np.allclose(np.hypot(traj.x[on_arc] - centre[0], traj.y[on_arc] - centre[1]), 3.0, atol=1e-9)
+    assert np.hypot(traj.x - 10.0, traj.y).min() == pytest.approx(3.0 * (math.sqrt(2) - 1), abs=2e-3)
+    step = np.hypot(np.diff(traj.x), np.diff(traj.y))
+    assert step.max() <= 5.0 * 0.01 + 1e-9 and np.allclose(step, np.diff(traj.s), atol=1e-6)
+    assert np.abs(np.diff(traj.heading)).max() <= 0.05 / 3 + 1e-9
+    assert np.allclose(traj.t, traj.s / 5.0)
+    with pytest.raises(ValueError, match="tangents overlap on segment 1"):
+        NominalTrajectory.rounded_polyline([[0.0, 0.0], [10.0, 0.0], [10.0, 2.0]], [3.0], speed=5.0)
+
+
+def test_then_continues_time_and_arc_length_from_the_first_ones_end():
+    first = NominalTrajectory.arc(speed=4.0, curvature=0.1, duration=2.0, t0=1.0)
+    end = first.sample(first.t_end)
+    second = NominalTrajectory.lane_change(speed=4.0, width=3.0, start=5.0, length=20.0, x0=end.x, y0=end.y,
+                                           heading0=end.heading)
+    both = first.then(second)
+    assert len(both) == len(first) + len(second) - 1
+    assert both.t[len(first):] == pytest.approx(second.t[1:] + first.t_end)
+    assert both.s[len(first):] == pytest.approx(second.s[1:] + first.s[-1])
+    assert both.x[len(first):] == pytest.approx(second.x[1:]) and both.heading[-1] == pytest.approx(end.heading)
+    with pytest.raises(ValueError, match=r"NominalTrajectory\.then: the second trajectory starts"):
+        first.then(NominalTrajectory.lane_change(speed=4.0))

@@ -256,3 +256,40 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(SumoStartError, match="sumo-gui needs a display"):
         run_scenario(scenario_from_dict(weave_dict(), "gui.toml"), controller=PathFollower(), gui=True)
+
+
+class PlanSpy:
+    """The real planner, recording the robot's x [m] at each replan."""
+
+    def __init__(self, planner):
+        self.planner, self.xs = planner, []
+
+    def plan(self, t, robot, *args):
+        self.xs.append(float(robot[0]))
+        return self.planner.plan(t, robot, *args)
+
+    def __getattr__(self, name):
+        return getattr(self.planner, name)
+
+
+def test_a_robot_on_the_ramps_bend_follows_it_and_the_planner_takes_over_on_the_road_along_x():
+    """From 200 m along the weave network's on-ramp (26 m before its bend onto the x axis) the tracking MPC
+    follows the entry of the fixed plan round the bend without leaving the lane; the interaction planner plans
+    only from ``plan_from_x`` on."""
+    from weaving_cosim.cosim.components import make_planner
+    from weaving_cosim.cosim.setup import prepare
+
+    d = weave_dict(position=200.0, planner="interaction")
+    d.update(duration=6.0, humans=[])
+    d["sumo"].update(demand="none", warmup=0.0)
+    sc = scenario_from_dict(d, "ramp_it.toml")
+    spy = PlanSpy(make_planner(sc, prepare(sc).road))
+    run = run_scenario(sc, planner=spy)
+    log, s = run.log, run.summary
+    plan_from_x = prepare(sc).plan_from_x
+    assert 420.22 < plan_from_x < 440.0 and log["x"].iloc[0] < plan_from_x - 30.0
+    assert spy.xs and min(spy.xs) >= plan_from_x and s["ended"] == "duration"
+    assert not s["off_road"] and log["psi"].iloc[0] == pytest.approx(0.2347, abs=1e-3)
+    entry = log[log["x"] < plan_from_x]
+    assert np.hypot(entry["x"] - entry["ref_x"], entry["y"] - entry["ref_y"]).max() < 0.05
+    assert abs(log["psi"].iloc[-1]) < 0.05 and log["y"].iloc[-1] == pytest.approx(-9.25, abs=0.3)

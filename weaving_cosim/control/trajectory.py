@@ -340,6 +340,73 @@ class NominalTrajectory:
                    curvature=d2 / (1.0 + d1**2) ** 1.5)
 
     @classmethod
+    def rounded_polyline(cls, vertices, radii, speed: float, dt: float = 0.05,
+                         t0: float = 0.0) -> "NominalTrajectory":
+        """Constant-speed path along the polyline ``vertices`` (k + 1, 2) [m] from its first vertex to its last,
+        each interior vertex i replaced by the circular arc of radius ``radii[i - 1]`` [m] tangent to both of
+        its segments (tangent length R tan(|theta| / 2), theta the turn there; curvature sign(theta) / R on the
+        arc, 0 on the lines).  Samples every ``dt`` s, and the last vertex."""
+        p = as_finite_array(vertices, "vertices")
+        r = as_finite_array(radii, "radii").reshape(-1)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2 or r.size != p.shape[0] - 2:
+            raise ValueError(f"rounded_polyline: need vertices (k + 1, 2), k >= 1, and k - 1 radii; got "
+                             f"{p.shape} and {r.size}")
+        seg = np.diff(p, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        if not (seg_len > 0).all() or not (r > 0).all():
+            raise ValueError("rounded_polyline: consecutive vertices must be distinct and radii > 0")
+        head = np.arctan2(seg[:, 1], seg[:, 0])
+        turn = np.array([wrap_angle_scalar(float(b - a)) for a, b in zip(head[:-1], head[1:])])
+        tangent = r * np.tan(0.5 * np.abs(turn))
+        room = seg_len - np.concatenate([[0.0], tangent]) - np.concatenate([tangent, [0.0]])
+        if (room < -1e-9).any():
+            i = int(np.argmin(room))
+            raise ValueError(f"rounded_polyline: the arcs' tangents overlap on segment {i} ({seg_len[i]:.3f} m)")
+        # pieces (length, x, y, heading, curvature at their start): line, arc, line, ..., line
+        pieces, pos = [], p[0].astype(float)
+        for i in range(seg_len.size):
+            line = max(room[i], 0.0)
+            pieces.append((line, pos[0], pos[1], head[i], 0.0))
+            pos = pos + line * seg[i] / seg_len[i]
+            if i < turn.size:
+                k = math.copysign(1.0 / r[i], turn[i]) if turn[i] != 0 else 0.0
+                pieces.append((r[i] * abs(turn[i]), pos[0], pos[1], head[i], k))
+                pos = p[i + 1] + tangent[i] * seg[i + 1] / seg_len[i + 1]
+        lengths = np.array([q[0] for q in pieces])
+        ends = np.cumsum(lengths)
+        total = float(ends[-1])
+        s = np.append(np.arange(0.0, total, speed * dt), total)
+        s = s[np.concatenate([np.diff(s) > 1e-9, [True]])]
+        idx = np.minimum(np.searchsorted(ends, s, side="right"), len(pieces) - 1)
+        x, y, heading, curv = (np.empty_like(s) for _ in range(4))
+        for j, (length, px, py, h0, k) in enumerate(pieces):
+            m = idx == j
+            u = s[m] - (ends[j] - length)
+            heading[m], curv[m] = h0 + k * u, k
+            if k == 0.0:
+                x[m], y[m] = px + u * math.cos(h0), py + u * math.sin(h0)
+            else:
+                x[m] = px + (np.sin(h0 + k * u) - math.sin(h0)) / k
+                y[m] = py - (np.cos(h0 + k * u) - math.cos(h0)) / k
+        return cls(t=t0 + s / speed, s=s, v=np.full_like(s, speed), a=np.zeros_like(s), x=x, y=y,
+                   heading=heading, curvature=curv)
+
+    def then(self, other: "NominalTrajectory", tol: float = 1e-6) -> "NominalTrajectory":
+        """This trajectory followed by ``other``, which must start at this one's end pose (within ``tol``
+        [m, rad]); ``other``'s t and s are shifted to continue this one's."""
+        end = self._data[-1]
+        gap = (abs(other.x[0] - end[I_X]), abs(other.y[0] - end[I_Y]),
+               abs(wrap_angle_scalar(float(other.heading[0] - end[I_HEADING]))))
+        if max(gap) > tol:
+            raise ValueError(f"NominalTrajectory.then: the second trajectory starts {gap} (x, y, heading) "
+                             f"from the first one's end")
+        rest = other.data[1:]
+        cols = {name: np.concatenate([self._data[:, c], rest[:, c] + (
+            end[c] - other.data[0, c] if name in ("t", "s") else 0.0)]) for c, name in enumerate(FIELDS)}
+        cols["heading"][len(self):] += end[I_HEADING] - other.heading[0]
+        return type(self)(**cols)
+
+    @classmethod
     def arc(cls, speed: float, curvature: float, duration: float, dt: float = 0.05, x0: float = 0.0,
             y0: float = 0.0, heading0: float = 0.0, t0: float = 0.0) -> "NominalTrajectory":
         """Constant-speed, constant-curvature path (a circular arc, or a line for curvature 0)."""

@@ -173,10 +173,11 @@ class _Run:
         return humans_true, seen
 
     def plan(self, t: float, seen) -> None:
-        """The planner observes the humans and the traffic in range (x, y, psi, v) and replans when due."""
+        """The planner observes the humans and the traffic in range (x, y, psi, v) and replans when due, once
+        the robot is on the road along +x (``RunSetup.plan_from_x``)."""
         observed = seen + [tuple(float(v) for v in c[:4]) for c in self.pairs_seen[len(seen):]]
         observed_ids = list(self.agent_ids) + list(self.traffic_ids)
-        if self.planner.due(t):
+        if self.planner.due(t) and self.robot[0] >= self.setup.plan_from_x:
             self.reference = self.planner.plan(t, self.robot.copy(), observed, self.road, observed_ids)
             self.controller.set_reference(self.reference)
         else:

@@ -100,6 +100,23 @@ class NetworkMap:
         shape = self.lanes[edge][lane][0]
         return float(np.hypot(*np.diff(shape, axis=0).T).sum())
 
+    def lane_ahead(self, edge: str, lane: int, pos: float) -> np.ndarray:
+        """Vertices (k, 2) [m] of the lane centre from ``pos`` [m] along lane ``lane`` of ``edge`` to the end of
+        its route (each lane's first connection, as ``default_route``), junctions bridged by straight segments."""
+        x, y, _ = self.lane_pose(edge, lane, pos, f"lane {edge}_{lane}")
+        shape = self.lanes[edge][lane][0]
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(shape, axis=0).T))])
+        parts = [np.array([[x, y]]), shape[cum > pos + 1e-9]]
+        ln = self.net.getEdge(edge).getLane(lane)
+        for _ in range(50):
+            if not ln.getOutgoing():
+                break
+            ln = ln.getOutgoing()[0].getToLane()
+            parts.append(np.asarray(ln.getShape(), dtype=float)[:, :2])
+        pts = np.concatenate(parts)
+        keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])
+        return pts[keep]
+
     def lane_pose(self, edge: str, lane: int, pos: float, where: str) -> tuple[float, float, float]:
         """(x, y, heading) [m, m, rad] of the point ``pos`` [m] along the lane centre."""
         self.check_lane(edge, lane, where)

@@ -6,6 +6,7 @@ speeds) is checked here, with errors naming the scenario file and key, and the r
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -51,6 +52,8 @@ class RunSetup:
     reference: object
     traffic_poses: list[tuple[float, float, float]]
     traffic_routes: list[list[str]]
+    plan_from_x: float = -math.inf
+    """[m] The interaction planner plans once the robot's x reaches this (``fixed_reference``)."""
 
     @property
     def road(self):
@@ -58,17 +61,66 @@ class RunSetup:
 
 
 def fixed_reference(scenario: Scenario, netmap: NetworkMap, start_pose, t0: float = 0.0):
-    """Lane-change reference from the robot's start to its goal lane (``NominalTrajectory.lane_change``)."""
+    """The fixed plan: a lane change (``NominalTrajectory.lane_change``) from the robot's start to its goal lane,
+    after an entry along the robot's lane (``entry_path``) where the start is not on a part of the road along
+    +x; and the x [m] from which the road runs along +x (the interaction planner plans from there)."""
     from ..control.trajectory import NominalTrajectory
 
     rc, road = scenario.robot, netmap.road
-    x0, y0, heading = start_pose
     speed = rc.reference_speed or rc.speed
+    entry = None
+    if abs(start_pose[2]) > STRAIGHT_HEADING_TOLERANCE:
+        vertices, radii = entry_path(netmap, rc.edge, rc.lane, rc.position, X1.width,
+                                     f"{scenario.source}: key 'robot.position' = {rc.position:g} m")
+        entry = NominalTrajectory.rounded_polyline(vertices, radii, speed, t0=t0)
+        x0, y0 = float(entry.x[-1]), float(entry.y[-1])
+        heading, run = float(entry.heading[-1]), float(entry.s[-1])
+    else:
+        (x0, y0, heading), run = start_pose, 0.0
     start = max(road.weave_start_x + rc.lane_change_start - x0, 0.0)
-    total = max(start + rc.lane_change_length + 40.0, speed * scenario.duration + 100.0)
-    return NominalTrajectory.lane_change(speed=speed, width=road.centre_y(rc.goal_lane) - y0,
-                                         length=rc.lane_change_length, start=start, total=total,
-                                         x0=x0, y0=y0, heading0=heading, t0=t0)
+    total = max(start + rc.lane_change_length + 40.0, speed * scenario.duration + 100.0 - run)
+    change = NominalTrajectory.lane_change(speed=speed, width=road.centre_y(rc.goal_lane) - y0,
+                                           length=rc.lane_change_length, start=start, total=total,
+                                           x0=x0, y0=y0, heading0=heading, t0=t0 + run / speed)
+    return (change if entry is None else entry.then(change)), (-math.inf if entry is None else x0)
+
+
+STRAIGHT_HEADING_TOLERANCE = 0.01
+"""[rad] A lane runs along +x where its heading is within this.  The lane change of the fixed plan and the
+interaction planner's road coordinates (s = x) need the road along +x; a robot that starts elsewhere first
+follows its lane there (``entry_path``)."""
+ENTRY_LANE_MARGIN = 0.2
+"""[m] Clearance to the lane border that the entry's arcs keep (``entry_path``)."""
+
+
+def entry_path(netmap: NetworkMap, edge: str, lane: int, pos: float, width: float, where: str):
+    """(vertices (k + 1, 2), radii (k - 1,)) of the robot's entry along its lane (``NetworkMap.lane_ahead``)
+    from ``pos`` [m] to where the lane runs along +x, for ``NominalTrajectory.rounded_polyline``.  Each corner
+    of the lane's polyline is an arc of the largest radius whose mid-point stays within half the lane width
+    less half the car's ``width`` [m] and ``ENTRY_LANE_MARGIN`` of the corner, R (1 / cos(theta / 2) - 1) <=
+    that offset (theta the turn), its tangents capped by the segments (half of a segment between two
+    corners); the last vertex is the last arc's end on the part along +x."""
+    pts = netmap.lane_ahead(edge, lane, pos)
+    seg = np.diff(pts, axis=0)
+    head = np.arctan2(seg[:, 1], seg[:, 0])
+    along = np.flatnonzero(np.abs(head) <= STRAIGHT_HEADING_TOLERANCE)
+    if along.size == 0:
+        raise ValueError(f"{where}: lane {edge}_{lane} never runs along +x (|heading| <= "
+                         f"{STRAIGHT_HEADING_TOLERANCE} rad) ahead of the robot: the fixed plan and the planner need "
+                         f"a road along +x")
+    j = int(along[0])
+    lane_width = netmap.lanes[edge][lane][1]
+    offset = max(0.5 * (lane_width - width) - ENTRY_LANE_MARGIN, 0.05)
+    seg_len = np.hypot(seg[: j + 1, 0], seg[: j + 1, 1])
+    turn = np.array([math.remainder(b - a, 2 * math.pi) for a, b in zip(head[:j], head[1 : j + 1])])
+    half = np.abs(turn) / 2
+    radius = offset / np.maximum(1.0 / np.cos(half) - 1.0, 1e-12)
+    room_in = seg_len[:j] * np.where(np.arange(j) == 0, 1.0, 0.5)
+    room_out = seg_len[1 : j + 1] * np.where(np.arange(j) == j - 1, 1.0, 0.5)
+    tangent = np.minimum(radius * np.tan(half), np.minimum(room_in, room_out))
+    radius = np.where(half > 1e-12, tangent / np.maximum(np.tan(half), 1e-12), 1.0)  # no turn: no arc
+    end = pts[j] + tangent[-1] * seg[j] / seg_len[j]
+    return np.vstack([pts[: j + 1], end]), radius
 
 
 def _network(scenario: Scenario):
@@ -84,20 +136,9 @@ def _network(scenario: Scenario):
     return net_file, load_network_map(net_file), route_file
 
 
-START_HEADING_TOLERANCE = 0.01
-"""[rad] The robot starts where its lane runs along +x within this: its fixed plan (``fixed_reference``: a lane
-change along the start heading) and the interaction planner (road coordinates s = x) both read the road as
-straight along +x from there."""
-
-
 def _poses_and_routes(scenario: Scenario, netmap: NetworkMap):
     src, rc, road = scenario.source, scenario.robot, netmap.road
     robot_pose = netmap.lane_pose(rc.edge, rc.lane, rc.position, f"{src}: robot (robot.edge/lane/position)")
-    if abs(robot_pose[2]) > START_HEADING_TOLERANCE:
-        raise ValueError(f"{src}: key 'robot.position' = {rc.position:g} m puts the robot where lane "
-                         f"{rc.edge}_{rc.lane} heads {robot_pose[2]:+.3f} rad from +x; the plan and the planner need the robot to start "
-                         f"on a part of its lane that runs along +x (|heading| <= {START_HEADING_TOLERANCE} rad), "
-                         f"e.g. a ramp's straight end")
     if not 0 <= rc.goal_lane < road.n_lanes:
         raise ValueError(f"{src}: key 'robot.goal_lane' must be a lane index on edge {road.edge!r} "
                          f"(0..{road.n_lanes - 1}), got {rc.goal_lane}")
@@ -211,10 +252,10 @@ def prepare(scenario: Scenario, controller=None, planner=None, value_function=No
         planner = make_planner(scenario, netmap.road)
     worst_case = worst_case_policy(value_function) if value_function is not None else None
     agents = _agents(scenario, netmap.road, human_poses, worst_case, value_function)
-    reference = fixed_reference(scenario, netmap, robot_pose)
+    reference, plan_from_x = fixed_reference(scenario, netmap, robot_pose)
     controller.set_reference(reference, retime=planner is None and scenario.robot.retime_plan)
     sc = scenario.sumo
     options = SumoOptions(net_file, route_file, sc.step_length, sc.lateral_resolution, scenario.seed,
                           sc.gui if gui is None else gui)
     return RunSetup(scenario, netmap, options, robot_pose, robot_route, human_poses, human_routes, agents,
-                    controller, planner, value_function, reference, traffic_poses, traffic_routes)
+                    controller, planner, value_function, reference, traffic_poses, traffic_routes, plan_from_x)
