@@ -76,6 +76,14 @@ def test_a_robot_on_the_ramps_bend_first_follows_its_lane_onto_the_road_along_x(
     d["robot"]["position"] = 240.0
     run = prepare(scenario_from_dict(d, "setup.toml"))
     assert run.robot_pose[2] == 0.0 and run.plan_from_x == -math.inf and ref.x[-1] > run.reference.x[0]
+    d["humans"] = [{"id": "ramp", "edge": "ramp_in", "lane": 0, "position": 100.0, "speed": 8.0,
+                    "behaviour": "careless"}]
+    with pytest.raises(ValueError, match=r"setup\.toml: humans\.0 \(ramp\): key 'humans\.0\.position' = 100 m puts "
+                                         r"the careless human where lane ramp_in_0 heads \+0\.23\d rad from \+x"):
+        prepare(scenario_from_dict(d, "setup.toml"))
+    d["humans"][0].update(behaviour="sumo", params={})  # SUMO drives it along its lane
+    assert prepare(scenario_from_dict(d, "setup.toml")).human_poses[0][2] == pytest.approx(0.2347, abs=1e-3)
+    d["humans"] = []
     d["robot"].update(edge="ramp_out", position=150.0, goal_lane=0)  # heading down to the end of the network
     with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.position' = 150 m: lane ramp_out_0 never runs "
                                          r"along \+x"):

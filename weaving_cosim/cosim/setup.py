@@ -151,6 +151,12 @@ def _starts(items, key: str, src: str, netmap: NetworkMap):
     for i, h in enumerate(items):
         where = f"{src}: {key}.{i} ({h.id})"
         poses.append(netmap.lane_pose(h.edge, h.lane, h.position, where))
+        if getattr(h, "behaviour", "sumo") != "sumo" and abs(poses[-1][2]) > STRAIGHT_HEADING_TOLERANCE:
+            raise ValueError(f"{where}: key '{key}.{i}.position' = {h.position:g} m puts the {h.behaviour} human "
+                             f"where lane {h.edge}_{h.lane} heads {poses[-1][2]:+.3f} rad from +x; a plugin-driven "
+                             f"human steers to lane centres in road coordinates and must start where its lane runs "
+                             f"along +x (|heading| <= {STRAIGHT_HEADING_TOLERANCE} rad; behaviour 'sumo' may start "
+                             f"anywhere)")
         route = list(h.route) or netmap.default_route(h.edge, h.lane)
         if route[0] != h.edge:
             raise ValueError(f"{where}: key '{key}.{i}.route' must start at its edge {h.edge!r}, got {route}")
