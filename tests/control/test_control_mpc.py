@@ -332,7 +332,8 @@ def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():
     """MPCSettings.hji_lead: a human closing fast from behind in the robot's lane (V 1.3 > eps, but V falls
     at > 1 m/s at the robot's best input) gets rows with a 1 s look-ahead, none with the paper's rule (and
     then the control is the tracking MPC's); a human falling back behind (V rising) gets none either way.  The
-    switching baseline switches to its avoidance input on the same rule."""
+    switching baseline switches to its avoidance input on the same rule.  Traffic (not designated) keeps the
+    paper's trigger."""
     tr = NominalTrajectory.arc(8.0, 0.0, 5.0)
     robot, closing, receding = [0, 0, 0, 8.0, 0, 0], [[-12.0, 0.0, 0.0, 14.0]], [[-9.0, 0.0, 0.0, 5.0]]
     info = {}
@@ -353,6 +354,13 @@ def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():
         _, sw = SwitchingController(VF, tr, settings=MPCSettings(eps=0.05, hji_lead=lead)).step(robot, closing, 0.0)
         assert sw.mode == mode
         assert (sw.hji_rate[0] == pytest.approx(rate_close, abs=1e-9)) if lead else np.isnan(sw.hji_rate[0])
+    # the same car as traffic (n_designated = 0) keeps the paper's trigger in both controllers
+    settings = MPCSettings(eps=0.05, hji_lead=1.0)
+    u, traffic = SafeMPC(VF, tr, settings=settings).step(robot, closing, 0.0, n_designated=0)
+    assert not traffic.constrained.any() and np.isnan(traffic.hji_rate[0])
+    np.testing.assert_array_equal(u, u_track)
+    _, sw = SwitchingController(VF, tr, settings=settings).step(robot, closing, 0.0, n_designated=0)
+    assert sw.mode == "mpc" and np.isnan(sw.hji_rate[0])
 
 
 # ---------------------------------------------------------------------------------------- bad input, faults

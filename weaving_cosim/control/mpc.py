@@ -10,8 +10,9 @@ is linearised about the previous solution shifted to the new node times (the nom
 step or after ``set_reference``); a re-timed reference (``set_reference(retime=True)``, the fixed plan) is
 read on from the time of the robot's projection onto it.  ``TrackingMPC`` and ``SafeMPC`` solve the very same
 QP; SafeMPC fills the HJI rows for every human with V(x_rel) <= eps (and in the value function's grid; with the
-look-ahead ``MPCSettings.hji_lead`` > 0, V + hji_lead min(0, H) <= eps, H the best dV/dt reachable within one
-period: ``safety.RowModel.lead_values``), so with no human critical both produce bit-identical controls.
+look-ahead ``MPCSettings.hji_lead`` > 0, for a designated human V + hji_lead min(0, H) <= eps, H the best dV/dt
+reachable within one period: ``safety.RowModel.lead_values``), so with no human critical both produce
+bit-identical controls.
 Faults (solver failure, non-finite solution or linearisation): keep the previous control and relinearise
 about the nominal next step; from the second consecutive fault on, a safe fallback (optimal avoidance if a value function is present and some human with a
 usable V has V <= eps, else braking with the steering held) and a warning.  ``SafeMPC`` never judges a human
@@ -391,7 +392,7 @@ class SafeMPC(TrackingMPC):
         s = self.settings
         x_rel, grad = np.ascontiguousarray(x_rel, dtype=float), np.ascontiguousarray(query.gradient, dtype=float)
         if s.hji_lead > 0.0:
-            values, self._rate = self._row_model.lead_values(values, query.status, x_rel, grad, u_prev)
+            values, self._rate = self._row_model.lead_values(values, query.status, x_rel, grad, u_prev, n_designated)
         critical = critical_mask(values, query.status, s.eps)
         constrained = np.zeros(n_h, dtype=bool)
         if not critical.any():

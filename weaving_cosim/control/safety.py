@@ -261,11 +261,12 @@ class RowModel:
                            self.blend, m_rows, lower_rows, shortfall)
         return shortfall
 
-    def lead_values(self, values, status, x_rel, grad, u_r) -> tuple[np.ndarray, np.ndarray]:
+    def lead_values(self, values, status, x_rel, grad, u_r, n_designated: int) -> tuple[np.ndarray, np.ndarray]:
         """(V + hji_lead min(0, H), H) per human (``MPCSettings.hji_lead``): H from ``best_rate_kernel`` for the
-        humans with a usable, finite V; V and NaN for the others."""
+        designated humans (the first ``n_designated``) with a usable, finite V; V and NaN for the others (the
+        traffic keeps the paper's trigger)."""
         p, s = self.params, self.settings
-        idx = np.flatnonzero(critical_mask(values, status, math.inf))
+        idx = np.flatnonzero(critical_mask(values[:n_designated], status[:n_designated], math.inf))
         rate = np.full(values.shape, np.nan)
         if idx.size == 0:
             return values, rate

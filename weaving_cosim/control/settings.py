@@ -84,8 +84,11 @@ class MPCSettings:
     against the worst-case human (``safety.best_rate_kernel``).  On a converged V, H >= 0 outside the unsafe
     set and the trigger is the paper's; on a finite-horizon tube H < 0 where V falls whatever the robot does,
     and the safety layer acts before V is within eps.  0: the paper's rule (merge and highway scenarios: 1 s,
-    README "Highway speeds").  For a reachability V only: the analytic stand-in (``reachability.analytic``) is
-    not one, its H is negative along much of its zero level (two cars side by side at V = 0.5 read H = -3.9),
+    README "Highway speeds").  For the designated humans only: the traffic keeps the paper's trigger (SUMO
+    followers closing at 7-9 m/s read H ~ -9 m/s, so with the look-ahead their rows came at V = 9 m and pushed
+    the robot off the road, README "Highway speeds", in SUMO traffic).  For a reachability V only: the
+    analytic stand-in (``reachability.analytic``) is not one, its H is negative along much of its zero level
+    (two cars side by side at V = 0.5 read H = -3.9),
     so the look-ahead fires from afar and the swerves it starts end in a collision on ``merge_careless``."""
     n_hji_steps: int = 3
     """Number of inputs u_0 .. u_{n-1} that carry the HJI row."""

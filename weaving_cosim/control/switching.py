@@ -50,9 +50,11 @@ class SwitchingController:
         values = info.values
         if self._row_model is not None and query is not None:
             u_r = u if u_before is None else u_before  # H read at the control applied before this step
+            n_designated = len(values) if n_designated is None else int(n_designated)
             values, rate = self._row_model.lead_values(values, info.grid_status,
                                                        np.ascontiguousarray(x_rel, dtype=float),
-                                                       np.ascontiguousarray(query.gradient, dtype=float), u_r)
+                                                       np.ascontiguousarray(query.gradient, dtype=float), u_r,
+                                                       n_designated)
             info = replace(info, hji_rate=rate)
             query = replace(query, value=values)  # the avoidance acts on the pair of least V + lead min(0, H)
         unverified = bool((info.grid_status == UNVERIFIED).any())
