@@ -22,7 +22,7 @@ Example::
     [robot]
     edge = "in_right"
     lane = 0
-    position = 250.0               # m along the lane, of the car's centre
+    position = 250.0               # m along the lane, of the car's centre (on a ramp's bend: setup.entry_path)
     speed = 8.0                    # m/s
     goal_lane = 1                  # lane index on the weaving edge (0 = rightmost)
     controller = "safe"            # tracking | safe | switching (registry: cosim.components.CONTROLLERS)
