@@ -59,11 +59,12 @@ _DELETE = object()
 
 
 @pytest.mark.parametrize("key, value, expected", [
-    ("robot.speed", 45.0, "key 'robot.speed' must be a number in [1, 40] m/s (the value-function speed bands cover "
+    ("robot.speed", 45.0, "key 'robot.speed' must be a number in [0, 40] m/s (the value-function speed bands cover "
                           "up to 40 m/s), got 45.0"),
     ("humans.0.speed", 45.0, "key 'humans.0.speed' must be a number in [0, 40] m/s (the value-function speed bands"),
     ("robot.reference_speed", 41.0, "key 'robot.reference_speed' must be a number in [0, 40] m/s"),
-    ("robot.speed", "fast", "key 'robot.speed' must be a number in [1, 40] m/s"),
+    ("robot.speed", "fast", "key 'robot.speed' must be a number in [0, 40] m/s"),
+    ("robot.speed", 0.0, "key 'robot.reference_speed' must be > 0 when key 'robot.speed' = 0"),
     ("robot.lane", 1.5, "key 'robot.lane' must be an integer in [0, 16], got 1.5"),
     ("robot.lane", True, "key 'robot.lane' must be an integer"),
     ("robot.controller", "pid", "key 'robot.controller' must be one of 'tracking', 'safe', 'switching'"),

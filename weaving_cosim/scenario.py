@@ -23,7 +23,7 @@ Example::
     edge = "in_right"
     lane = 0
     position = 250.0               # m along the lane, of the car's centre (on a ramp's bend: setup.entry_path)
-    speed = 8.0                    # m/s
+    speed = 8.0                    # m/s (0: from a standstill; then reference_speed > 0, the plan's speed)
     goal_lane = 1                  # lane index on the weaving edge (0 = rightmost)
     controller = "safe"            # tracking | safe | switching (registry: cosim.components.CONTROLLERS)
     retime_plan = true             # the fixed plan's clock follows the robot (false: the plan is tracked in time)
@@ -99,7 +99,7 @@ SCHEMA: dict[str, Any] = {
         "edge": Str(REQUIRED),
         "lane": Num(REQUIRED, 0, 16, integer=True),
         "position": Num(REQUIRED, 0.0, 1e5, "m"),
-        "speed": Num(REQUIRED, 1.0, TOP_SPEED, SPEED_UNIT),
+        "speed": Num(REQUIRED, 0.0, TOP_SPEED, SPEED_UNIT),
         "goal_lane": Num(REQUIRED, 0, 16, integer=True),
         "controller": Str("safe", CONTROLLERS),
         "control_dt": Num(0.01, 0.001, 0.1, "s"),
@@ -376,6 +376,9 @@ def scenario_from_dict(d: dict, source: str = "<dict>") -> Scenario:
     _check_human_ids(humans, source, traffic)
     sumo = SumoConfig(**top["sumo"])
     robot = RobotConfig(**top["robot"], planner=planner, planner_settings=planner_settings, mpc=mpc)
+    if robot.speed == 0.0 and robot.reference_speed == 0.0:
+        raise ValueError(f"{source}: key 'robot.reference_speed' must be > 0 when key 'robot.speed' = 0 (a robot that "
+                         f"starts at a standstill needs the fixed plan's speed; 0 means the start speed)")
     ratio = sumo.step_length / robot.control_dt
     if abs(ratio - round(ratio)) > 1e-6:
         raise ValueError(f"{source}: key 'sumo.step_length' ({sumo.step_length:g} s) must be an integer multiple "

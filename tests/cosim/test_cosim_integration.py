@@ -293,3 +293,18 @@ def test_a_robot_on_the_ramps_bend_follows_it_and_the_planner_takes_over_on_the_
     entry = log[log["x"] < plan_from_x]
     assert np.hypot(entry["x"] - entry["ref_x"], entry["y"] - entry["ref_y"]).max() < 0.05
     assert abs(log["psi"].iloc[-1]) < 0.05 and log["y"].iloc[-1] == pytest.approx(-9.25, abs=0.3)
+
+
+def test_a_robot_starting_at_a_standstill_drives_off_to_its_reference_speed():
+    """robot.speed = 0 with robot.reference_speed = 9 m/s: the tracking MPC (the QP in the plant's low-speed
+    form) pulls away at the force limit and settles at the plan's speed in its lane, in SUMO."""
+    d = weave_dict(speed=0.0, reference_speed=9.0)
+    d.update(duration=6.0, humans=[])
+    d["sumo"].update(demand="none", warmup=0.0)
+    run = run_scenario(scenario_from_dict(d, "standstill_it.toml"))
+    log, s = run.log, run.summary
+    assert log["ux"].iloc[0] == 0.0 and log["ux"].iloc[-1] == pytest.approx(9.0, abs=0.2)
+    modes = log["ctrl_mode"].value_counts()  # a QP at its iteration cap is held for a step, never a fallback
+    assert set(modes.index) <= {"mpc", "hold"} and modes.get("hold", 0) <= 3
+    assert not s["off_road"] and s["max_lateral_deviation"] < 0.05
+    assert np.diff(log["ux"].to_numpy()[:100]).min() >= 0.0  # no stalling or reversing while it pulls away
