@@ -15,8 +15,8 @@ from weaving_cosim.control import (MPCSettings, NominalTrajectory, SafeMPC, Swit
 from weaving_cosim.control.linearize import path_dynamics_jacobian
 from weaving_cosim.control.qp import TrackingQP
 from weaving_cosim.control.inputs import MODEL_UX_FLOOR
-from weaving_cosim.control.safety import (best_rate_kernel, capped_rows_kernel, slew_step_rows, step_rows,
-                                          worst_case_rows_kernel)
+from weaving_cosim.control.safety import (best_rate_kernel, capped_rows_kernel, safety_rows_kernel, slew_step_rows,
+                                          step_rows, worst_case_rows_kernel)
 from weaving_cosim.reachability.analytic import AnalyticValueFunction
 from weaving_cosim.reachability.relative_dynamics import relative_state, terminal_value
 from weaving_cosim.vehicles import X1, X1_HUMAN
@@ -326,6 +326,41 @@ def test_best_rate_is_the_first_rows_best_reachable_value(slew):
     best = np.array([max(m[i] @ [d, f] for d in deltas for f in (X1.fx_min, fx_hi)) for i in range(k)])
     np.testing.assert_allclose(rate, best - need, rtol=1e-12, atol=1e-9)
     assert (rate < 0).any() and (rate > 0).any()
+
+
+@pytest.mark.parametrize("slew", [False, True])
+def test_force_only_rows_hold_the_steering_and_cap_over_the_force(slew):
+    """MPCSettings.traffic_force_only: a force-only slot's row is the full row read with the steering held at
+    delta_r (M_delta = 0, need - M_delta delta_r) and capped over the Fx range only; the other slots are as
+    without it."""
+    rng = np.random.default_rng(5)
+    k = 30
+    x = np.column_stack([rng.uniform(-10, 10, k), rng.uniform(-4, 4, k), rng.uniform(-0.5, 0.5, k),
+                         rng.uniform(2, 11, k), rng.uniform(-0.5, 0.5, k), rng.uniform(2, 11, k),
+                         rng.uniform(-0.3, 0.3, k), rng.uniform(-0.2, 0.2, k)])
+    g = rng.normal(0.0, 1.0, (k, 8))
+    u_r, tau, p, lim = np.array([0.04, -1500.0]), np.array([0.01, 0.02, 0.03]), X1.packed(), X1_HUMAN.packed()
+    reach, fx_hi, frac = X1.delta_rate_max * tau, X1.fx_upper(x[0, 3]), 0.9
+    force = np.arange(k) % 2 == 1
+    out = {}
+    for flags in (np.zeros(k, dtype=bool), force):
+        m_rows, lower, short = np.empty((3 * k, 2)), np.empty(3 * k), np.empty(k)
+        safety_rows_kernel(x, g, np.arange(k), u_r, p, lim, True, slew, tau, reach, X1.delta_max, X1.fx_min, fx_hi,
+                           frac, MODEL_UX_FLOOR, NO_BLEND, flags, m_rows, lower, short)
+        out[flags.any()] = m_rows.reshape(k, 3, 2), lower.reshape(k, 3)
+    (m_all, low_all), (m_f, low_f) = out[False], out[True]
+    np.testing.assert_array_equal(m_f[~force], m_all[~force])
+    np.testing.assert_array_equal(low_f[~force], low_all[~force])
+    assert (m_f[force, :, 0] == 0).all() and np.array_equal(m_f[force, :, 1], m_all[force, :, 1])
+    m, b = np.empty((k, 2)), np.empty(k)
+    worst_case_rows_kernel(np.ascontiguousarray(x[:, :7]), np.ascontiguousarray(g[:, :7]), u_r, p, lim, True, m, b)
+    need = slew_step_rows(m, b, g[:, 7], u_r[0], tau)[1] if slew else np.repeat(-b[:, None], 3, axis=1)
+    need_held = need - m_all[:, :, 0] * u_r[0]
+    mf = m_all[:, :, 1]
+    now = mf * u_r[1]
+    best = np.maximum(mf * X1.fx_min, mf * fx_hi)
+    np.testing.assert_allclose(low_f[force], np.minimum(need_held, now + frac * (best - now))[force], rtol=1e-12,
+                               atol=1e-9)
 
 
 def test_look_ahead_trigger_adds_rows_where_v_falls_whatever_the_robot_does():

@@ -399,9 +399,10 @@ class SafeMPC(TrackingMPC):
             return constrained
         idx = most_critical(values, critical, s.max_humans)
         self._slot_humans = idx
-        shortfall = self._row_model.rows(x_rel, grad, idx, u_prev, self._hji_m, self._hji_lower)
-        self._shortfall[idx] = shortfall
         traffic = idx >= n_designated
+        shortfall = self._row_model.rows(x_rel, grad, idx, u_prev, self._hji_m, self._hji_lower,
+                                         traffic if s.traffic_force_only else None)
+        self._shortfall[idx] = shortfall
         follower = followers(x_rel, n_designated)[idx]
         if follower.any() and not traffic.all():  # beside a designated human's rows: MPCSettings.traffic_hji_weight
             n_j = self.settings.n_hji_steps

@@ -181,11 +181,13 @@ def _step_row(m0, m1, b, slew, g7, delta0, tau_j):
 
 @njit(cache=True)
 def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, reach, d_max, fx_min, fx_hi, fraction,
-                       ux_floor, ls, m_rows, lower_rows, shortfall):
+                       ux_floor, ls, force_only, m_rows, lower_rows, shortfall):
     """The capped rows of the humans ``idx`` in one call, as ``capped_rows_kernel`` of ``step_rows`` (7-D) or
     ``slew_step_rows`` (``slew``: 8-D, dV/d delta = grad[:, 7], delta0 = u_r[0]) of ``worst_case_rows_kernel``
     at x_rel[:, :7] read at Ux >= ``ux_floor`` as ``inputs.model_states`` does (Ux, Uy, r scaled together), the
-    robot's accelerations in the low-speed blend ``ls``; slot i holds human idx[i]."""
+    robot's accelerations in the low-speed blend ``ls``; slot i holds human idx[i].  A slot with
+    ``force_only[i]`` acts through Fx alone: its row is read with the steering held at delta_r (M_delta = 0,
+    need - M_delta delta_r, capped over the Fx range only; ``MPCSettings.traffic_force_only``)."""
     n_j = reach.shape[0]
     for i in range(idx.shape[0]):
         h = idx[i]
@@ -193,7 +195,11 @@ def safety_rows_kernel(x_rel, grad, idx, u_r, p, lim, steer_terms, slew, tau, re
         short = 0.0
         for j in range(n_j):
             m_d, m_f, need = _step_row(m0, m1, b, slew, grad[h, 7] if slew else 0.0, u_r[0], tau[j])
-            low = _capped(m_d, m_f, need, u_r, reach[j], d_max, fx_min, fx_hi, fraction)
+            reach_j = reach[j]
+            if force_only[i]:
+                need -= m_d * u_r[0]
+                m_d, reach_j = 0.0, 0.0
+            low = _capped(m_d, m_f, need, u_r, reach_j, d_max, fx_min, fx_hi, fraction)
             m_rows[n_j * i + j, 0] = m_d
             m_rows[n_j * i + j, 1] = m_f
             lower_rows[n_j * i + j] = low
@@ -252,13 +258,15 @@ class RowModel:
         """The drive-force limit at the robot's speed (power-limited above ``POWER_SPEED_FLOOR``)."""
         return self.params.fx_upper(max(float(x_rel[0, 3]), POWER_SPEED_FLOOR))
 
-    def rows(self, x_rel, grad, idx, u_r, m_rows, lower_rows) -> np.ndarray:
-        """``safety_rows_kernel`` of the humans ``idx`` into ``m_rows``, ``lower_rows``; returns the shortfalls."""
+    def rows(self, x_rel, grad, idx, u_r, m_rows, lower_rows, force_only=None) -> np.ndarray:
+        """``safety_rows_kernel`` of the humans ``idx`` into ``m_rows``, ``lower_rows`` (``force_only`` (idx.size,):
+        the slots whose rows act through Fx alone; None: none); returns the shortfalls."""
         p, s = self.params, self.settings
         shortfall = np.empty(idx.size)
+        force = np.zeros(idx.size, dtype=np.bool_) if force_only is None else np.asarray(force_only, dtype=np.bool_)
         safety_rows_kernel(x_rel, grad, idx, u_r, self.packed, self.limits, bool(s.steer_terms), self.slew, self.tau,
                            self.reach, p.delta_max, p.fx_min, self.fx_hi(x_rel), s.hji_reach_fraction, self.floor,
-                           self.blend, m_rows, lower_rows, shortfall)
+                           self.blend, force, m_rows, lower_rows, shortfall)
         return shortfall
 
     def lead_values(self, values, status, x_rel, grad, u_r, n_designated: int) -> tuple[np.ndarray, np.ndarray]:

@@ -47,6 +47,13 @@ class MPCSettings:
     safe-start aggressive and adversarial MPC+HJI runs, 5 collisions with the human at equal weights, 3 at
     0.1, 0 at 0.01; none with traffic).  On such a step an ``UNVERIFIED`` follower takes no fallback
     (``mpc.followers``)."""
+    traffic_force_only: bool = False
+    """The HJI rows of SUMO traffic (the pairs after the designated humans) act through the drive force alone,
+    read with the steering held (``safety.safety_rows_kernel``): against traffic the robot brakes or speeds up
+    but does not swerve.  False (the default): through both inputs, as for the humans.  SUMO's cars keep their
+    lanes and change lanes into gaps, so the worst-case lateral attack the game assumes is not what they do;
+    against a car in the next lane the swerve it asks for buys little V and takes the robot off the road
+    (``sweeps/highway_traffic.toml``, README "Highway speeds": off road 8 -> 2 of 20 runs with it)."""
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""
