@@ -158,3 +158,30 @@ def test_interpolation_key_reaches_the_value_function(coarse):
         assert make_value_function(scenario_from_dict(d, "s.toml")).interpolation == mode
         d["value_function"]["path"] = "auto:coarse"
         assert make_value_function(scenario_from_dict(d, "s.toml"), cache_dir=path.parent).interpolation == mode
+
+
+@pytest.mark.parametrize("network, edge", [("weave", "ramp_in"), ("merge", "in_right"), ("merge", "in_left"),
+                                           ("highway", "ramp_in")])
+def test_every_start_along_an_entry_lane_gets_a_plan_onto_the_road_along_x(network, edge):
+    """From 5 % to 95 % of each network's entry lanes (their bends included) the fixed plan starts at the
+    robot's pose, stays within the lane's allowance of its centre line until the road runs along +x
+    (``plan_from_x``), and ends in the goal lane heading along +x."""
+    from weaving_cosim.cosim.network import build_network
+    from weaving_cosim.cosim.road import load_network_map
+
+    netmap = load_network_map(build_network(network))
+    length = netmap.lane_length(edge, 0)
+    allowed = 0.5 * (3.7 - X1.width) - ENTRY_LANE_MARGIN
+    for pos in np.linspace(0.05, 0.95, 7) * length:
+        d = copy.deepcopy(BASE)
+        d["sumo"]["network"], d["humans"] = network, []
+        d["robot"].update(edge=edge, position=float(pos), goal_lane=1, speed=25.0 if network == "highway" else 8.0)
+        run = prepare(scenario_from_dict(d, "setup.toml"))
+        ref = run.reference
+        assert (ref.x[0], ref.y[0], ref.heading[0]) == pytest.approx(run.robot_pose, abs=1e-9)
+        entry = ref.x < run.plan_from_x
+        if entry.any():
+            lane = netmap.lane_ahead(edge, 0, float(pos))
+            assert _distance_to_polyline(ref.x[entry], ref.y[entry], lane).max() <= allowed + 1e-6
+        assert ref.y[-1] == pytest.approx(run.road.centre_y(1), abs=1e-6) and abs(ref.heading[-1]) < 0.01
+        assert np.all(np.diff(ref.t) > 0) and np.all(np.diff(ref.s) > 0)
