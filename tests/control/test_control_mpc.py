@@ -299,17 +299,21 @@ def test_hji_row_cap_is_the_reach_fraction_of_the_best_reachable_value():
     assert (short > 0).any() and (short == 0).any()  # both capped and uncapped rows were exercised
 
 
+def _random_pairs(rng, k):
+    """k random 8-D relative states (x_rel, y_rel, psi_rel, Ux, Uy, v_H, r, delta) and value gradients."""
+    x = np.column_stack([rng.uniform(-10, 10, k), rng.uniform(-4, 4, k), rng.uniform(-0.5, 0.5, k),
+                         rng.uniform(2, 11, k), rng.uniform(-0.5, 0.5, k), rng.uniform(2, 11, k),
+                         rng.uniform(-0.3, 0.3, k), rng.uniform(-0.2, 0.2, k)])
+    return x, rng.normal(0.0, 1.0, (k, 8))
+
+
 @pytest.mark.parametrize("slew", [False, True])
 def test_best_rate_is_the_first_rows_best_reachable_value(slew):
     """best_rate_kernel = max of M u + b over the inputs reachable by the first row (``capped_rows_kernel``'s
     box at reach_0), M, b from the worst-case rows kernel; on the 8-D rows through the steering rate
     (``slew_step_rows``, the row's need in place of -b)."""
-    rng = np.random.default_rng(11)
     k = 40
-    x = np.column_stack([rng.uniform(-10, 10, k), rng.uniform(-4, 4, k), rng.uniform(-0.5, 0.5, k),
-                         rng.uniform(2, 11, k), rng.uniform(-0.5, 0.5, k), rng.uniform(2, 11, k),
-                         rng.uniform(-0.3, 0.3, k), rng.uniform(-0.2, 0.2, k)])
-    g = rng.normal(0.0, 1.0, (k, 8))
+    x, g = _random_pairs(np.random.default_rng(11), k)
     u_r, tau0, p, lim = np.array([0.04, -1500.0]), 0.01, X1.packed(), X1_HUMAN.packed()
     reach0, fx_hi = X1.delta_rate_max * tau0, X1.fx_upper(x[0, 3])
     rate = np.empty(k)
@@ -333,12 +337,8 @@ def test_force_only_rows_hold_the_steering_and_cap_over_the_force(slew):
     """MPCSettings.traffic_force_only: a force-only slot's row is the full row read with the steering held at
     delta_r (M_delta = 0, need - M_delta delta_r) and capped over the Fx range only; the other slots are as
     without it."""
-    rng = np.random.default_rng(5)
     k = 30
-    x = np.column_stack([rng.uniform(-10, 10, k), rng.uniform(-4, 4, k), rng.uniform(-0.5, 0.5, k),
-                         rng.uniform(2, 11, k), rng.uniform(-0.5, 0.5, k), rng.uniform(2, 11, k),
-                         rng.uniform(-0.3, 0.3, k), rng.uniform(-0.2, 0.2, k)])
-    g = rng.normal(0.0, 1.0, (k, 8))
+    x, g = _random_pairs(np.random.default_rng(5), k)
     u_r, tau, p, lim = np.array([0.04, -1500.0]), np.array([0.01, 0.02, 0.03]), X1.packed(), X1_HUMAN.packed()
     reach, fx_hi, frac = X1.delta_rate_max * tau, X1.fx_upper(x[0, 3]), 0.9
     force = np.arange(k) % 2 == 1
