@@ -61,14 +61,16 @@ class NetworkMap:
     area: DrivableArea
     net: object
 
+    def _route_lanes(self, edge: str, lane: int) -> list:
+        """The sumolib lanes followed from lane ``lane`` of ``edge`` by each lane's first connection (at most 50)."""
+        lanes = [self.net.getEdge(edge).getLane(lane)]
+        while lanes[-1].getOutgoing() and len(lanes) < 50:
+            lanes.append(lanes[-1].getOutgoing()[0].getToLane())
+        return lanes
+
     def default_route(self, edge: str, lane: int) -> list[str]:
         """Edges followed from ``edge`` by its lane ``lane``'s first connection at every junction."""
-        route = [edge]
-        ln = self.net.getEdge(edge).getLane(lane)
-        while ln.getOutgoing() and len(route) < 50:
-            ln = ln.getOutgoing()[0].getToLane()
-            route.append(ln.getEdge().getID())
-        return route
+        return [edge] + [ln.getEdge().getID() for ln in self._route_lanes(edge, lane)[1:]]
 
     def route_end(self, route: list[str]) -> tuple[tuple[float, float], tuple[float, float]]:
         """End point (x, y) [m] of the last edge of ``route`` (its lane 0) and the unit direction there: a
@@ -107,12 +109,7 @@ class NetworkMap:
         shape = self.lanes[edge][lane][0]
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(shape, axis=0).T))])
         parts = [np.array([[x, y]]), shape[cum > pos + 1e-9]]
-        ln = self.net.getEdge(edge).getLane(lane)
-        for _ in range(50):
-            if not ln.getOutgoing():
-                break
-            ln = ln.getOutgoing()[0].getToLane()
-            parts.append(np.asarray(ln.getShape(), dtype=float)[:, :2])
+        parts += [np.asarray(ln.getShape(), dtype=float)[:, :2] for ln in self._route_lanes(edge, lane)[1:]]
         pts = np.concatenate(parts)
         keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-9])
         return pts[keep]
