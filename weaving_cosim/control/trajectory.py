@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..geometry import wrap_angle_scalar
+from ..geometry import wrap_angle, wrap_angle_scalar
 from ..validation import as_finite_array
 
 FIELDS = ("t", "s", "v", "a", "x", "y", "heading", "curvature")
@@ -356,7 +356,7 @@ class NominalTrajectory:
         if not (seg_len > 0).all() or not (r > 0).all():
             raise ValueError("rounded_polyline: consecutive vertices must be distinct and radii > 0")
         head = np.arctan2(seg[:, 1], seg[:, 0])
-        turn = np.array([wrap_angle_scalar(float(b - a)) for a, b in zip(head[:-1], head[1:])])
+        turn = wrap_angle(np.diff(head))
         tangent = r * np.tan(0.5 * np.abs(turn))
         room = seg_len - np.concatenate([[0.0], tangent]) - np.concatenate([tangent, [0.0]])
         if (room < -1e-9).any():

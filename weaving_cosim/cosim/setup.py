@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import wrap_angle
 from ..scenario import Scenario
 from ..vehicles.params import X1
 from .network import available_networks, build_network
@@ -112,7 +113,7 @@ def entry_path(netmap: NetworkMap, edge: str, lane: int, pos: float, width: floa
     lane_width = netmap.lanes[edge][lane][1]
     offset = max(0.5 * (lane_width - width) - ENTRY_LANE_MARGIN, 0.05)
     seg_len = np.hypot(seg[: j + 1, 0], seg[: j + 1, 1])
-    turn = np.array([math.remainder(b - a, 2 * math.pi) for a, b in zip(head[:j], head[1 : j + 1])])
+    turn = wrap_angle(np.diff(head[: j + 1]))
     half = np.abs(turn) / 2
     radius = offset / np.maximum(1.0 / np.cos(half) - 1.0, 1e-12)
     room_in = seg_len[:j] * np.where(np.arange(j) == 0, 1.0, 0.5)
