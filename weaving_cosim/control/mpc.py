@@ -44,9 +44,9 @@ import numpy as np
 from numba import njit
 
 from ..reachability.value_function import ValueFunctionLike
+from ..vehicles.actuators import clip_plant_input
 from ..vehicles.bicycle import resistance
 from ..vehicles.params import X1, HumanLimits, VehicleParams
-from ..vehicles.low_speed import POWER_SPEED_FLOOR
 from .inputs import (MODEL_UX_FLOOR, as_humans, as_robot, avoidance_input, critical, critical_mask, evaluate_humans,
                      most_critical, unverified_avoidance)
 from .qp import TrackingQP
@@ -204,7 +204,7 @@ class TrackingMPC:
             fx = min(fx, drag + p.mass * (ux_cap - ux) / s.period)
         if slew and self._u_applied is not None:
             delta = p.slew_steering(delta, self._u_applied[0], self.settings.period)
-        return np.array(p.clip_input(delta, fx, max(ux, POWER_SPEED_FLOOR)))
+        return np.array(clip_plant_input(p, delta, fx, ux))
 
     def _safety_rows(self, x_rel, query, u_prev, n_designated: int) -> np.ndarray:
         """Fill the HJI rows (humans from index ``n_designated`` on are traffic); returns the per-human

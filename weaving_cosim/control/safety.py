@@ -45,7 +45,8 @@ from numba import njit
 from ..reachability.game import human_input_kernel
 from ..reachability.relative_dynamics import relative_dynamics_scalar
 from ..validation import as_batch
-from ..vehicles.low_speed import NO_BLEND, POWER_SPEED_FLOOR, packed_blend
+from ..vehicles.actuators import drive_force_limit
+from ..vehicles.low_speed import NO_BLEND, packed_blend
 from ..vehicles.params import X1, VehicleParams
 from .inputs import MODEL_UX_FLOOR, critical_mask, value_dim
 from .linearize import low_speed_jacobian
@@ -255,8 +256,8 @@ class RowModel:
                    packed_blend(low_speed), tau, params.delta_rate_max * tau)
 
     def fx_hi(self, x_rel: np.ndarray) -> float:
-        """The drive-force limit at the robot's speed (power-limited above ``POWER_SPEED_FLOOR``)."""
-        return self.params.fx_upper(max(float(x_rel[0, 3]), POWER_SPEED_FLOOR))
+        """The drive-force limit at the robot's speed (``vehicles.actuators``)."""
+        return drive_force_limit(self.params, float(x_rel[0, 3]))
 
     def rows(self, x_rel, grad, idx, u_r, m_rows, lower_rows, force_only=None) -> np.ndarray:
         """``safety_rows_kernel`` of the humans ``idx`` into ``m_rows``, ``lower_rows`` (``force_only`` (idx.size,):

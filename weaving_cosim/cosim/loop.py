@@ -41,7 +41,8 @@ from ..runlog.traffic import traffic_frame, traffic_records
 from ..scenario import Scenario
 from ..vehicles.params import X1
 from ..vehicles.compiled import unicycle_rk4_step
-from ..vehicles.low_speed import POWER_SPEED_FLOOR, LowSpeedSettings, low_speed_rk4_step
+from ..vehicles.actuators import clip_plant_input
+from ..vehicles.low_speed import LowSpeedSettings, low_speed_rk4_step
 from .collision import off_road, signed_distances
 from .humans import clip_human
 from .perception import TrafficFilters
@@ -262,7 +263,7 @@ class _Run:
         u, info = self.controller.step(self.robot.copy(), self.pairs_seen, t, n_designated=len(self.agent_ids))
         control_time = time.perf_counter() - tick
         tick = self.timer.add("control", tick)
-        u = X1.clip_input(float(u[0]), float(u[1]), max(float(self.robot[3]), POWER_SPEED_FLOOR))
+        u = clip_plant_input(X1, float(u[0]), float(u[1]), float(self.robot[3]))
         dists = self.check()
         self.log(k, t, u, info, control_time, dists, humans_true, seen)
         tick = self.timer.add("checks", tick)

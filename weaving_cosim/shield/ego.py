@@ -19,8 +19,8 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from ..reachability.off_grid import CLAMPED, UNVERIFIED
 from ..runlog import info_columns
+from ..vehicles.actuators import clip_plant_input
 from ..vehicles.compiled import bicycle_rk4_step
-from ..vehicles.low_speed import POWER_SPEED_FLOOR
 from ..vehicles.params import X1
 from .reference import bicycle_path, lane_path
 
@@ -87,7 +87,7 @@ class ShieldCore:
                 seen[:, 0] += k * h * seen[:, 3] * np.cos(seen[:, 2])
                 seen[:, 1] += k * h * seen[:, 3] * np.sin(seen[:, 2])
             u, info = self.controller.step(self.state.copy(), [tuple(s) for s in seen], self.t)
-            u = X1.clip_input(float(u[0]), float(u[1]), max(float(self.state[3]), POWER_SPEED_FLOOR))
+            u = clip_plant_input(X1, float(u[0]), float(u[1]), float(self.state[3]))
             self.rows.append(info_columns(info, []))
             values = np.asarray(info.values, dtype=float)
             if values.size:
