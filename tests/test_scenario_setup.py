@@ -9,6 +9,7 @@ import pytest
 
 from weaving_cosim.cosim.components import make_controller, make_planner, mpc_settings, planner_settings
 from weaving_cosim.cosim.setup import ENTRY_LANE_MARGIN, prepare
+from weaving_cosim.planning.reward import RewardWeights
 from weaving_cosim.road import WeavingRoad
 from weaving_cosim.scenario import scenario_from_dict
 from weaving_cosim.vehicles.params import X1
@@ -122,6 +123,31 @@ def test_planner_table_maps_onto_planner_settings():
         scenario(robot__planner={"n_samples": 0})
     with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.planner': settings .* need kind = 'interaction'"):
         scenario(robot__planner={"kind": "fixed", "n_samples": 4})
+
+
+def test_planner_reward_table_and_the_speed_band_of_a_fast_road():
+    """``[robot.planner.reward]`` sets ``RewardWeights`` fields; with neither end of the speed band given, a
+    section faster than the default v_max (12 m/s) gets the band [L / 2, L] of its limit L, a slower one keeps the
+    default (the weave and merge networks: 11 m/s)."""
+    fast, slow = (WeavingRoad((0.0, 3.7), 3.7, 0.0, 500.0, speed_limit=limit) for limit in (30.0, 11.0))
+    plain = scenario(robot__planner="interaction")
+    assert (planner_settings(plain, fast).reward.v_min, planner_settings(plain, fast).reward.v_max) == (15.0, 30.0)
+    assert planner_settings(plain, slow).reward == planner_settings(plain).reward == RewardWeights()
+    assert make_planner(plain, fast).settings.reward.v_max == 30.0
+    s = scenario(robot__planner={"kind": "interaction", "reward": {"v_max": 20.0, "w_lane": 2.0}})
+    assert dict(s.robot.planner_settings)["reward"] == (("v_max", 20.0), ("w_lane", 2.0))  # the keys given
+    reward = planner_settings(s, fast).reward
+    assert (reward.v_min, reward.v_max, reward.w_lane) == (6.0, 20.0, 2.0)  # a band end given: no road rule
+    assert scenario_from_dict(s.to_dict(), s.source) == s
+    with pytest.raises(ValueError, match=r"setup\.toml: unknown key 'robot\.planner\.reward\.v_top'"):
+        scenario(robot__planner={"reward": {"v_top": 20.0}})
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.planner\.reward': RewardWeights\.v_max \(5\.0\) "
+                                         r"must exceed v_min"):
+        scenario(robot__planner={"reward": {"v_max": 5.0}})
+    with pytest.raises(ValueError, match=r"setup\.toml: key 'robot\.planner\.reward' must be a table"):
+        scenario(robot__planner={"reward": 3.0})
+    with pytest.raises(ValueError, match=r"WeavingRoad\.speed_limit must be a finite speed > 0"):
+        WeavingRoad((0.0, 3.7), 3.7, 0.0, 500.0, speed_limit=0.0)
 
 
 def test_two_seeds_give_different_planner_samples():

@@ -23,6 +23,8 @@ class WeavingRoad:
     weave_end_x: float
     edge: str = "weave"
     """The SUMO edge of the section."""
+    speed_limit: float | None = None
+    """Speed limit [m/s] of the section's lanes (the SUMO edge's), None if unknown."""
 
     def __post_init__(self) -> None:
         lanes = tuple(float(y) for y in self.lane_y)
@@ -37,6 +39,8 @@ class WeavingRoad:
         if not self.weave_end_x > self.weave_start_x:
             raise ValueError(f"WeavingRoad.weave_end_x ({self.weave_end_x}) must exceed weave_start_x "
                              f"({self.weave_start_x})")
+        if self.speed_limit is not None and not (math.isfinite(self.speed_limit) and self.speed_limit > 0):
+            raise ValueError(f"WeavingRoad.speed_limit must be a finite speed > 0 m/s or None, got {self.speed_limit!r}")
         if len(set(lanes)) != len(lanes):
             raise ValueError(f"WeavingRoad.lane_y must hold distinct lane centres, got {lanes!r}")
 

@@ -30,6 +30,8 @@ Example::
     [robot.planner]                # or planner = "fixed" | "interaction" (the default: "fixed")
     kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
     n_samples = 16
+    [robot.planner.reward]         # any RewardWeights field (planning.reward); the speed band v_min..v_max
+    v_max = 12.0                   # m/s (default [6, 12], or [L/2, L] on a section whose limit L > 12)
     [value_function]
     path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'auto:<band set>' | 'analytic' | a cache file
     eps = 0.05                     # m
@@ -177,7 +179,8 @@ class RobotConfig:
     neither sprints after the plan's position nor brakes back to it.  False: the plan is tracked in time."""
     planner: str = "fixed"
     planner_settings: tuple[tuple[str, Any], ...] = ()
-    """``[robot.planner]`` keys given (``PlannerSettings`` fields), as sorted (name, value) pairs."""
+    """``[robot.planner]`` settings as sorted (name, value) pairs: the ``PlannerSettings`` scalar fields, and
+    ``reward``, the ``[robot.planner.reward]`` keys given (``RewardWeights`` fields) as sorted pairs."""
     mpc: tuple[tuple[str, Any], ...] = ()
     """``[robot.mpc]`` keys given (``MPCSettings`` fields), as sorted (name, value) pairs."""
 
@@ -270,6 +273,8 @@ class Scenario:
             d[key] = asdict(d[key])
         robot = d["robot"]
         settings, mpc = dict(robot.pop("planner_settings")), dict(robot.pop("mpc"))
+        if "reward" in settings:
+            settings["reward"] = dict(settings["reward"])
         if settings:
             robot["planner"] = {"kind": robot["planner"], **settings}
         if mpc:
@@ -324,9 +329,15 @@ def _parse_planner(value: Any, source: str) -> tuple[str, tuple]:
     if kind != "interaction":
         raise ValueError(f"{source}: key 'robot.planner': settings {sorted(table)} need kind = 'interaction'")
     from .planning.planner import PlannerSettings
+    from .planning.reward import RewardWeights
 
+    reward = table.pop("reward", {})
     values = parse_table(table, dataclass_specs(PlannerSettings, PLANNER_FROM_SCENARIO), source, "robot.planner.")
     settings_from_table(PlannerSettings, values, source, "robot.planner")
+    if reward:
+        given = parse_table(reward, dataclass_specs(RewardWeights), source, "robot.planner.reward.")
+        settings_from_table(RewardWeights, given, source, "robot.planner.reward")
+        values["reward"] = tuple(sorted((k, given[k]) for k in reward))
     return kind, tuple(sorted(values.items()))
 
 

@@ -74,6 +74,28 @@ def test_the_multi_agent_sweeps_expand():
     assert len(load_sweep(root / "weave_success.toml").cases) == 50
 
 
+@pytest.mark.parametrize("order", ["planner first", "planner last"])
+def test_planner_and_reward_keys_can_be_swept_on_a_fixed_plan_base(tmp_path, order):
+    """``robot.planner.NAME`` and ``robot.planner.reward.NAME`` on a base whose ``robot.planner`` is a plain
+    string: the table is made, and a ``robot.planner`` value in the same sweep sets its kind, in either order (a
+    fixed plan with planner settings is the scenario's error)."""
+    keys = ['"robot.planner" = ["interaction"]', '"robot.planner.n_samples" = [8]',
+            '"robot.planner.reward.v_max" = [20.0, 30.0]']
+    if order == "planner last":
+        keys = keys[1:] + keys[:1]
+    sweep = load_sweep(write_sweep(tmp_path, "[parameters]\n" + "\n".join(keys) + "\n"))
+    interaction = [sweep.scenario(c) for c in sweep.cases]
+    assert len(interaction) == 2
+    assert {(s.robot.planner, dict(s.robot.planner_settings)["n_samples"], dict(s.robot.planner_settings)["reward"])
+            for s in interaction} == {("interaction", 8, (("v_max", v),)) for v in (20.0, 30.0)}
+    with pytest.raises(ValueError, match=r"settings \['reward'\] need kind = 'interaction'"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.reward.v_max" = [20.0]\n'))
+    with pytest.raises(ValueError, match=r"'parameters.\"robot.planner.reward.v_top\"' is not a key"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.reward.v_top" = [3.0]\n'))
+    with pytest.raises(ValueError, match=r"'parameters.\"robot.planner.seed\"' is not a key"):
+        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.seed" = [3]\n'))
+
+
 def test_a_robot_mpc_key_the_base_does_not_set_can_be_swept(tmp_path):
     """``robot.mpc.NAME`` is any ``[robot.mpc]`` key (an ``MPCSettings`` field), set or not in the base;
     its values reach the case's scenario and are checked by ``MPCSettings``."""

@@ -102,15 +102,43 @@ def mpc_keys() -> frozenset[str]:
     return frozenset(f.name for f in fields(MPCSettings)) - set(MPC_FROM_SCENARIO)
 
 
+def planner_keys() -> tuple[frozenset[str], frozenset[str]]:
+    """The keys a ``[robot.planner]`` table may hold (``PlannerSettings`` fields but those the scenario sets) and
+    those of its ``[robot.planner.reward]`` table (``RewardWeights`` fields)."""
+    from dataclasses import fields
+
+    from ..planning.planner import PlannerSettings
+    from ..planning.reward import RewardWeights
+    from ..scenario import PLANNER_FROM_SCENARIO
+
+    return (frozenset(f.name for f in fields(PlannerSettings)) - set(PLANNER_FROM_SCENARIO) - {"reward"},
+            frozenset(f.name for f in fields(RewardWeights)))
+
+
+def _planner_table(robot: dict) -> dict:
+    """``robot["planner"]`` as a table (a plain 'fixed' / 'interaction' becomes its ``kind``)."""
+    if not isinstance(robot.get("planner"), dict):
+        robot["planner"] = {"kind": robot.get("planner", "fixed")}
+    return robot["planner"]
+
+
 def _lookup(d: Any, key: str) -> tuple[Any, str | int]:
     """(container, last part) of dotted ``key`` in nested dict/list ``d``; KeyError if absent.
 
     ``humans.N.params.NAME`` may be absent when NAME is a parameter of some behaviour (a sweep may switch
-    the behaviour and set its parameters; the scenario validation then checks the pair), and
-    ``robot.mpc.NAME`` when NAME is a ``[robot.mpc]`` key (``mpc_keys``; the table is created)."""
+    the behaviour and set its parameters; the scenario validation then checks the pair), ``robot.mpc.NAME``
+    when NAME is a ``[robot.mpc]`` key (``mpc_keys``; the table is created), and ``robot.planner.NAME`` /
+    ``robot.planner.reward.NAME`` when NAME is a planner / reward key (``planner_keys``; a plain
+    ``robot.planner`` becomes the table's ``kind``)."""
     parts = key.split(".")
     if len(parts) == 3 and parts[:2] == ["robot", "mpc"] and parts[2] in mpc_keys():
         return d["robot"].setdefault("mpc", {}), parts[2]
+    if parts[:2] == ["robot", "planner"] and len(parts) > 2:
+        planner, reward = planner_keys()
+        if len(parts) == 3 and parts[2] in planner | {"kind"}:
+            return _planner_table(d["robot"]), parts[2]
+        if len(parts) == 4 and parts[2] == "reward" and parts[3] in reward:
+            return _planner_table(d["robot"]).setdefault("reward", {}), parts[3]
     node = d
     for part in parts[:-1]:
         node = node[int(part)] if isinstance(node, list) else node[part]
@@ -129,7 +157,10 @@ def apply_overrides(base: dict, overrides: tuple[tuple[str, Any], ...],
     explicit = {k for k, _ in overrides}
     for key, value in (*overrides, *draws):
         node, last = _lookup(d, key)
-        node[last] = value
+        if key == "robot.planner" and isinstance(value, str) and isinstance(node.get("planner"), dict):
+            node["planner"]["kind"] = value  # a table the robot.planner.NAME keys made keeps them
+        else:
+            node[last] = value
     for i, human in enumerate(d.get("humans", [])):
         allowed = BEHAVIOUR_PARAMS.get(human.get("behaviour"), {})
         human["params"] = {k: v for k, v in human.get("params", {}).items()
@@ -249,7 +280,10 @@ def _canonical_combos(base: dict, params: dict, rows: list[tuple[int, ...]], zip
         validated = scenario_from_dict(apply_overrides(base, overrides), where).to_dict()
         for k, i in zip(keys, row):
             node, last = _lookup(validated, k)
-            canonical.setdefault((k, i), node[last])
+            value = node[last]
+            if k == "robot.planner" and isinstance(params[k][i], str) and isinstance(value, dict):
+                value = value["kind"]  # the kind; the table's other keys are their own parameters
+            canonical.setdefault((k, i), value)
         combos.append(tuple((k, canonical[(k, i)]) for k, i in zip(keys, row)))
     if not zipped:
         for k in keys:

@@ -148,11 +148,21 @@ def make_controller(scenario, value_function):
     return CONTROLLERS[scenario.robot.controller].build(value_function, mpc_settings(scenario))
 
 
-def planner_settings(scenario):
-    """``PlannerSettings`` with the scenario seed (its RNG draws the human samples) and ``[robot.planner]``."""
+def planner_settings(scenario, road=None):
+    """``PlannerSettings`` with the scenario seed (its RNG draws the human samples), ``[robot.planner]`` and
+    ``[robot.planner.reward]``.  The reward's speed band follows the road where the scenario sets neither end of
+    it: on a section whose speed limit L (``road.speed_limit``) lies above the default v_max (12 m/s, the paper's
+    scale), v_min = L / 2 and v_max = L, the defaults' ratio (the highway network: 15-30 m/s).  Otherwise the
+    planner would hold a 30 m/s car to 12 m/s in 30 m/s traffic."""
     from ..planning import PlannerSettings
+    from ..planning.reward import RewardWeights
 
-    return PlannerSettings(seed=scenario.seed, **dict(scenario.robot.planner_settings))
+    settings = dict(scenario.robot.planner_settings)
+    reward = dict(settings.pop("reward", ()))
+    limit = getattr(road, "speed_limit", None)
+    if "v_min" not in reward and "v_max" not in reward and limit is not None and limit > RewardWeights.v_max:
+        reward.update(v_min=0.5 * limit, v_max=limit)
+    return PlannerSettings(seed=scenario.seed, reward=RewardWeights(**reward), **settings)
 
 
 def make_planner(scenario, road):
@@ -160,7 +170,7 @@ def make_planner(scenario, road):
     scenario's humans are its designated humans, the other observed vehicles traffic."""
     from ..planning import InteractionPlanner
 
-    return InteractionPlanner(planner_settings(scenario), road=road, goal_lane=scenario.robot.goal_lane,
+    return InteractionPlanner(planner_settings(scenario, road), road=road, goal_lane=scenario.robot.goal_lane,
                               designated=[h.id for h in scenario.humans])
 
 

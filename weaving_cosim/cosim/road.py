@@ -156,6 +156,7 @@ def load_network_map(net_path: str | Path, weave_edge: str = "weave") -> Network
     if len(widths) != 1:
         raise ValueError(f"weaving edge {weave_edge!r} of {net_path.name} has unequal lane widths {widths}")
     road = WeavingRoad(edge=weave_edge, lane_y=tuple(float(s[0, 1]) for s in shapes), lane_width=widths.pop(),
-                       weave_start_x=float(shapes[0][0, 0]), weave_end_x=float(shapes[0][1, 0]))
+                       weave_start_x=float(shapes[0][0, 0]), weave_end_x=float(shapes[0][1, 0]),
+                       speed_limit=float(net.getEdge(weave_edge).getSpeed()))
     area = DrivableArea(np.concatenate(starts), np.concatenate(ends), np.concatenate(half))
     return NetworkMap(path=net_path, lanes=lanes, road=road, area=area, net=net)
