@@ -80,3 +80,23 @@ def test_the_look_ahead_trigger_stops_the_rear_attack_at_highway_speed(seed):
             out[lead] = run_scenario(scenario_from_dict(d, sc.source)).summary
     assert all(s["safe_start"] for s in out.values())
     assert out[0.0]["collided"] and not out[dict(sc.robot.mpc)["hji_lead"]]["collided"]
+
+
+def test_the_interaction_planner_keeps_highway_speed():
+    """``highway_traffic`` with the interaction planner and tracking-only MPC (no value function), 4 s from the
+    ramp's straight end at 25 m/s: the section's 30 m/s limit sets the planner's speed band to 15-30 m/s
+    (``cosim.components.planner_settings``), so the plan holds the robot's speed.  With the 6-12 m/s default
+    band (set explicitly) the robot is down to 8.5 m/s after the same 4 s."""
+    from weaving_cosim.cosim import run_scenario
+    from weaving_cosim.scenario import load_scenario, scenario_from_dict
+
+    d = load_scenario(SCENARIO_ROOT / "scenarios" / "highway_traffic.toml").to_dict()
+    d["robot"].update(controller="tracking", planner="interaction")
+    d["value_function"]["path"] = ""
+    d["sumo"].update(demand="none", warmup=0.0)
+    d["duration"] = 4.0
+    d["humans"][0]["position"] = 800.0  # behind the robot's start, out of the way
+    result = run_scenario(scenario_from_dict(d, "highway_planner.toml"))
+    log = result.log
+    assert log.ref_v.min() > 23.0 and log.ux.min() > 23.0
+    assert not result.summary["collided"] and not result.summary["off_road"]
