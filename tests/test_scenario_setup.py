@@ -127,11 +127,11 @@ def test_planner_table_maps_onto_planner_settings():
 
 def test_planner_reward_table_and_the_speed_band_of_a_fast_road():
     """``[robot.planner.reward]`` sets ``RewardWeights`` fields; with neither end of the speed band given, a
-    section faster than the default v_max (12 m/s) gets the band [L / 2, L] of its limit L, a slower one keeps the
+    section faster than the default v_max (12 m/s) gets the band [0.8 L, L] of its limit L, a slower one keeps the
     default (the weave and merge networks: 11 m/s)."""
     fast, slow = (WeavingRoad((0.0, 3.7), 3.7, 0.0, 500.0, speed_limit=limit) for limit in (30.0, 11.0))
     plain = scenario(robot__planner="interaction")
-    assert (planner_settings(plain, fast).reward.v_min, planner_settings(plain, fast).reward.v_max) == (15.0, 30.0)
+    assert (planner_settings(plain, fast).reward.v_min, planner_settings(plain, fast).reward.v_max) == (24.0, 30.0)
     assert planner_settings(plain, slow).reward == planner_settings(plain).reward == RewardWeights()
     assert make_planner(plain, fast).settings.reward.v_max == 30.0
     s = scenario(robot__planner={"kind": "interaction", "reward": {"v_max": 20.0, "w_lane": 2.0}})

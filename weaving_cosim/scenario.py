@@ -31,7 +31,7 @@ Example::
     kind = "interaction"           # and any PlannerSettings field but seed, goal_lane, length, width
     n_samples = 16
     [robot.planner.reward]         # any RewardWeights field (planning.reward); the speed band v_min..v_max
-    v_max = 12.0                   # m/s (default [6, 12], or [L/2, L] on a section whose limit L > 12)
+    v_max = 12.0                   # m/s (default [6, 12], or [0.8 L, L] on a section whose limit L > 12)
     [value_function]
     path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'auto:<band set>' | 'analytic' | a cache file
     eps = 0.05                     # m

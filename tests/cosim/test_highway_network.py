@@ -84,7 +84,7 @@ def test_the_look_ahead_trigger_stops_the_rear_attack_at_highway_speed(seed):
 
 def test_the_interaction_planner_keeps_highway_speed():
     """``highway_traffic`` with the interaction planner and tracking-only MPC (no value function), 4 s from the
-    ramp's straight end at 25 m/s: the section's 30 m/s limit sets the planner's speed band to 15-30 m/s
+    ramp's straight end at 25 m/s: the section's 30 m/s limit sets the planner's speed band to 24-30 m/s
     (``cosim.components.planner_settings``), so the plan holds the robot's speed.  With the 6-12 m/s default
     band (set explicitly) the robot is down to 8.5 m/s after the same 4 s."""
     from weaving_cosim.cosim import run_scenario

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -221,3 +222,26 @@ def test_an_unverified_follower_does_not_override_a_designated_humans_rows(coars
     ahead = [8.0, 0.0, 0.0, 15.0]  # an unverified traffic car ahead is not a follower
     info = step([human, ahead], 1)[1]
     assert info.grid_status[1] == UNVERIFIED and info.mode == "unverified-avoid"
+
+
+def test_with_traffic_force_only_an_unverified_traffic_car_gets_the_fallbacks_force_not_its_swerve(coarse):
+    """``MPCSettings.traffic_force_only``: an unverified SUMO car (15 m/s, above the coarse grid's v_H face) beside
+    the robot takes the fallback's drive force with the MPC's steering; the same car as a designated human, or
+    without the setting, takes the whole avoidance input, which steers away."""
+    _, vf = coarse
+    robot, car = [0.0, 0.0, 0.0, 6.0, 0.0, 0.0], [-2.0, 3.0, 0.0, 15.0]
+
+    def step(n_designated, force_only):
+        ctrl = SafeMPC(vf, NominalTrajectory.arc(6.0, 0.0, 10.0),
+                       settings=replace(SETTINGS, traffic_force_only=force_only))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return ctrl.step(robot, [car], 0.0, n_designated=n_designated)
+
+    u_full, info = step(0, False)
+    assert info.grid_status.tolist() == [UNVERIFIED] and info.mode == "unverified-avoid"
+    u_force, info = step(0, True)
+    assert info.mode == "unverified-avoid" and info.unverified_count == 1
+    u_human, _ = step(1, True)
+    np.testing.assert_array_equal(u_human, u_full)
+    assert u_force[1] == u_full[1] and abs(u_force[0]) < 1e-3 < abs(u_full[0] - u_force[0])

@@ -43,6 +43,7 @@ import warnings
 import numpy as np
 from numba import njit
 
+from ..reachability.off_grid import UNVERIFIED
 from ..reachability.value_function import ValueFunctionLike
 from ..vehicles.actuators import clip_plant_input
 from ..vehicles.bicycle import resistance
@@ -418,10 +419,14 @@ class SafeMPC(TrackingMPC):
 
     def _unverified(self, u_cmd, mode, x_rel, query, n_designated, constrained):
         """Any human ``UNVERIFIED``: the optimal avoidance input against it (``inputs.unverified_avoidance``), but
-        for the followers (``followers``) while a designated human has rows."""
+        for the followers (``followers``) while a designated human has rows.  With ``traffic_force_only`` and
+        only SUMO traffic unverified, its drive force with the MPC's steering: against traffic the fallback
+        brakes or speeds up as the rows do, and does not swerve."""
         trusted = followers(x_rel, n_designated) if query is not None and constrained[:n_designated].any() else None
         avoid = unverified_avoidance(self.value_function, x_rel, query, self.settings.period, trusted)
         if avoid is None:
             return u_cmd, mode
         self.count_unverified()
+        if self.settings.traffic_force_only and not (np.asarray(query.status[:n_designated]) == UNVERIFIED).any():
+            avoid = np.array([u_cmd[0], avoid[1]])
         return avoid, "unverified-avoid"

@@ -53,7 +53,9 @@ class MPCSettings:
     but does not swerve.  False (the default): through both inputs, as for the humans.  SUMO's cars keep their
     lanes and change lanes into gaps, so the worst-case lateral attack the game assumes is not what they do;
     against a car in the next lane the swerve it asks for buys little V and takes the robot off the road
-    (``sweeps/highway_traffic.toml``, README "Highway speeds": off road 8 -> 2 of 20 runs with it)."""
+    (``sweeps/highway_traffic.toml``, README "Highway speeds": off road 8 -> 0 of 20 runs with it).  The
+    fallback for an unverified pair follows it: while only traffic is unverified, the avoidance input's drive
+    force with the MPC's steering (``SafeMPC._unverified``)."""
     w_prox: float = 1.0
     """Proximal weight on |u~_k - ubar~_k|^2 (normalised inputs) about the linearisation inputs (not in
     the paper; a trust region for the single SQP iteration)."""

@@ -148,12 +148,18 @@ def make_controller(scenario, value_function):
     return CONTROLLERS[scenario.robot.controller].build(value_function, mpc_settings(scenario))
 
 
+FAST_ROAD_BAND = 0.8
+"""On a section faster than the reward's default band, the planner's speed band is [this x L, L] for the limit L."""
+
+
 def planner_settings(scenario, road=None):
     """``PlannerSettings`` with the scenario seed (its RNG draws the human samples), ``[robot.planner]`` and
     ``[robot.planner.reward]``.  The reward's speed band follows the road where the scenario sets neither end of
     it: on a section whose speed limit L (``road.speed_limit``) lies above the default v_max (12 m/s, the paper's
-    scale), v_min = L / 2 and v_max = L, the defaults' ratio (the highway network: 15-30 m/s).  Otherwise the
-    planner would hold a 30 m/s car to 12 m/s in 30 m/s traffic."""
+    scale), v_min = ``FAST_ROAD_BAND`` L and v_max = L (the highway network: 24-30 m/s).  The default band held a
+    25 m/s robot to 12 m/s in 30 m/s traffic; a band down to L / 2 let it merge at 15-20 m/s, where the passing
+    traffic's pairs span two speed bands of the value function, are unverified and take the fallback (README,
+    "Highway speeds": 13 of 20 MPC+HJI runs off the road at L / 2, 3 of 20 at 0.8 L)."""
     from ..planning import PlannerSettings
     from ..planning.reward import RewardWeights
 
@@ -161,7 +167,7 @@ def planner_settings(scenario, road=None):
     reward = dict(settings.pop("reward", ()))
     limit = getattr(road, "speed_limit", None)
     if "v_min" not in reward and "v_max" not in reward and limit is not None and limit > RewardWeights.v_max:
-        reward.update(v_min=0.5 * limit, v_max=limit)
+        reward.update(v_min=FAST_ROAD_BAND * limit, v_max=limit)
     return PlannerSettings(seed=scenario.seed, reward=RewardWeights(**reward), **settings)
 
 
