@@ -16,6 +16,12 @@ def write_sweep(tmp_path: Path, body: str) -> Path:
     return path
 
 
+def refused(tmp_path: Path, parameter: str, match: str) -> None:
+    """A sweep of the one ``[parameters]`` line ``parameter`` is refused with an error matching ``match``."""
+    with pytest.raises(ValueError, match=match):
+        load_sweep(write_sweep(tmp_path, f"[parameters]\n{parameter}\n"))
+
+
 def test_product_and_zip_expansion_with_stable_case_ids(tmp_path):
     sweep = load_sweep(write_sweep(tmp_path, 'seeds = [1, 2]\n[parameters]\n"robot.speed" = [8.0, 9.0]\n'
                                               '"robot.controller" = ["tracking", "safe", "switching"]\n'))
@@ -88,12 +94,9 @@ def test_planner_and_reward_keys_can_be_swept_on_a_fixed_plan_base(tmp_path, ord
     assert len(interaction) == 2
     assert {(s.robot.planner, dict(s.robot.planner_settings)["n_samples"], dict(s.robot.planner_settings)["reward"])
             for s in interaction} == {("interaction", 8, (("v_max", v),)) for v in (20.0, 30.0)}
-    with pytest.raises(ValueError, match=r"settings \['reward'\] need kind = 'interaction'"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.reward.v_max" = [20.0]\n'))
-    with pytest.raises(ValueError, match=r"'parameters.\"robot.planner.reward.v_top\"' is not a key"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.reward.v_top" = [3.0]\n'))
-    with pytest.raises(ValueError, match=r"'parameters.\"robot.planner.seed\"' is not a key"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.planner.seed" = [3]\n'))
+    refused(tmp_path, '"robot.planner.reward.v_max" = [20.0]', r"settings \['reward'\] need kind = 'interaction'")
+    refused(tmp_path, '"robot.planner.reward.v_top" = [3.0]', r"'parameters.\"robot.planner.reward.v_top\"' is not a key")
+    refused(tmp_path, '"robot.planner.seed" = [3]', r"'parameters.\"robot.planner.seed\"' is not a key")
 
 
 def test_a_robot_mpc_key_the_base_does_not_set_can_be_swept(tmp_path):
@@ -104,9 +107,6 @@ def test_a_robot_mpc_key_the_base_does_not_set_can_be_swept(tmp_path):
     scenarios = [sweep.scenario(c) for c in sweep.cases]
     assert sorted(dict(s.robot.mpc)["n_hji_steps"] for s in scenarios) == [3, 3, 6, 6]
     assert all(400.0 <= dict(s.robot.mpc)["w_hji"] <= 600.0 for s in scenarios)
-    with pytest.raises(ValueError, match=r"'parameters.\"robot.mpc.n_hji_step\"' is not a key"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.n_hji_step" = [3]\n'))
-    with pytest.raises(ValueError, match=r"robot\.mpc\.n_hji_steps"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.n_hji_steps" = [-2]\n'))
-    with pytest.raises(ValueError, match=r"'parameters.\"robot.mpc.eps\"' is not a key"):
-        load_sweep(write_sweep(tmp_path, '[parameters]\n"robot.mpc.eps" = [0.1]\n'))
+    refused(tmp_path, '"robot.mpc.n_hji_step" = [3]', r"'parameters.\"robot.mpc.n_hji_step\"' is not a key")
+    refused(tmp_path, '"robot.mpc.n_hji_steps" = [-2]', r"robot\.mpc\.n_hji_steps")
+    refused(tmp_path, '"robot.mpc.eps" = [0.1]', r"'parameters.\"robot.mpc.eps\"' is not a key")
