@@ -40,7 +40,8 @@ class WeavingRoad:
             raise ValueError(f"WeavingRoad.weave_end_x ({self.weave_end_x}) must exceed weave_start_x "
                              f"({self.weave_start_x})")
         if self.speed_limit is not None and not (math.isfinite(self.speed_limit) and self.speed_limit > 0):
-            raise ValueError(f"WeavingRoad.speed_limit must be a finite speed > 0 m/s or None, got {self.speed_limit!r}")
+            raise ValueError(f"WeavingRoad.speed_limit must be a finite speed > 0 m/s or None, "
+                             f"got {self.speed_limit!r}")
         if len(set(lanes)) != len(lanes):
             raise ValueError(f"WeavingRoad.lane_y must hold distinct lane centres, got {lanes!r}")
 

@@ -95,7 +95,8 @@ def test_planner_and_reward_keys_can_be_swept_on_a_fixed_plan_base(tmp_path, ord
     assert {(s.robot.planner, dict(s.robot.planner_settings)["n_samples"], dict(s.robot.planner_settings)["reward"])
             for s in interaction} == {("interaction", 8, (("v_max", v),)) for v in (20.0, 30.0)}
     refused(tmp_path, '"robot.planner.reward.v_max" = [20.0]', r"settings \['reward'\] need kind = 'interaction'")
-    refused(tmp_path, '"robot.planner.reward.v_top" = [3.0]', r"'parameters.\"robot.planner.reward.v_top\"' is not a key")
+    refused(tmp_path, '"robot.planner.reward.v_top" = [3.0]',
+            r"'parameters.\"robot.planner.reward.v_top\"' is not a key")
     refused(tmp_path, '"robot.planner.seed" = [3]', r"'parameters.\"robot.planner.seed\"' is not a key")
 
 
