@@ -103,16 +103,16 @@ def mpc_keys() -> frozenset[str]:
 
 
 def planner_keys() -> tuple[frozenset[str], frozenset[str]]:
-    """The keys a ``[robot.planner]`` table may hold (``PlannerSettings`` fields but those the scenario sets) and
-    those of its ``[robot.planner.reward]`` table (``RewardWeights`` fields)."""
-    from dataclasses import fields
-
+    """The keys a ``[robot.planner]`` table may hold and those of its ``[robot.planner.reward]`` table: the
+    scenario parser's (``spec.dataclass_specs`` of ``PlannerSettings`` but the fields the scenario sets, and of
+    ``RewardWeights``)."""
     from ..planning.planner import PlannerSettings
     from ..planning.reward import RewardWeights
     from ..scenario import PLANNER_FROM_SCENARIO
+    from ..spec import dataclass_specs
 
-    return (frozenset(f.name for f in fields(PlannerSettings)) - set(PLANNER_FROM_SCENARIO) - {"reward"},
-            frozenset(f.name for f in fields(RewardWeights)))
+    return (frozenset(dataclass_specs(PlannerSettings, PLANNER_FROM_SCENARIO)),
+            frozenset(dataclass_specs(RewardWeights)))
 
 
 def _planner_table(robot: dict) -> dict:
