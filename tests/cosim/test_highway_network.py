@@ -100,3 +100,24 @@ def test_the_interaction_planner_keeps_highway_speed():
     log = result.log
     assert log.ref_v.min() > 23.0 and log.ux.min() > 23.0
     assert not result.summary["collided"] and not result.summary["off_road"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [11, 19])
+def test_mpc_hji_with_the_interaction_planner_stays_on_the_road_in_highway_traffic(seed):
+    """``sweeps/highway_traffic.toml``, MPC+HJI with the interaction planner (bands-slew-speed, built on first use),
+    seeds 11 and 19: with a 15-30 m/s band and the whole avoidance input against unverified traffic both left the
+    road (a car passing 10 m/s faster spans two of V's bands); with the 24-30 m/s band and the force-only fallback
+    neither does, and neither collides (README, "Highway speeds")."""
+    import warnings
+
+    from weaving_cosim.batch.sweep import load_sweep
+    from weaving_cosim.cosim import run_scenario
+
+    sweep = load_sweep(SCENARIO_ROOT / "sweeps" / "highway_traffic.toml")
+    case = next(c for c in sweep.cases if c.seed == seed and dict(c.overrides)["robot.controller"] == "safe"
+                and dict(c.overrides)["robot.planner"] == "interaction")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = run_scenario(sweep.scenario(case)).summary
+    assert not summary["collided"] and not summary["off_road"] and summary["weave_completed"]
