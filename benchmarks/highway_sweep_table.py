@@ -23,7 +23,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from analysis.stats import wilson_interval
@@ -129,9 +128,8 @@ def checks(df: pd.DataFrame) -> str:
         name = vf.partition(":")[2]
         if name in BAND_SETS:
             bs = BAND_SETS[name]
-            speeds = np.array([b.speeds for b in bs.bands])
             sub = df[df.vf == vf]
-            band = select_bands(sub.ux0.to_numpy(), sub.vh0.to_numpy(), speeds)
+            band = select_bands(sub.ux0.to_numpy(), sub.vh0.to_numpy(), *bs.boxes())
             counts = pd.Series([bs.bands[b].label for b in band]).value_counts()
             lines.append(f"band of x0 ({name}): " + ", ".join(f"{k} m/s: {v} runs" for k, v in counts.items()))
     return "\n".join(lines)

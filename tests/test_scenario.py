@@ -96,7 +96,7 @@ def test_highway_speed_is_inside_the_top_band():
     d["humans"][0]["speed"] = 30.0
     s = scenario_from_dict(d, "exp/highway.toml")
     for band_set in BAND_SETS.values():
-        top = band_set.bands[-1]
+        top = band_set.diagonal[-1]
         assert top.speeds[0] <= s.robot.speed <= top.speeds[1] and top.speeds[0] <= s.humans[0].speed <= top.speeds[1]
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from weaving_cosim.reachability import off_grid
-from weaving_cosim.reachability.banded import BandedValueFunction, BandSwitch, select_bands
+from weaving_cosim.reachability.banded import BandedValueFunction, BandSwitch, band_depths, select_bands
 from weaving_cosim.reachability.bands import (BAND_SETS, BandResolution, CHASE_TIME, band_set, braking_closure,
                                               x_extent, x_face_check)
 from weaving_cosim.reachability.solver import SolverSettings
@@ -33,33 +33,54 @@ def test_braking_closure_closed_forms():
 @pytest.mark.parametrize("name", sorted(BAND_SETS))
 def test_x_extent_covers_braking_distance_and_chase(name):
     for band in BAND_SETS[name].bands:
-        lo, hi = band.speeds
+        (lo, hi), (vlo, vhi) = band.speeds, band.vh_speeds
         horizon = band.settings.horizon
-        t = min(horizon, hi / B_R)  # the robot at hi stops at hi / b_R; the human at lo earlier
-        th = min(horizon, lo / B_H)
-        closed = hi * t - 0.5 * B_R * t ** 2 - (lo * th - 0.5 * B_H * th ** 2)
+        t = min(horizon, hi / B_R)  # the robot at its top Ux stops at hi / b_R; the human at its lowest earlier
+        th = min(horizon, vlo / B_H)
+        closed = hi * t - 0.5 * B_R * t ** 2 - (vlo * th - 0.5 * B_H * th ** 2)
         assert band.grid.hi[0] >= X1.length + closed - 1e-9
-        assert band.grid.hi[0] >= X1.length + (hi - lo) * min(horizon, CHASE_TIME) - 1e-9
+        # the fastest human closing on the slowest robot from behind
+        assert band.grid.hi[0] >= X1.length + (vhi - lo) * min(horizon, CHASE_TIME) - 1e-9
         assert band.grid.lo[0] == -band.grid.hi[0]
-        assert (band.grid.lo[3], band.grid.hi[3]) == (band.grid.lo[5], band.grid.hi[5]) == band.speeds
+        assert (band.grid.lo[3], band.grid.hi[3]) == band.speeds and (band.grid.lo[5], band.grid.hi[5]) == band.vh_speeds
         assert band.grid.spacing[0] <= BAND_SETS[name].bands[0].grid.spacing[0] * 1.5
-    top = BAND_SETS[name].bands[-1]
+        assert band.cross == (band.speeds != band.vh_speeds)
+    top = BAND_SETS[name].diagonal[-1]
     assert top.speeds[0] <= 30.0 <= top.speeds[1]
 
 
 @pytest.mark.parametrize("name", sorted(BAND_SETS))
 def test_heading_and_yaw_axes_cover_the_friction_limited_states(name):
     for band in BAND_SETS[name].bands:
-        lo = band.speeds[0]
+        lo, lo_both = band.speeds[0], min(band.speeds[0], band.vh_speeds[0])
         psi_half, r_half = band.grid.hi[2], band.grid.hi[6]
         assert band.grid.lo[2] == -psi_half and band.grid.lo[6] == -r_half
-        assert r_half * lo >= min(1.0 * lo, X1.mu * X1.g)  # steady yaw rate mu g / Ux at the band's lowest speed
-        assert lo * math.sin(psi_half) >= min(lo, 12.0) - 1e-9  # lateral speed the paper box holds at 12 m/s
+        assert r_half * lo >= min(1.0 * lo, X1.mu * X1.g)  # steady yaw rate mu g / Ux at the box's lowest Ux
+        # the lateral speed the paper box holds at 12 m/s, for the slower of the two cars
+        assert lo_both * math.sin(psi_half) >= min(lo_both, 12.0) - 1e-9
         assert psi_half <= math.pi / 2 and r_half <= 1.0
     first = BAND_SETS[name].bands[0].grid
     assert (first.hi[2], first.hi[6]) == (pytest.approx(math.pi / 2), 1.0)  # the paper's box at 1-12 m/s
-    top = BAND_SETS[name].bands[-1].grid
+    top = BAND_SETS[name].diagonal[-1].grid
     assert top.hi[2] < 0.5 and top.hi[6] < 0.45  # 28-40 m/s: +-0.44 rad, +-0.40 rad/s
+
+
+def test_cross_boxes_add_files_and_leave_the_diagonal_bands_as_they_were():
+    from weaving_cosim.reachability.band_build import band_path
+    from weaving_cosim.reachability.bands import SLEW_SPEED_CROSS, SLEW_SPEED_RESOLUTION
+
+    with_cross, without = BAND_SETS["bands-slew-speed"], band_set("bands-slew-speed", SLEW_SPEED_RESOLUTION)
+    assert with_cross.diagonal == without.bands  # same grids, games, settings: the same cache files
+    assert [band_path(with_cross, b).name for b in with_cross.diagonal] == [band_path(without, b).name for b in without.bands]
+    cross = with_cross.bands[len(without.bands):]
+    assert [b.label for b in cross] == ["10-22x20-32", "20-32x28-40"] and len(cross) == len(SLEW_SPEED_CROSS)
+    # a robot at 24 m/s beside 33 m/s traffic: no diagonal band holds it, the 20-32 x 28-40 box does
+    assert cross[1].grid.hi[0] >= X1.length + (40.0 - 20.0) * CHASE_TIME
+    assert with_cross.speed_range == without.speed_range == (1.0, 40.0)
+    ux, vh, n_diag = with_cross.boxes()
+    assert n_diag == 4 and select_bands([24.0, 26.0], [33.0, 27.0], ux, vh, n_diag).tolist() == [5, 2]
+    with pytest.raises(ValueError, match="two different indices"):
+        band_set("bad", SLEW_SPEED_RESOLUTION, cross=((2, 2),))
 
 
 def test_top_band_box_is_wider_than_the_paper_box():
@@ -102,6 +123,57 @@ def test_banded_value_equals_the_single_band_value_inside_one_band():
         assert q.value[0] == pytest.approx(10 * b - 3.0 + 0.1 * speed)
     assert vf.speed_range == (1.0, 40.0)
     assert tuple(vf.bounds[3]) == (1.0, 40.0)
+
+
+def _with_cross():
+    """``_synthetic`` plus the cross boxes Ux 20-32 x v_H 28-40 (offset 40) and Ux 28-40 x v_H 20-32 (50)."""
+    res = BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2))
+    bs = band_set("synthetic", res, cross=((2, 3), (3, 2)))
+    vfs = []
+    for b, band in enumerate(bs.bands):
+        s = band.grid.states()
+        vfs.append(ValueFunction(band.grid, 10.0 * b + s[..., 0] + 0.1 * s[..., 3]))
+    return BandedValueFunction(tuple(vfs), bs.edge, "synthetic")
+
+
+def test_cross_boxes_answer_only_the_pairs_no_diagonal_band_holds():
+    plain, vf = _synthetic(), _with_cross()
+    assert vf.n_diagonal == 4 and vf.speed_range == (1.0, 40.0)
+    rng = np.random.default_rng(5)
+    ux, vh = rng.uniform(1.0, 40.0, 3000), rng.uniform(1.0, 40.0, 3000)
+    x = np.stack([_pair(u, v) for u, v in zip(ux, vh)])
+    held = band_depths(ux, vh, plain.speeds).max(axis=1) > 0
+    q0, q1 = plain.evaluate(x), vf.evaluate(x)
+    np.testing.assert_array_equal(q1.value[held], q0.value[held])  # bit for bit the set without cross boxes
+    np.testing.assert_array_equal(q1.status[held], q0.status[held])
+    in_cross = ~held & (((ux > 20) & (ux < 32) & (vh > 28) & (vh < 40)) | ((ux > 28) & (ux < 40) & (vh > 20) & (vh < 32)))
+    assert in_cross.sum() > 100
+    # in the grid with the cross boxes; clamped (within one speed spacing, 6 m/s here) or unverified without
+    assert (q1.status[in_cross] == off_grid.IN_GRID).all() and (q0.status[in_cross] != off_grid.IN_GRID).all()
+    fast_human = in_cross & (vh > ux)
+    np.testing.assert_allclose(q1.value[fast_human], 40.0 + x[fast_human, 0] + 0.1 * ux[fast_human])
+    # pairs neither holds are still flagged
+    q = vf.evaluate(np.stack([_pair(5.0, 30.0), _pair(30.0, 50.0)]))
+    assert not off_grid.usable(q.status).any()
+
+
+def test_hysteresis_into_and_out_of_a_cross_box_switches_once_each_way():
+    tracked = _with_cross().tracked()
+    vh = np.r_[np.linspace(30.0, 34.0, 81), np.linspace(34.0, 27.0, 141)] + 0.05 * np.sin(np.arange(222) * 2.1)
+    held = []
+    for v in vh:  # the robot at 24 m/s, the human speeding past the 20-32 band's top and back
+        q = tracked.evaluate(_pair(24.0, v)[None])
+        assert q.status[0] == off_grid.IN_GRID
+        held.append(tracked.switch.current[0])
+    assert held[0] == 2 and 4 in held and held[-1] == 2
+    assert tracked.switch.switches == 2  # into the cross box at the 32 m/s face, back only below 28.5 m/s
+    assert vh[held.index(4)] >= 32.0 and vh[len(held) - 1 - held[::-1].index(4)] < 28.5 + 0.1
+
+
+def test_a_banded_value_function_needs_its_diagonal_bands_first():
+    vf = _with_cross()
+    with pytest.raises(ValueError, match="then any cross boxes"):
+        BandedValueFunction((vf.bands[4],) + vf.bands[:4])
 
 
 def test_memoryless_choice_is_the_deepest_band():
@@ -169,15 +241,19 @@ def test_x_face_check_measures_the_unsafe_set_at_the_faces():
 def test_tiny_band_set_builds_caches_and_loads(tmp_path):
     from weaving_cosim.reachability.band_build import build_band_set, load_band_set
 
-    tiny = band_set("bands-tiny", BandResolution(10.0, (5, 5, 3, 3, 3, 3), SolverSettings(horizon=0.2, tol=None)))
+    tiny = band_set("bands-tiny", BandResolution(10.0, (5, 5, 3, 3, 3, 3), SolverSettings(horizon=0.2, tol=None)),
+                    cross=((2, 3),))
     records = build_band_set(tiny, cache_dir=tmp_path, progress=False)
-    assert [r["band"] for r in records] == ["1-12", "10-22", "20-32", "28-40"]
-    assert len({r["path"] for r in records}) == 4 and not any(r["cached"] for r in records)
+    assert [r["band"] for r in records] == ["1-12", "10-22", "20-32", "28-40", "20-32x28-40"]
+    assert len({r["path"] for r in records}) == 5 and not any(r["cached"] for r in records)
     again = build_band_set(tiny, cache_dir=tmp_path, progress=False)
     assert all(r["cached"] for r in again)
     vf = load_band_set(tiny, cache_dir=tmp_path, build=False)
     x = _pair(35.0, 34.0, 0.0)  # only the top band holds both speeds
     assert vf.evaluate(x).value == pytest.approx(vf.bands[3].evaluate(x).value)
+    x = _pair(24.0, 34.0, 0.0)  # only the cross box holds them
+    q = vf.evaluate(x)
+    assert q.value == pytest.approx(vf.bands[4].evaluate(x).value) and q.status == off_grid.IN_GRID
     assert vf.params == X1
 
 

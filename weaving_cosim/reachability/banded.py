@@ -1,9 +1,12 @@
 """A value function over speed bands (``bands``), behind the ``ValueFunctionLike`` protocol.
 
 Each query row (a pair's relative state) is answered by one band's ``ValueFunction``.  Band choice, with
-depth_b(Ux, v_H) = min(Ux - lo_b, hi_b - Ux, v_H - lo_b, hi_b - v_H) (> 0: the band holds both speeds):
+depth_b(Ux, v_H) = min(Ux - a_b, b_b - Ux, v_H - c_b, d_b - v_H) for a box Ux in [a_b, b_b], v_H in
+[c_b, d_b] (> 0: the band holds both speeds):
 
-- without memory (``select_bands``): the band of largest depth (the lower band on a tie);
+- without memory (``select_bands``): the diagonal band (Ux and v_H over one interval) of largest depth (the
+  lower band on a tie); a cross box (``bands.band_set``'s ``cross``) only where no diagonal band holds the
+  pair, so that a set with cross boxes answers every pair a diagonal band holds as the set without them;
 - with memory per pair (``BandSwitch``, hysteresis): a pair keeps its band while its depth there is at
   least ``edge`` [m/s], or while no band is deeper; otherwise it moves to the band of largest depth.  With
   bands overlapping by w > 2 edge, a pair crossing up from band b leaves it at hi_b - edge and comes back
@@ -30,23 +33,39 @@ from .bands import UX_AXIS, VH_AXIS
 from .value_function import ValueFunction, ValueQuery
 
 
-def band_depths(ux, vh, speeds: np.ndarray) -> np.ndarray:
-    """depth_b (k, n_bands) of the module doc for speeds ``ux``, ``vh`` (k,) and band intervals (n_bands, 2)."""
+def band_depths(ux, vh, speeds: np.ndarray, human_speeds: np.ndarray | None = None) -> np.ndarray:
+    """depth_b (k, n_bands) of the module doc for speeds ``ux``, ``vh`` (k,), the bands' Ux intervals ``speeds``
+    (n_bands, 2) and v_H intervals ``human_speeds`` (None: the same)."""
     ux, vh = np.asarray(ux, dtype=float)[:, None], np.asarray(vh, dtype=float)[:, None]
-    lo, hi = speeds[None, :, 0], speeds[None, :, 1]
-    return np.minimum.reduce([ux - lo, hi - ux, vh - lo, hi - vh])
+    hs = speeds if human_speeds is None else human_speeds
+    return np.minimum.reduce([ux - speeds[None, :, 0], speeds[None, :, 1] - ux, vh - hs[None, :, 0], hs[None, :, 1] - vh])
 
 
-def select_bands(ux, vh, speeds: np.ndarray) -> np.ndarray:
-    """Memoryless band index per row: the largest depth (first on a tie)."""
-    return np.argmax(band_depths(ux, vh, speeds), axis=1)
+def deepest(depth: np.ndarray, n_diagonal: int | None = None) -> np.ndarray:
+    """The memoryless choice per row of ``depth`` (k, n_bands): the deepest of the first ``n_diagonal`` bands
+    (None: all), and where none of them holds the row (depth <= 0) the deepest of all (first on a tie)."""
+    if n_diagonal is None or n_diagonal >= depth.shape[1]:
+        return np.argmax(depth, axis=1)
+    best = np.argmax(depth[:, :n_diagonal], axis=1)
+    miss = depth[np.arange(depth.shape[0]), best] <= 0
+    best[miss] = np.argmax(depth[miss], axis=1)
+    return best
+
+
+def select_bands(ux, vh, speeds: np.ndarray, human_speeds: np.ndarray | None = None,
+                 n_diagonal: int | None = None) -> np.ndarray:
+    """Memoryless band index per row (module doc): ``deepest`` of ``band_depths``."""
+    return deepest(band_depths(ux, vh, speeds, human_speeds), n_diagonal)
 
 
 class BandSwitch:
     """Hysteresis memory: the band of each pair key (module doc)."""
 
-    def __init__(self, speeds: np.ndarray, edge: float) -> None:
+    def __init__(self, speeds: np.ndarray, edge: float, human_speeds: np.ndarray | None = None,
+                 n_diagonal: int | None = None) -> None:
         self.speeds = np.asarray(speeds, dtype=float)
+        self.human_speeds = None if human_speeds is None else np.asarray(human_speeds, dtype=float)
+        self.n_diagonal = n_diagonal
         self.edge = float(edge)
         self.current: dict = {}
         self.switches = 0
@@ -54,8 +73,8 @@ class BandSwitch:
 
     def select(self, ux, vh, keys) -> np.ndarray:
         """Band index per row for pairs ``keys`` (one hashable per row); updates the memory."""
-        depth = band_depths(ux, vh, self.speeds)
-        best = np.argmax(depth, axis=1)
+        depth = band_depths(ux, vh, self.speeds, self.human_speeds)
+        best = deepest(depth, self.n_diagonal)
         out = best.copy()
         for i, key in enumerate(keys):
             b = self.current.get(key)
@@ -76,7 +95,8 @@ class BandSwitch:
 
 @dataclass(frozen=True, eq=False)
 class BandedValueFunction:
-    """One ``ValueFunction`` per band (sorted by speed, same game); ``evaluate(x (..., ndim)) -> ValueQuery``."""
+    """One ``ValueFunction`` per band (the diagonal bands sorted by speed, then any cross boxes; one game);
+    ``evaluate(x (..., ndim)) -> ValueQuery``."""
 
     bands: tuple[ValueFunction, ...]
     edge: float = 0.5
@@ -93,10 +113,14 @@ class BandedValueFunction:
                                  f"({vf.source} against {first.source})")
         speeds = np.array([[vf.grid.lo[UX_AXIS], vf.grid.hi[UX_AXIS]] for vf in self.bands])
         vh = np.array([[vf.grid.lo[VH_AXIS], vf.grid.hi[VH_AXIS]] for vf in self.bands])
-        if not np.array_equal(speeds, vh) or np.any(np.diff(speeds, axis=0) <= 0):
-            raise ValueError(f"banded value function {self.name!r}: each band needs equal Ux and v_H ranges, "
-                             f"sorted upwards; got Ux {speeds.tolist()}, v_H {vh.tolist()}")
+        diagonal = np.all(speeds == vh, axis=1)
+        n_diagonal = int(np.argmin(diagonal)) if not diagonal.all() else len(diagonal)
+        if n_diagonal == 0 or diagonal[n_diagonal:].any() or np.any(np.diff(speeds[:n_diagonal], axis=0) <= 0):
+            raise ValueError(f"banded value function {self.name!r}: needs bands with equal Ux and v_H ranges, sorted "
+                             f"upwards, then any cross boxes; got Ux {speeds.tolist()}, v_H {vh.tolist()}")
         object.__setattr__(self, "speeds", speeds)
+        object.__setattr__(self, "human_speeds", vh)
+        object.__setattr__(self, "n_diagonal", n_diagonal)
 
     @property
     def params(self):
@@ -117,7 +141,7 @@ class BandedValueFunction:
     @property
     def speed_range(self) -> tuple[float, float]:
         """Speeds [m/s] covered by some band (both Ux and v_H)."""
-        return float(self.speeds[0, 0]), float(self.speeds[-1, 1])
+        return float(self.speeds[0, 0]), float(self.speeds[self.n_diagonal - 1, 1])
 
     @property
     def bounds(self) -> np.ndarray:
@@ -131,7 +155,7 @@ class BandedValueFunction:
 
     def tracked(self) -> "TrackedBands":
         """A view with hysteresis memory of its own (``BandSwitch``)."""
-        return TrackedBands(self, BandSwitch(self.speeds, self.edge))
+        return TrackedBands(self, BandSwitch(self.speeds, self.edge, self.human_speeds, self.n_diagonal))
 
     def evaluate(self, x, band=None) -> ValueQuery:
         """V, grad V and status at states ``x`` (..., ndim), each row from the band ``band`` gives it (an
@@ -143,7 +167,7 @@ class BandedValueFunction:
         lead = x.shape[:-1]
         flat = x.reshape(-1, n)
         if band is None:
-            band = select_bands(flat[:, UX_AXIS], flat[:, VH_AXIS], self.speeds)
+            band = select_bands(flat[:, UX_AXIS], flat[:, VH_AXIS], self.speeds, self.human_speeds, self.n_diagonal)
         band = np.asarray(band).reshape(-1)
         value = np.empty(flat.shape[0])
         grad = np.empty((flat.shape[0], n))
@@ -157,7 +181,8 @@ class BandedValueFunction:
     def band_of(self, x) -> np.ndarray:
         """The memoryless band index of states ``x`` (..., ndim)."""
         x = np.asarray(x, dtype=np.float64)
-        return select_bands(x[..., UX_AXIS].reshape(-1), x[..., VH_AXIS].reshape(-1), self.speeds).reshape(x.shape[:-1])
+        return select_bands(x[..., UX_AXIS].reshape(-1), x[..., VH_AXIS].reshape(-1), self.speeds, self.human_speeds,
+                            self.n_diagonal).reshape(x.shape[:-1])
 
 
 @dataclass(frozen=True, eq=False)

@@ -3,23 +3,28 @@
 The paper's box covers 1-12 m/s; a highway pair at 28-30 m/s lies far outside it.  A band set is a
 list of overlapping speed intervals [lo, hi] (e.g. 1-12, 10-22, 20-32, 28-40 m/s) at one resolution
 (``BandResolution``: node counts of the axes and the x_rel node spacing, solver settings): band b's box is
-the paper's box with Ux, v_H in [lo_b, hi_b] and x_rel in [-X_b, X_b], where (``x_extent``)
+the paper's box with Ux, v_H in [lo_b, hi_b] and x_rel in [-X_b, X_b].  These diagonal bands hold a pair
+only when both speeds lie in one interval (|Ux - v_H| within the 2-4 m/s overlaps at the edges); a set may
+add cross boxes (``band_set``'s ``cross``: Ux over interval i, v_H over interval j), which answer the pairs
+no diagonal band holds, e.g. a robot merging at 22 m/s beside 33 m/s traffic (20-32 x 28-40).  For a box
+with Ux in [a, b] and v_H in [c, d] (``x_extent``; a = c, b = d on the diagonal):
 
     X_b = L + max(d_brake, d_chase),
-    d_brake = max over the band's speeds of  max_{t <= T} [s_R(t) - s_H(t)]   (robot behind, both braking
-              at their limits: b_R = min(|Fx_min| / m, mu g), b_H = a_max; s(t) the distance braked in t),
-    d_chase = (hi_b - lo_b) min(T, t_chase)   (a faster human closing from behind at the band's largest
+    d_brake = max over the box's corner speeds of  max_{t <= T} [s_R(t) - s_H(t)]   (robot behind, both
+              braking at their limits: b_R = min(|Fx_min| / m, mu g), b_H = a_max; s(t) the distance
+              braked in t),
+    d_chase = max(0, d - a) min(T, t_chase)   (a faster human closing from behind at the box's largest
               relative speed while the robot dodges; t_chase = ``CHASE_TIME``),
 
 with L the car length (the boxes touch at |x_rel| = L when aligned) and T the solver horizon.  The
 x_rel node count follows from the resolution's spacing (odd, so x_rel = 0 is a node).  The heading and
 yaw-rate axes shrink with speed (``angle_extents``), so that their nodes stay where the states are:
 
-    psi_half = asin(min(1, V_LAT / lo_b))        (the relative lateral speed v_H sin psi_rel the paper box
+    psi_half = asin(min(1, V_LAT / min(a, c)))   (the relative lateral speed v_H sin psi_rel the paper box
                                                    holds at its top speed, V_LAT = 12 m/s: +-pi/2 up to
                                                    12 m/s, +-0.64 rad at 20 m/s, +-0.44 rad at 28 m/s),
-    r_half = min(1, 1.25 mu g / lo_b)            (the friction-limited yaw rate at the band's lowest speed,
-                                                   with a 25 % margin for transients; the paper's 1 rad/s
+    r_half = min(1, 1.25 mu g / a)               (the robot's friction-limited yaw rate at the box's lowest
+                                                   Ux, with a 25 % margin for transients; the paper's 1 rad/s
                                                    below 11 m/s).
 
 With the paper's +-pi/2 and +-1 rad/s at 28 m/s the 7 heading and 5 yaw-rate nodes of the cheap
@@ -31,7 +36,8 @@ unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.
 presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
 seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``, and
 ``bands-slew-medium`` at the paper's x_rel and y_rel spacing with the cos/sin(delta) terms, and
-``bands-slew-speed``, the same with 9 nodes on each speed axis).
+``bands-slew-speed``, the same with 9 nodes on each speed axis and the two cross boxes where the human is
+the faster by up to a band: 10-22 x 20-32 and 20-32 x 28-40 m/s).
 """
 
 from __future__ import annotations
@@ -83,21 +89,33 @@ class BandResolution:
 
 @dataclass(frozen=True)
 class Band:
-    """One band: its speed interval [m/s], its grid, solver settings and game."""
+    """One band: its Ux interval [m/s], its grid, solver settings and game; ``human_speeds`` the v_H interval of
+    a cross box (None: the same as Ux, a diagonal band)."""
 
     speeds: tuple[float, float]
     grid: Grid
     settings: SolverSettings
     game: VehicleGame
+    human_speeds: tuple[float, float] | None = None
+
+    @property
+    def vh_speeds(self) -> tuple[float, float]:
+        return self.speeds if self.human_speeds is None else self.human_speeds
+
+    @property
+    def cross(self) -> bool:
+        return self.human_speeds is not None
 
     @property
     def label(self) -> str:
-        return f"{self.speeds[0]:g}-{self.speeds[1]:g}"
+        lab = f"{self.speeds[0]:g}-{self.speeds[1]:g}"
+        return lab + (f"x{self.human_speeds[0]:g}-{self.human_speeds[1]:g}" if self.cross else "")
 
 
 @dataclass(frozen=True)
 class BandSet:
-    """A preset: overlapping bands at one resolution; ``edge`` [m/s] is the hysteresis depth of ``banded``."""
+    """A preset: overlapping bands at one resolution, the diagonal ones first (sorted by speed), then the cross
+    boxes; ``edge`` [m/s] is the hysteresis depth of ``banded``."""
 
     name: str
     bands: tuple[Band, ...]
@@ -105,9 +123,18 @@ class BandSet:
     edge: float = 0.5
 
     @property
+    def diagonal(self) -> tuple[Band, ...]:
+        return tuple(b for b in self.bands if not b.cross)
+
+    @property
     def speed_range(self) -> tuple[float, float]:
         """Speeds [m/s] some band covers."""
-        return self.bands[0].speeds[0], self.bands[-1].speeds[1]
+        return self.diagonal[0].speeds[0], self.diagonal[-1].speeds[1]
+
+    def boxes(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(Ux intervals (n, 2), v_H intervals (n, 2), number of diagonal bands): ``banded.select_bands``'s input."""
+        return (np.array([b.speeds for b in self.bands], dtype=float),
+                np.array([b.vh_speeds for b in self.bands], dtype=float), len(self.diagonal))
 
 
 def braking_closure(ux: float, vh: float, horizon: float, params: VehicleParams = X1,
@@ -126,35 +153,47 @@ def braking_closure(ux: float, vh: float, horizon: float, params: VehicleParams 
 
 
 def x_extent(speeds: tuple[float, float], horizon: float, params: VehicleParams = X1,
-             limits: HumanLimits = X1_HUMAN) -> float:
-    """X_b [m] of the module doc for a band of ``speeds`` (Ux and v_H in [lo, hi])."""
+             limits: HumanLimits = X1_HUMAN, human_speeds: tuple[float, float] | None = None) -> float:
+    """X_b [m] of the module doc for a box with Ux over ``speeds`` and v_H over ``human_speeds`` (None: the
+    same, a diagonal band)."""
     lo, hi = speeds
-    d_brake = max(braking_closure(ux, vh, horizon, params, limits) for ux in (lo, hi) for vh in (lo, hi))
-    d_chase = (hi - lo) * min(horizon, CHASE_TIME)
+    vlo, vhi = speeds if human_speeds is None else human_speeds
+    d_brake = max(braking_closure(ux, vh, horizon, params, limits) for ux in (lo, hi) for vh in (vlo, vhi))
+    d_chase = max(0.0, vhi - lo) * min(horizon, CHASE_TIME)
     return params.length + max(d_brake, d_chase)
 
 
-def angle_extents(speeds: tuple[float, float], params: VehicleParams = X1) -> tuple[float, float]:
-    """(psi_half [rad], r_half [rad/s]) of the module doc for a band of ``speeds``, capped at the paper box's
-    (``build.RANGES``)."""
+def angle_extents(speeds: tuple[float, float], params: VehicleParams = X1,
+                  human_speeds: tuple[float, float] | None = None) -> tuple[float, float]:
+    """(psi_half [rad], r_half [rad/s]) of the module doc for a box with Ux over ``speeds`` and v_H over
+    ``human_speeds`` (None: the same), capped at the paper box's (``build.RANGES``)."""
     lo = speeds[0]
+    lo_both = lo if human_speeds is None else min(lo, human_speeds[0])
     psi_cap, r_cap = RANGES[PSI_AXIS][1], RANGES[R_AXIS][1]
-    return (min(psi_cap, math.asin(min(1.0, V_LAT / lo))),
+    return (min(psi_cap, math.asin(min(1.0, V_LAT / lo_both))),
             min(r_cap, YAW_MARGIN * params.mu * params.g / lo))
 
 
-def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: VehicleParams = X1,
-              limits: HumanLimits = X1_HUMAN) -> Grid:
-    """The band's grid: the paper's box (``build.RANGES``) with Ux, v_H over ``speeds``, x_rel over
-    +-``x_extent`` and psi_rel, r over +-``angle_extents``, at ``resolution`` (x_rel nodes: the odd count whose spacing is at most x_spacing)."""
+def _interval(speeds) -> tuple[float, float]:
     lo, hi = float(speeds[0]), float(speeds[1])
     if not 0 < lo < hi:
         raise ValueError(f"a speed band needs 0 < lo < hi m/s, got {speeds}")
-    half = x_extent((lo, hi), resolution.settings.horizon, params, limits)
+    return lo, hi
+
+
+def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: VehicleParams = X1,
+              limits: HumanLimits = X1_HUMAN, human_speeds: tuple[float, float] | None = None) -> Grid:
+    """The band's grid: the paper's box (``build.RANGES``) with Ux over ``speeds`` and v_H over ``human_speeds``
+    (None: the same), x_rel over +-``x_extent`` and psi_rel, r over +-``angle_extents``, at ``resolution``
+    (x_rel nodes: the odd count whose spacing is at most x_spacing)."""
+    lo, hi = _interval(speeds)
+    vh = None if human_speeds is None else _interval(human_speeds)
+    half = x_extent((lo, hi), resolution.settings.horizon, params, limits, vh)
     nx = 2 * math.ceil(half / resolution.x_spacing) + 1
     ranges = [(-half, half)] + list(RANGES[1:])
-    ranges[UX_AXIS] = ranges[VH_AXIS] = (lo, hi)
-    psi_half, r_half = angle_extents((lo, hi), params)
+    ranges[UX_AXIS] = (lo, hi)
+    ranges[VH_AXIS] = (lo, hi) if vh is None else vh
+    psi_half, r_half = angle_extents((lo, hi), params, vh)
     ranges[PSI_AXIS], ranges[R_AXIS] = (-psi_half, psi_half), (-r_half, r_half)
     shape = (nx,) + tuple(int(n) for n in resolution.shape)
     names = AXIS_NAMES
@@ -165,17 +204,27 @@ def band_grid(speeds: tuple[float, float], resolution: BandResolution, params: V
     return Grid(tuple(r[0] for r in ranges), tuple(r[1] for r in ranges), shape, (False,) * len(shape), names)
 
 
-def band_set(name: str, resolution: BandResolution, edges=SPEED_EDGES, note: str = "", edge: float = 0.5) -> BandSet:
+def band_set(name: str, resolution: BandResolution, edges=SPEED_EDGES, note: str = "", edge: float = 0.5,
+             cross=()) -> BandSet:
     """A ``BandSet`` of the speed intervals ``edges`` (sorted, each overlapping the next by more than
-    2 ``edge``, so that the hysteresis has room) at ``resolution``."""
+    2 ``edge``, so that the hysteresis has room) at ``resolution``, plus a cross box per (i, j) in ``cross``
+    (i != j indices into ``edges``: Ux over edges[i], v_H over edges[j])."""
     edges = tuple((float(a), float(b)) for a, b in edges)
     for (a0, b0), (a1, b1) in zip(edges, edges[1:]):
         if not (a0 < a1 and b0 < b1 and b0 - a1 > 2 * edge):
             raise ValueError(f"band set {name!r}: bands {a0:g}-{b0:g} and {a1:g}-{b1:g} must be sorted and overlap "
                              f"by more than 2 edge = {2 * edge:g} m/s")
-    grids = [band_grid(e, resolution) for e in edges]
+    cross = tuple((int(i), int(j)) for i, j in cross)
+    for i, j in cross:
+        if i == j or not (0 <= i < len(edges) and 0 <= j < len(edges)):
+            raise ValueError(f"band set {name!r}: cross box {(i, j)} needs two different indices into its "
+                             f"{len(edges)} speed intervals")
+    if len(set(cross)) != len(cross):
+        raise ValueError(f"band set {name!r}: cross boxes {cross} repeat")
+    boxes = [(e, None) for e in edges] + [(edges[i], edges[j]) for i, j in cross]
+    grids = [band_grid(ux, resolution, human_speeds=vh) for ux, vh in boxes]
     game = default_game(grids[0].ndim, resolution.steer_terms)
-    bands = tuple(Band(e, g, resolution.settings, game) for e, g in zip(edges, grids))
+    bands = tuple(Band(ux, g, resolution.settings, game, vh) for (ux, vh), g in zip(boxes, grids))
     return BandSet(name, bands, note, edge)
 
 
@@ -195,6 +244,12 @@ SLEW_SPEED_RESOLUTION = BandResolution(30.0 / 12, (13, 7, 9, 5, 9, 5), SolverSet
 """``SLEW_MEDIUM_RESOLUTION`` with 9 nodes instead of 5 on Ux and v_H (1.5 m/s apart over a 12 m/s band): at
 8 m/s the finer speed axis was what removed the rear-end chases (``slew-speed-stop``)."""
 
+SLEW_SPEED_CROSS = ((1, 2), (2, 3))
+"""``bands-slew-speed``'s cross boxes (indices into ``SPEED_EDGES``): Ux 10-22 x v_H 20-32 and Ux 20-32 x v_H 28-40
+m/s, the pairs a robot merging onto a faster main line meets (``sweeps/highway_traffic.toml``: a robot at 14-25
+m/s among 27-34 m/s traffic read unverified on the four diagonal bands).  The robot-faster boxes (j < i) are not
+in the preset: each costs about 20-25 min to build on 2 cores and no shipped scenario meets them."""
+
 BAND_SETS = {
     "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
                             note="1-12, 10-22, 20-32, 28-40 m/s at the paper's resolution (about 10 min per band on "
@@ -209,9 +264,10 @@ BAND_SETS = {
                                   note="the 8-D slew game with the plant's cos/sin(delta) terms, x_rel spacing 2.5 m "
                                        "and 13 y_rel nodes (the paper's), 5 steering nodes: the highway sweep's V "
                                        "(issue 18; 5.4-6.5 million nodes, 4-5 min per band on 2 cores)"),
-    "bands-slew-speed": band_set("bands-slew-speed", SLEW_SPEED_RESOLUTION,
+    "bands-slew-speed": band_set("bands-slew-speed", SLEW_SPEED_RESOLUTION, cross=SLEW_SPEED_CROSS,
                                  note="bands-slew-medium with 9 nodes on Ux and v_H (17-21 million nodes, 14-16 min "
-                                      "per band on 2 cores)"),
+                                      "per band on 2 cores), plus the cross boxes 10-22 x 20-32 and 20-32 x 28-40 "
+                                      "m/s"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
 TOP_SPEED = max(bs.speed_range[1] for bs in BAND_SETS.values())
