@@ -73,12 +73,13 @@ def test_cross_boxes_add_files_and_leave_the_diagonal_bands_as_they_were():
     assert with_cross.diagonal == without.bands  # same grids, games, settings: the same cache files
     assert [band_path(with_cross, b).name for b in with_cross.diagonal] == [band_path(without, b).name for b in without.bands]
     cross = with_cross.bands[len(without.bands):]
-    assert [b.label for b in cross] == ["10-22x20-32", "20-32x28-40"] and len(cross) == len(SLEW_SPEED_CROSS)
-    # a robot at 24 m/s beside 33 m/s traffic: no diagonal band holds it, the 20-32 x 28-40 box does
-    assert cross[1].grid.hi[0] >= X1.length + (40.0 - 20.0) * CHASE_TIME
+    assert [b.label for b in cross] == ["10-22x20-32", "20-32x10-22"] and len(cross) == len(SLEW_SPEED_CROSS)
+    assert cross[0].grid.hi[0] >= X1.length + (32.0 - 10.0) * CHASE_TIME  # a 32 m/s car closing on a 10 m/s robot
+    assert cross[1].grid.hi[0] >= X1.length + braking_closure(32.0, 10.0, 2.0)  # a 32 m/s robot behind a 10 m/s car
     assert with_cross.speed_range == without.speed_range == (1.0, 40.0)
     ux, vh, n_diag = with_cross.boxes()
-    assert n_diag == 4 and select_bands([24.0, 26.0], [33.0, 27.0], ux, vh, n_diag).tolist() == [5, 2]
+    # a robot at 15 m/s beside 27 m/s traffic, at 24 m/s behind a 17 m/s car from the ramp: only the cross boxes
+    assert n_diag == 4 and select_bands([15.0, 24.0, 26.0], [27.0, 17.0, 27.0], ux, vh, n_diag).tolist() == [4, 5, 2]
     with pytest.raises(ValueError, match="two different indices"):
         band_set("bad", SLEW_SPEED_RESOLUTION, cross=((2, 2),))
 

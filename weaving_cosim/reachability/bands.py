@@ -6,7 +6,7 @@ list of overlapping speed intervals [lo, hi] (e.g. 1-12, 10-22, 20-32, 28-40 m/s
 the paper's box with Ux, v_H in [lo_b, hi_b] and x_rel in [-X_b, X_b].  These diagonal bands hold a pair
 only when both speeds lie in one interval (|Ux - v_H| within the 2-4 m/s overlaps at the edges); a set may
 add cross boxes (``band_set``'s ``cross``: Ux over interval i, v_H over interval j), which answer the pairs
-no diagonal band holds, e.g. a robot merging at 22 m/s beside 33 m/s traffic (20-32 x 28-40).  For a box
+no diagonal band holds, e.g. a robot merging at 15 m/s beside 27 m/s traffic (10-22 x 20-32).  For a box
 with Ux in [a, b] and v_H in [c, d] (``x_extent``; a = c, b = d on the diagonal):
 
     X_b = L + max(d_brake, d_chase),
@@ -36,8 +36,8 @@ unsafe set stays off the x_rel faces is measured, not assumed: ``x_face_check``.
 presets: ``bands-paper`` (the paper's resolution per band) and ``bands-cheap`` (coarse-like, tens of
 seconds per band on 2 cores); the 8-D slew game's band sets add the steering axis (``bands-slew-cheap``, and
 ``bands-slew-medium`` at the paper's x_rel and y_rel spacing with the cos/sin(delta) terms, and
-``bands-slew-speed``, the same with 9 nodes on each speed axis and the two cross boxes where the human is
-the faster by up to a band: 10-22 x 20-32 and 20-32 x 28-40 m/s).
+``bands-slew-speed``, the same with 9 nodes on each speed axis and the two cross boxes that highway traffic
+needs: 10-22 x 20-32 and 20-32 x 10-22 m/s, ``SLEW_SPEED_CROSS``).
 """
 
 from __future__ import annotations
@@ -244,11 +244,13 @@ SLEW_SPEED_RESOLUTION = BandResolution(30.0 / 12, (13, 7, 9, 5, 9, 5), SolverSet
 """``SLEW_MEDIUM_RESOLUTION`` with 9 nodes instead of 5 on Ux and v_H (1.5 m/s apart over a 12 m/s band): at
 8 m/s the finer speed axis was what removed the rear-end chases (``slew-speed-stop``)."""
 
-SLEW_SPEED_CROSS = ((1, 2), (2, 3))
-"""``bands-slew-speed``'s cross boxes (indices into ``SPEED_EDGES``): Ux 10-22 x v_H 20-32 and Ux 20-32 x v_H 28-40
-m/s, the pairs a robot merging onto a faster main line meets (``sweeps/highway_traffic.toml``: a robot at 14-25
-m/s among 27-34 m/s traffic read unverified on the four diagonal bands).  The robot-faster boxes (j < i) are not
-in the preset: each costs about 20-25 min to build on 2 cores and no shipped scenario meets them."""
+SLEW_SPEED_CROSS = ((1, 2), (2, 1))
+"""``bands-slew-speed``'s cross boxes (indices into ``SPEED_EDGES``): Ux 10-22 x v_H 20-32 m/s (a robot merging at
+10-22 m/s beside main-line traffic) and Ux 20-32 x v_H 10-22 m/s (the robot at main-line speed beside a slower car
+from the ramp).  On the logged unverified steps of ``sweeps/highway_traffic.toml`` and ``sweeps/highway.toml``
+(eighteenth session) no diagonal band held these pairs, and no step needed the other two boxes next to the
+diagonal (20-32 x 28-40, 28-40 x 20-32): SUMO's main-line cars stay below 32 m/s.  Each box costs 25-30 min to
+build on 2 cores (x_rel to +-37 and +-45 m: the closing speeds of up to 22 m/s)."""
 
 BAND_SETS = {
     "bands-paper": band_set("bands-paper", PAPER_RESOLUTION,
@@ -266,7 +268,7 @@ BAND_SETS = {
                                        "(issue 18; 5.4-6.5 million nodes, 4-5 min per band on 2 cores)"),
     "bands-slew-speed": band_set("bands-slew-speed", SLEW_SPEED_RESOLUTION, cross=SLEW_SPEED_CROSS,
                                  note="bands-slew-medium with 9 nodes on Ux and v_H (17-21 million nodes, 14-16 min "
-                                      "per band on 2 cores), plus the cross boxes 10-22 x 20-32 and 20-32 x 28-40 "
+                                      "per band on 2 cores), plus the cross boxes 10-22 x 20-32 and 20-32 x 10-22 "
                                       "m/s"),
 }
 """Band-set presets by name (``hji build --preset <name>``)."""
