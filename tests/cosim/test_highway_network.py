@@ -30,7 +30,7 @@ def test_highway_demand_per_main_lane(level, per_lane):
 
 @pytest.mark.slow
 def test_safe_mpc_keeps_v_at_eps_at_highway_speed():
-    """highway_careless at 28 m/s on the 8-D speed bands (bands-slew-speed, built on first use, ~54 min on 2
+    """highway_careless at 28 m/s on the 8-D speed bands (bands-slew-speed, built on first use, ~97 min on 2
     cores): MPC+HJI holds V >= eps (0.4 m) as the careless human drifts in 4 m ahead; tracking-only MPC
     lets V fall well below it (measured: 0.398 against -0.166; on bands-slew-medium 0.394 against -0.310, on
     bands-cheap 0.400 against 0.004)."""
@@ -121,3 +121,27 @@ def test_mpc_hji_with_the_interaction_planner_stays_on_the_road_in_highway_traff
         warnings.simplefilter("ignore")
         summary = run_scenario(sweep.scenario(case)).summary
     assert not summary["collided"] and not summary["off_road"] and summary["weave_completed"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, planner", [(3, "interaction"), (6, "fixed")])
+def test_the_cross_boxes_judge_the_pairs_of_unequal_speed_in_highway_traffic(seed, planner):
+    """``sweeps/highway_traffic.toml``, MPC+HJI (bands-slew-speed with its cross boxes, built on first use). On the four
+    diagonal bands alone: seed 3 with the interaction planner merged at 13-18 m/s beside 25-27 m/s traffic, 198
+    unverified steps, min V -28.8 m, weave not completed; seed 6 with the fixed plan, 53 unverified steps (the robot at
+    24 m/s beside a 17 m/s car from the ramp), collided.  With Ux 10-22 x v_H 20-32 and Ux 20-32 x v_H 10-22 every
+    pair is judged, and neither run collides (README, "Highway speeds")."""
+    import warnings
+
+    from weaving_cosim.batch.sweep import load_sweep
+    from weaving_cosim.cosim import run_scenario
+
+    sweep = load_sweep(SCENARIO_ROOT / "sweeps" / "highway_traffic.toml")
+    case = next(c for c in sweep.cases if c.seed == seed and dict(c.overrides)["robot.controller"] == "safe"
+                and dict(c.overrides)["robot.planner"] == planner)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = run_scenario(sweep.scenario(case)).summary
+    assert summary["unverified_steps"] == 0
+    assert not summary["collided"] and not summary["off_road"] and summary["weave_completed"]
+    assert summary["min_V"] > -0.5

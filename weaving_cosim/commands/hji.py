@@ -21,7 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "scenarios' V), slew-wide-stop (and y_rel over +-7.5 m), slew-paper (8-D slew game, "
                         "steering angle as a state; default paper), or a speed-band set: bands-cheap, "
                         "bands-paper, bands-slew-cheap, bands-slew-medium, bands-slew-speed (and 9 nodes on Ux "
-                        "and v_H) (reachability.bands; one cached file per band)")
+                        "and v_H, and two cross boxes for pairs of unequal speeds) (reachability.bands; one cached "
+                        "file per band)")
     b.add_argument("--shape", default=None,
                    help="7 comma-separated sizes over the paper's box, e.g. 9,9,7,5,5,5,5, or 8 for the slew game "
                         "(the last over the steering range) (overrides --preset)")
