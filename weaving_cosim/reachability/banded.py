@@ -8,13 +8,13 @@ depth_b(Ux, v_H) = min(Ux - a_b, b_b - Ux, v_H - c_b, d_b - v_H) for a box Ux in
   lower band on a tie); a cross box (``bands.band_set``'s ``cross``) only where no diagonal band holds the
   pair, so that a set with cross boxes answers every pair a diagonal band holds as the set without them;
 - with memory per pair (``BandSwitch``, hysteresis): a pair keeps its band while its depth there is at
-  least ``edge`` [m/s], or while no band is deeper; otherwise it moves to the band of largest depth.  With
+  least ``edge`` [m/s], or while the memoryless choice is no deeper; otherwise it moves to that choice.  With
   bands overlapping by w > 2 edge, a pair crossing up from band b leaves it at hi_b - edge and comes back
   only below lo_{b+1} + edge: a dead zone of w - 2 edge m/s, so a speed hovering at an edge cannot
   chatter.  A new pair starts with the memoryless choice.
 
-A pair that no band holds (|Ux - v_H| larger than every overlap allows, or a speed beyond the set) gets
-the band of largest (negative) depth, and that band's ``off_grid`` policy flags it (clamped within one
+A pair that no band or box holds (|Ux - v_H| larger than every overlap and box allows, or a speed beyond the
+set) gets the one of largest (negative) depth, and its ``off_grid`` policy flags it (clamped within one
 node spacing, else unverified): never silently safe.  ``BandedValueFunction.evaluate(x)`` is memoryless;
 ``tracked()`` gives a view with its own ``BandSwitch`` whose rows are keyed by index (the controllers pass
 the same humans in the same order every step) or by explicit ``keys``.  A row keyed to another pair's
