@@ -248,8 +248,9 @@ SLEW_SPEED_CROSS = ((1, 2), (2, 1))
 """``bands-slew-speed``'s cross boxes (indices into ``SPEED_EDGES``): Ux 10-22 x v_H 20-32 m/s (a robot merging at
 10-22 m/s beside main-line traffic) and Ux 20-32 x v_H 10-22 m/s (the robot at main-line speed beside a slower car
 from the ramp).  On the logged unverified steps of ``sweeps/highway_traffic.toml`` and ``sweeps/highway.toml``
-(eighteenth session) no diagonal band held these pairs, and no step needed the other two boxes next to the
-diagonal (20-32 x 28-40, 28-40 x 20-32): SUMO's main-line cars stay below 32 m/s.  Each box costs 25-30 min to
+(eighteenth session) the pairs no diagonal band held fell in these two boxes or in boxes two bands apart (a
+stopped robot beside traffic), none in the other two boxes next to the diagonal (20-32 x 28-40, 28-40 x 20-32):
+SUMO's main-line cars stay below 32 m/s.  Each box costs 25-30 min to
 build on 2 cores (x_rel to +-37 and +-45 m: the closing speeds of up to 22 m/s)."""
 
 BAND_SETS = {
