@@ -102,13 +102,8 @@ def test_the_interaction_planner_keeps_highway_speed():
     assert not result.summary["collided"] and not result.summary["off_road"]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [11, 19])
-def test_mpc_hji_with_the_interaction_planner_stays_on_the_road_in_highway_traffic(seed):
-    """``sweeps/highway_traffic.toml``, MPC+HJI with the interaction planner (bands-slew-speed, built on first use),
-    seeds 11 and 19: with a 15-30 m/s band and the whole avoidance input against unverified traffic both left the
-    road (a car passing 10 m/s faster spans two of V's bands); with the 24-30 m/s band and the force-only fallback
-    neither does, and neither collides (README, "Highway speeds")."""
+def _highway_traffic_summary(seed: int, planner: str) -> dict:
+    """The summary of ``sweeps/highway_traffic.toml``'s MPC+HJI case of ``seed`` with ``planner``, run here."""
     import warnings
 
     from weaving_cosim.batch.sweep import load_sweep
@@ -116,10 +111,20 @@ def test_mpc_hji_with_the_interaction_planner_stays_on_the_road_in_highway_traff
 
     sweep = load_sweep(SCENARIO_ROOT / "sweeps" / "highway_traffic.toml")
     case = next(c for c in sweep.cases if c.seed == seed and dict(c.overrides)["robot.controller"] == "safe"
-                and dict(c.overrides)["robot.planner"] == "interaction")
+                and dict(c.overrides)["robot.planner"] == planner)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        summary = run_scenario(sweep.scenario(case)).summary
+        return run_scenario(sweep.scenario(case)).summary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [11, 19])
+def test_mpc_hji_with_the_interaction_planner_stays_on_the_road_in_highway_traffic(seed):
+    """``sweeps/highway_traffic.toml``, MPC+HJI with the interaction planner (bands-slew-speed, built on first use),
+    seeds 11 and 19: with a 15-30 m/s band and the whole avoidance input against unverified traffic both left the
+    road (a car passing 10 m/s faster spans two of V's bands); with the 24-30 m/s band and the force-only fallback
+    neither does, and neither collides (README, "Highway speeds")."""
+    summary = _highway_traffic_summary(seed, "interaction")
     assert not summary["collided"] and not summary["off_road"] and summary["weave_completed"]
 
 
@@ -131,17 +136,7 @@ def test_the_cross_boxes_judge_the_pairs_of_unequal_speed_in_highway_traffic(see
     unverified steps, min V -28.8 m, weave not completed; seed 6 with the fixed plan, 53 unverified steps (the robot at
     24 m/s beside a 17 m/s car from the ramp), collided.  With Ux 10-22 x v_H 20-32 and Ux 20-32 x v_H 10-22 every
     pair is judged, and neither run collides (README, "Highway speeds")."""
-    import warnings
-
-    from weaving_cosim.batch.sweep import load_sweep
-    from weaving_cosim.cosim import run_scenario
-
-    sweep = load_sweep(SCENARIO_ROOT / "sweeps" / "highway_traffic.toml")
-    case = next(c for c in sweep.cases if c.seed == seed and dict(c.overrides)["robot.controller"] == "safe"
-                and dict(c.overrides)["robot.planner"] == planner)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        summary = run_scenario(sweep.scenario(case)).summary
+    summary = _highway_traffic_summary(seed, planner)
     assert summary["unverified_steps"] == 0
     assert not summary["collided"] and not summary["off_road"] and summary["weave_completed"]
     assert summary["min_V"] > -0.5

@@ -96,11 +96,11 @@ def test_band_set_rejects_bands_without_room_for_the_hysteresis():
         band_set("bad", res, ((1.0, 12.0), (11.5, 22.0)))
 
 
-def _synthetic(edges=((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0)), delta_nodes: int = 0):
-    """Bands on tiny grids with V = offset_b + x_rel + 0.1 Ux (each band a different offset; ``delta_nodes``
-    > 0: the 8-D slew game's grids, V also + 0.5 delta)."""
+def _synthetic(edges=((1.0, 12.0), (10.0, 22.0), (20.0, 32.0), (28.0, 40.0)), delta_nodes: int = 0, cross=()):
+    """Bands on tiny grids with V = offset_b + x_rel + 0.1 Ux (band b's offset 10 b; ``delta_nodes`` > 0: the
+    8-D slew game's grids, V also + 0.5 delta; ``cross``: ``band_set``'s cross boxes, after the bands)."""
     res = BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2), delta_nodes)
-    bs = band_set("synthetic", res, edges)
+    bs = band_set("synthetic", res, edges, cross=cross)
     vfs = []
     for b, band in enumerate(bs.bands):
         s = band.grid.states()
@@ -128,13 +128,7 @@ def test_banded_value_equals_the_single_band_value_inside_one_band():
 
 def _with_cross():
     """``_synthetic`` plus the cross boxes Ux 20-32 x v_H 28-40 (offset 40) and Ux 28-40 x v_H 20-32 (50)."""
-    res = BandResolution(10.0, (3, 3, 3, 3, 3, 3), SolverSettings(horizon=0.2))
-    bs = band_set("synthetic", res, cross=((2, 3), (3, 2)))
-    vfs = []
-    for b, band in enumerate(bs.bands):
-        s = band.grid.states()
-        vfs.append(ValueFunction(band.grid, 10.0 * b + s[..., 0] + 0.1 * s[..., 3]))
-    return BandedValueFunction(tuple(vfs), bs.edge, "synthetic")
+    return _synthetic(cross=((2, 3), (3, 2)))
 
 
 def test_cross_boxes_answer_only_the_pairs_no_diagonal_band_holds():
