@@ -5,6 +5,16 @@ function it calls (in another module) changes, which silently runs stale code.  
 folder named after a hash of every source file of the package that uses numba rules that out (files
 without compiled code cannot change a compiled function, so editing them keeps the cache).
 
+Fastmath callers.  Numba compiles a callee for a signature once, with the flags of its first caller: a
+``fastmath`` kernel that is the first to call a plain ``@njit`` function leaves fast-math code in that
+function's overload, which every later caller of that signature (and, through this cache, every later
+process) then runs.  Which kernel ran first decided the closed loop's rounding: after an HJI build the
+worst-case human input came out of the solver's fastmath compile, 2 ulp off IEEE, and the demo's MPC+HJI rows
+differed from a run whose cache the controller had filled first.  So a function that a fastmath kernel calls
+and other code calls too is ``inline="always"`` (inlined into each caller, compiled with that caller's flags),
+and a fastmath kernel calls nothing else that is shared (``tests/test_numba_flags.py`` checks both in a fresh
+cache).
+
 ``import weaving_cosim`` does not import numba: the folder goes into ``$NUMBA_CACHE_DIR``, which numba reads
 when the first compiled module imports it (or straight into ``numba.config`` if numba is already loaded).
 """

@@ -108,7 +108,7 @@ class HumanModelParams:
                          self.sigma_a, self.sigma_vy])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # shared with fastmath kernels (``_numba_cache``: fastmath callers)
 def intent_command(intent, s, y, v, s_r, y_r, v_r, s_look, y_own, y_goal, lane_width, length, p,
                    scale_a, scale_gap):
     """Mean (acceleration [m/s^2], lateral speed command [m/s]) of ``intent`` at human (s, y, v), robot
@@ -137,7 +137,7 @@ def intent_command(intent, s, y, v, s_r, y_r, v_r, s_look, y_own, y_goal, lane_w
     return min(max(a, -p[H_BRAKE]), p[H_ACCEL_MAX]), vy_cmd
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # shared with fastmath kernels (``_numba_cache``: fastmath callers)
 def human_advance(s, y, v, vy, a, vy_cmd, dt, tau):
     """One step of the human's along-road double integrator and first-order lateral speed response."""
     v1 = max(v + a * dt, 0.0)

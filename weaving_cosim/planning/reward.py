@@ -100,7 +100,7 @@ def _crossover_kernel(s, start, span, gain, weight, out):
             out[i, k] = weight * (1.0 + gain * (frac * frac))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # shared with fastmath kernels (``_numba_cache``: fastmath callers)
 def interaction_step(ds, dy, v_robot, cross_w, length, width, wv):
     """(reward, collided) of one step for centre offsets (ds, dy) [m] of two aligned boxes of
     ``length`` x ``width``; ``cross_w`` from ``crossover_weight``, ``wv`` from ``interaction_vector``."""
@@ -121,7 +121,7 @@ def _robot_vector(w: RewardWeights, road: WeavingRoad, goal_y: float, lane_y: fl
                      road.weave_start_x, road.weave_end_x, road.lane_width, goal_y, lane_y, dt, a_prev])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # shared with fastmath kernels (``_numba_cache``: fastmath callers)
 def _near_cars(s, y, v, c0, c1, i, obs_s, obs_y, cars, n_cars, length, width, wv, out):
     """How many of the cars ``cars[:n_cars]`` may at state i be within the proximity or overlap of some
     candidate c0 .. c1 - 1, written in their order into ``out``.  The others have q >= 40 in

@@ -50,7 +50,7 @@ MAX_SPLITS = 200
 
 
 # ---------------------------------------------------------------------------------------------- human
-@njit(cache=True)
+@njit(cache=True, inline="always")  # shared with the solver's fastmath kernels (``_numba_cache``: fastmath callers)
 def human_input_kernel(p2, p5, v, lim):
     """argmin of p2 omega + p5 a over the human's input set at speed v; ``lim`` is ``HumanLimits.packed()``."""
     v = max(v, V_MIN)

@@ -51,6 +51,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .grid import Grid
 
@@ -95,20 +96,32 @@ def position_axes(grid: Grid) -> np.ndarray:
 
 
 def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(status (k,) int8, distance beyond the box per axis (k, ndim) >= 0) of states ``x`` (k, ndim)."""
-    lo, hi = np.asarray(grid.lo), np.asarray(grid.hi)
-    tol = 1e-9 * grid.spacing  # the interpolation kernel's own inside test
-    below, above = np.maximum(lo - x, 0.0), np.maximum(x - hi, 0.0)
-    periodic = np.asarray(grid.periodic)
-    below[:, periodic] = 0.0
-    above[:, periodic] = 0.0
-    beyond = below + above
-    off = beyond > tol
-    far_axis = position_axes(grid)
-    far = (off & far_axis).any(axis=1)
-    unverified = ~far & (off & (beyond > margins)).any(axis=1)
-    status = np.where(far, FAR, np.where(unverified, UNVERIFIED, np.where(off.any(axis=1), CLAMPED, IN_GRID)))
-    return status.astype(np.int8), np.where(off, beyond, 0.0)
+    """(status (k,) int8, distance beyond the box per axis (k, ndim) >= 0) of states ``x`` (k, ndim): per axis
+    beyond = max(lo - x, 0) + max(x - hi, 0) (0 on periodic axes), off the box where beyond > 1e-9 h (the
+    interpolation kernel's own inside test); ``FAR`` if off a position axis, else ``UNVERIFIED`` if beyond a
+    trust margin on some axis, else ``CLAMPED`` if off some axis, else ``IN_GRID``."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != grid.ndim:
+        raise ValueError(f"states must have shape (k, {grid.ndim}), got {x.shape}")
+    status, beyond = np.empty(x.shape[0], dtype=np.int8), np.empty(x.shape)
+    _classify_kernel(x, np.asarray(grid.lo, dtype=float), np.asarray(grid.hi, dtype=float),
+                     1e-9 * np.asarray(grid.spacing, dtype=float), np.asarray(grid.periodic, dtype=np.bool_),
+                     position_axes(grid), np.asarray(margins, dtype=float), status, beyond)
+    return status, beyond
+
+
+@njit(cache=True)
+def _classify_kernel(x, lo, hi, tol, periodic, far_axis, margins, status, beyond):
+    for k in range(x.shape[0]):
+        far, unverified, off_any = False, False, False
+        for i in range(x.shape[1]):
+            b = 0.0 if periodic[i] else max(lo[i] - x[k, i], 0.0) + max(x[k, i] - hi[i], 0.0)
+            off = b > tol[i]
+            beyond[k, i] = b if off else 0.0
+            far |= off and far_axis[i]
+            unverified |= off and b > margins[i]
+            off_any |= off
+        status[k] = FAR if far else UNVERIFIED if unverified else CLAMPED if off_any else IN_GRID
 
 
 def conservative_values(clamped_value: np.ndarray, status: np.ndarray, beyond: np.ndarray, slopes: np.ndarray,

@@ -38,7 +38,7 @@ def relative_dynamics_scalar(x, y, psi, ux, uy, vh, r, delta, fx, omega, a, p, s
             dux, duy, a, dr)
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True)  # no fastmath: it would reach the shared vehicle models (``_numba_cache``)
 def _relative_kernel(x, ur, uh, p, steer_terms):
     n = max(x.shape[0], ur.shape[0], uh.shape[0])
     out = np.empty((n, 7), dtype=x.dtype)
