@@ -48,6 +48,7 @@ own Ux in [0, 1) is clamped the same way, the HJI row read at the face (``contro
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -104,10 +105,20 @@ def classify(x: np.ndarray, grid: Grid, margins: np.ndarray) -> tuple[np.ndarray
     if x.ndim != 2 or x.shape[1] != grid.ndim:
         raise ValueError(f"states must have shape (k, {grid.ndim}), got {x.shape}")
     status, beyond = np.empty(x.shape[0], dtype=np.int8), np.empty(x.shape)
-    _classify_kernel(x, np.asarray(grid.lo, dtype=float), np.asarray(grid.hi, dtype=float),
-                     1e-9 * np.asarray(grid.spacing, dtype=float), np.asarray(grid.periodic, dtype=np.bool_),
-                     position_axes(grid), np.asarray(margins, dtype=float), status, beyond)
+    _classify_kernel(x, *_box(grid), np.asarray(margins, dtype=float), status, beyond)
     return status, beyond
+
+
+@functools.lru_cache(maxsize=64)
+def _box(grid: Grid) -> tuple[np.ndarray, ...]:
+    """(lo, hi, inside tolerance 1e-9 h, periodic, ``position_axes``) of ``grid`` for ``_classify_kernel``, once
+    per grid (read-only: shared by every call)."""
+    arrays = (np.asarray(grid.lo, dtype=float), np.asarray(grid.hi, dtype=float),
+              1e-9 * np.asarray(grid.spacing, dtype=float), np.asarray(grid.periodic, dtype=np.bool_),
+              position_axes(grid))
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 @njit(cache=True)
