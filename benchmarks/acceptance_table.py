@@ -1,4 +1,4 @@
-"""The acceptance sweep's table (issue #14): per controller and value function, the runs, the runs that
+"""The acceptance sweep's table (issue #14): per controller, value function, interpolation and eps, the runs, the runs that
 started with V(x0) > eps (summary ``safe_start``), collisions among them with the Wilson 95 % interval,
 the fraction of them with min V >= -0.05 m (and with min V on the grid >= -0.05 m: summary ``min_V_in_grid``, the
 steps with no clamped or unverified pair), mean lateral deviation from the plan and intervention fraction;
@@ -19,6 +19,8 @@ import pandas as pd
 
 from analysis.stats import wilson_interval
 
+KEY = ["controller", "value_function", "interpolation", "eps [m]"]
+"""A row of the table: the controller and its safety layer's settings."""
 MIN_V_FLOOR = -0.05
 """The issue's bar: min V >= -0.05 m in at least 99 % of the safe starts."""
 
@@ -27,9 +29,12 @@ def runs(folder: Path) -> pd.DataFrame:
     rows = []
     for summary in sorted(folder.glob("cases/*/summary.json")):
         s = json.loads(summary.read_text())
-        overrides = dict(json.loads((summary.parent / "case.json").read_text()).get("overrides", []))
+        case = json.loads((summary.parent / "case.json").read_text())
+        overrides = dict(case.get("overrides", []))
         rows.append({"folder": folder.name, "controller": s["controller"], "seed": s["seed"],
                      "value_function": overrides.get("value_function.path", "?"),
+                     "interpolation": case["scenario"]["value_function"]["interpolation"],
+                     "eps [m]": case["scenario"]["value_function"]["eps"],
                      "behaviour": s.get("humans.0.behaviour", "?"), "collided": bool(s["collided"]),
                      "safe_start": bool(s.get("safe_start")), "min_V": s["min_V"],
                      "min_V_in_grid": s.get("min_V_in_grid"),
@@ -37,7 +42,7 @@ def runs(folder: Path) -> pd.DataFrame:
     df = pd.DataFrame(rows)
     if df.empty:
         return df
-    cells = df.groupby("seed")[["controller", "value_function"]].apply(lambda g: len(g.drop_duplicates()))
+    cells = df.groupby("seed")[KEY].apply(lambda g: len(g.drop_duplicates()))
     return df[df["seed"].isin(cells[cells == cells.max()].index)]
 
 
@@ -71,9 +76,9 @@ def main() -> None:
     df = pd.concat([runs(f) for f in args.folders], ignore_index=True)
     if df.empty:
         raise SystemExit("no finished case in " + ", ".join(map(str, args.folders)))
-    print(markdown(table(df, ["controller", "value_function"])))
+    print(markdown(table(df, KEY)))
     print()
-    print(markdown(table(df, ["behaviour", "controller", "value_function"])))
+    print(markdown(table(df, ["behaviour", *KEY])))
 
 
 if __name__ == "__main__":

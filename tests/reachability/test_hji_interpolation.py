@@ -114,3 +114,40 @@ def test_refined_pair_comparison_on_an_analytic_function():
     assert abs(r["shared"]["all"]["max"]) <= 1e-6
     per = r["total"]["multilinear"]
     assert sum(per[k]["n"] for k in ("boundary", "faces", "interior")) == c.states.shape[0]
+
+
+def test_residual_interpolation_never_reads_above_the_box_distance(coarse):
+    """The terminal residual V0 + I[V - V0] (``interpolation.terminal_residual_kernel``): the tube keeps
+    V - V0 <= 0 at the nodes, so the residual value is at most the exact box distance at every state, where
+    the multilinear one overstates it by more than 0.2 m; at the nodes the three agree, and where the tube is
+    active over a cell (V = V0 at its corners) the residual value and gradient are V0's exact ones."""
+    _, vf = coarse
+    res = vf.with_interpolation("residual")
+    lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
+    x = lo + (hi - lo) * np.random.default_rng(3).random((20_000, 7))
+    v0 = terminal_value(x)
+    q, qm = res.evaluate(x), vf.evaluate(x)
+    assert (qm.value - v0).max() > 0.2
+    assert (q.value <= v0 + 1e-9).all()
+    nodes = vf.grid.states().reshape(-1, 7)[::97]
+    np.testing.assert_allclose(res.value(nodes), vf.value(nodes), atol=1e-5)
+    np.testing.assert_array_equal(q.gradient[:, 3:], qm.gradient[:, 3:])  # the inputs' axes: multilinear
+    # a tube-active value function (V = V0 at every node): the residual reads V0 and its gradient exactly
+    tube = ValueFunction(vf.grid, terminal_value(vf.grid.states()), vf.params, vf.human_limits,
+                         interpolation="residual")
+    inner = x[(np.abs(x[:, 0]) < 12) & (np.abs(x[:, 1]) < 4) & (np.abs(x[:, 2]) < 1.2)][:2000]
+    qt = tube.evaluate(inner)
+    np.testing.assert_allclose(qt.value, terminal_value(inner), atol=2e-6)
+    h = 1e-6
+    for d in range(3):
+        step = np.zeros(7)
+        step[d] = h
+        slope = (terminal_value(inner + step) - terminal_value(inner - step)) / (2 * h)
+        assert np.median(np.abs(qt.gradient[:, d] - slope)) < 1e-4
+    np.testing.assert_allclose(qt.gradient[:, 3:], 0.0, atol=1e-6)
+
+
+def test_residual_interpolation_needs_a_vehicle_game():
+    vf = ValueFunction(GRID, np.zeros(GRID.shape), params=None, human_limits=None, interpolation="residual")
+    with pytest.raises(ValueError, match="'residual' interpolation needs a vehicle game"):
+        vf.value(points(3))

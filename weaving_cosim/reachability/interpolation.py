@@ -1,4 +1,5 @@
-"""Interpolation kernels of ``ValueFunction``: multilinear V and grad V, and the conservative correction.
+"""Interpolation kernels of ``ValueFunction``: multilinear V and grad V, the conservative correction, and the
+terminal residual.
 
 ``interp_kernel``: V and grad V by multilinear interpolation (the gradient from nodal slopes computed at
 the cell's corners on the fly, ``_slope``).  Between nodes the multilinear interpolant overstates a function
@@ -22,6 +23,20 @@ is sum_d of e_d on the cell's edges along d, weighted multilinearly over the oth
 nodes, so ``V - e`` is continuous.  It is an estimate, not a bound: a kink crossing the cell diagonally
 (between edges, e.g. where the separating axis of the boxes switches) shows on no edge; the vehicle value
 functions bound that part by V <= V0 (``ValueFunction``'s ``"conservative"`` interpolation).
+
+``terminal_residual_kernel`` (the ``"residual"`` mode of the vehicle games) interpolates W = V - V0 instead of V
+and adds the exact box distance V0 back:
+
+    V_res(x) = V0(x) + I[V - V0](x) = I[V](x) - (I[V0](x) - V0(x)),
+
+I the multilinear interpolant over the grid (V0 depends on x_rel, y_rel, psi_rel only, so I[V0] is the
+trilinear interpolant of the nodal V0 over the cell's position axes).  The tube keeps W <= 0 at every node,
+and the weights are >= 0, so I[W] <= 0 and V_res <= V0 at every state: no state whose boxes touch reads
+V_res > 0, which the chord of V across a kink of V0 (up to 0.64 m on the paper's spacing) does.  Where the
+tube is active over the cell (W = 0 at its corners) V_res = V0 exactly.  The gradient is likewise
+grad I[V] - grad I[V0] + grad V0, the interpolated gradients from the nodal slopes (``_slope``) of V and of
+V0 and the exact one of V0 (central differences of ``box_signed_distance_scalar``): along the speed, yaw-rate
+and steering axes, through which the inputs act, it is the multilinear gradient.
 """
 
 from __future__ import annotations
@@ -33,7 +48,7 @@ from numba import njit
 
 from ..geometry import box_signed_distance_scalar
 
-INTERPOLATIONS = ("multilinear", "conservative")
+INTERPOLATIONS = ("multilinear", "conservative", "residual")
 """``ValueFunction.interpolation`` modes (the first is the default)."""
 
 
@@ -160,3 +175,42 @@ def terminal_cap_kernel(value, x, length_a, width_a, length_b, width_b):
         if math.isfinite(value[q]):
             v0 = box_signed_distance_scalar(x[q, 0], x[q, 1], x[q, 2], length_a, width_a, length_b, width_b)
             value[q] = min(value[q], v0)
+
+
+TERMINAL_STEP = 1e-5
+"""Step [m, rad] of the central differences of the exact V0 (``terminal_residual_kernel``)."""
+
+
+@njit(cache=True)
+def terminal_residual_kernel(v0_nodes, shape, lo, spacing, periodic, strides, x, length_a, width_a, length_b,
+                             width_b, out):
+    """``out`` (k, ndim + 1) of ``interp_kernel`` at ``x`` (k, ndim) turned into the terminal residual's V and
+    grad V (module doc); ``v0_nodes`` the flat V0 at the nodes of the grid's first three axes (x_rel, y_rel,
+    psi_rel; ``shape`` .. ``strides`` of those three).  Rows are moved into the position box first, as the
+    clamped interpolation; rows with a non-finite V (the ``"inf"`` policy) stay as they are."""
+    i0 = np.empty(3, dtype=np.int64)
+    jc = np.empty(3, dtype=np.int64)
+    frac = np.empty(3)
+    p = np.empty(3)
+    for q in range(x.shape[0]):
+        if not math.isfinite(out[q, 0]):
+            continue
+        _locate(x[q], shape, lo, spacing, periodic, i0, frac)
+        for d in range(3):
+            p[d] = lo[d] + (i0[d] + frac[d]) * spacing[d]
+        chord = 0.0
+        for corner in range(8):
+            w, off = _corner(corner, i0, frac, shape, strides, jc)
+            if w != 0.0:
+                chord += w * v0_nodes[off]
+                for d in range(3):
+                    out[q, d + 1] -= w * _slope(v0_nodes, off, jc[d], shape[d], strides[d], spacing[d], periodic[d])
+        out[q, 0] += box_signed_distance_scalar(p[0], p[1], p[2], length_a, width_a, length_b, width_b) - chord
+        for d in range(3):
+            h = TERMINAL_STEP
+            p[d] += h
+            up = box_signed_distance_scalar(p[0], p[1], p[2], length_a, width_a, length_b, width_b)
+            p[d] -= 2.0 * h
+            down = box_signed_distance_scalar(p[0], p[1], p[2], length_a, width_a, length_b, width_b)
+            p[d] += h
+            out[q, d + 1] += (up - down) / (2.0 * h)

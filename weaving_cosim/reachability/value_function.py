@@ -23,10 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from ..vehicles.low_speed import LowSpeedSettings
+from ..geometry import box_signed_distance
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
 from . import off_grid
-from .interpolation import INTERPOLATIONS, interp_kernel, overstatement_kernel, terminal_cap_kernel
+from .interpolation import (INTERPOLATIONS, interp_kernel, overstatement_kernel, terminal_cap_kernel,
+                            terminal_residual_kernel)
 from .grid import Grid
 
 OUT_OF_GRID = off_grid.POLICIES
@@ -75,7 +77,9 @@ class ValueFunction:
     given, axes x_rel, y_rel, psi_rel first) no more than the exact terminal value V0(x) (the box distance:
     V <= V0 holds for the tube at every state, so V0 bounds the interpolant where the tube is active).  The
     gradient is the multilinear one in both modes: the HJI rows are the same, the conservative V only brings
-    them on (V <= eps) earlier.
+    them on (V <= eps) earlier.  ``"residual"`` (vehicle games only): the exact V0 plus the multilinear
+    interpolant of V - V0 (``interpolation.terminal_residual_kernel``), so V <= V0 at every state with a
+    continuous gradient that carries V0's exact slope.
     """
 
     grid: Grid
@@ -170,6 +174,8 @@ class ValueFunction:
         policy applied (``reachability.pairs`` fills them in its own compiled call)."""
         lead = flat.shape[:-1] if lead is None else lead
         n = self.grid.ndim
+        if self.interpolation == "residual":
+            out = self._residual(flat, out)
         value, grad = out[:, 0], out[:, 1:]
         if self.interpolation == "conservative":
             value = self._conservative(flat, value)
@@ -214,6 +220,28 @@ class ValueFunction:
         if boxes is not None:
             terminal_cap_kernel(value, flat, *boxes)
         return value
+
+    def _residual(self, flat: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out`` (V, grad V of the multilinear interpolation) as the terminal residual's
+        (``interpolation.terminal_residual_kernel``); ValueError for a value function that is not a vehicle
+        game's."""
+        boxes = self._tube_boxes()
+        if boxes is None:
+            raise ValueError(f"the 'residual' interpolation needs a vehicle game's value function (axes "
+                             f"{TUBE_AXES} first and its vehicle parameters), got axes {self.grid.names}")
+        table = self.__dict__.get("_terminal_nodes")
+        if table is None:
+            g = self.grid
+            axes = [np.linspace(g.lo[d], g.hi[d], g.shape[d]) for d in range(3)]
+            pose = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+            shape, lo, spacing, periodic, strides = self._geometry
+            table = (box_signed_distance(pose, *boxes).astype(np.float32).reshape(-1), shape[:3].copy(),
+                     lo[:3].copy(), np.ascontiguousarray(spacing[:3]), np.ascontiguousarray(periodic[:3]),
+                     np.array([g.shape[1] * g.shape[2], g.shape[2], 1], dtype=np.int64))
+            object.__setattr__(self, "_terminal_nodes", table)
+        out = out.copy()
+        terminal_residual_kernel(*table, flat, *boxes, out)
+        return out
 
     def _tube_boxes(self) -> tuple[float, float, float, float] | None:
         """(robot length, width, human length, width) of a vehicle game's terminal value V0 (the human's from
