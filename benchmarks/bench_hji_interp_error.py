@@ -12,7 +12,8 @@
    against the same fine solve (so also the other axes' resolution and the horizon differ).
 3. ``terminal``: the paper grid's interpolant of the terminal value V0 against the exact box distance at
    ``--n`` uniform random states with |psi_rel| <= 0.5 (where V = V0, the tube active, this is V's own
-   interpolation error); ``conservative`` here is the overstatement estimate alone (no V0 bound).
+   interpolation error); ``conservative`` here is the overstatement estimate alone (no V0 bound).  (The
+   ``residual`` interpolation reads V0 exactly there, so part 3 leaves it out.)
 4. ``play`` (with ``--play K``): the first K of uniform states around a car-following pose (the closed-loop
    check's box) with -0.5 < V < 1 on the paper grid, played for 2 s by ``interp_error.play``: how many end
    in contact among those each mode reads above each of ``EPS_LEVELS``.
@@ -28,6 +29,7 @@ import numpy as np
 
 from weaving_cosim.reachability import PRESETS, ValueFunction, VehicleGame, build_value_function, terminal_value
 from weaving_cosim.reachability.build import vehicle_grid
+from weaving_cosim.reachability.interpolation import INTERPOLATIONS
 from weaving_cosim.reachability.interp_error import (EPS_LEVELS, REGIONS, by_region, compare, errors_at, play,
                                                      report)
 from weaving_cosim.reachability.solver import SolverSettings
@@ -64,7 +66,7 @@ def played(paper: ValueFunction, k: int, seed: int = 0) -> dict:
     starts = cand[(v > -0.5) & (v < 1.0)][:k]
     contact = play(paper, starts, 2.0) <= 0.0
     out = {"n": len(starts), "contact": int(contact.sum())}
-    for mode in ("multilinear", "conservative"):
+    for mode in INTERPOLATIONS:
         read = paper.with_interpolation(mode).value(starts)
         out[mode] = {str(e): f"{int((contact & (read > e)).sum())} of {int((read > e).sum())}" for e in EPS_LEVELS}
     return out
@@ -84,12 +86,13 @@ def main() -> None:
                                                             cache_dir=args.cache_dir)) for s in PAIR)
     build_s = time.perf_counter() - t
     t = time.perf_counter()
-    comparison = compare(coarse, fine, n=args.n)
+    comparison = compare(coarse, fine, modes=INTERPOLATIONS, n=args.n)
     out = {"pair": {"shapes": PAIR, "horizon_s": args.horizon, "build_or_load_s": round(build_s, 1),
                     **report(comparison)}}
     compare_s = time.perf_counter() - t
     paper = ValueFunction.load(args.paper or build_value_function("paper"))
-    out["paper"] = by_region(errors_at(paper, comparison.states, comparison.fine), comparison.fine, comparison.region)
+    out["paper"] = by_region(errors_at(paper, comparison.states, comparison.fine, INTERPOLATIONS), comparison.fine,
+                             comparison.region)
     out["terminal"] = terminal(args.n)
     if args.play:
         out["play"] = played(paper, args.play)

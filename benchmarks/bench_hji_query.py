@@ -4,8 +4,8 @@
 
 Uses the cached value function of the preset (built on first use) or the given file; ``load_s`` is the
 median of 3 ``ValueFunction.load`` calls (read, verify, ready to query: what each batch case pays).
-``evaluate_*`` are the default multilinear interpolation, ``conservative_*`` the ``"conservative"`` mode
-(``reachability.interpolation``), timed in the same run.
+``evaluate_*`` are the default multilinear interpolation, ``conservative_*`` and ``residual_*`` the
+``"conservative"`` and ``"residual"`` modes (``reachability.interpolation``), timed in the same run.
 """
 
 from __future__ import annotations
@@ -45,13 +45,16 @@ def main() -> None:
     optimal_robot_input(q.gradient, x)
     worst_case_human_input(q.gradient, x)
     batch = np.tile(x, (1000, 1))
-    cons = vf.with_interpolation("conservative")
+    cons, res = vf.with_interpolation("conservative"), vf.with_interpolation("residual")
     cons.evaluate(x)
+    res.evaluate(x)
     print(json.dumps({"file": str(path), "nodes": vf.grid.size, "load_s": round(float(np.median(loads)), 3),
                       "evaluate_one_us": per_call_us(lambda: vf.evaluate(x), args.n),
                       "conservative_one_us": per_call_us(lambda: cons.evaluate(x), args.n),
+                      "residual_one_us": per_call_us(lambda: res.evaluate(x), args.n),
                       "evaluate_1000_us": per_call_us(lambda: vf.evaluate(batch), max(args.n // 50, 20)),
                       "conservative_1000_us": per_call_us(lambda: cons.evaluate(batch), max(args.n // 50, 20)),
+                      "residual_1000_us": per_call_us(lambda: res.evaluate(batch), max(args.n // 50, 20)),
                       "optimal_robot_input_us": per_call_us(lambda: optimal_robot_input(q.gradient, x), args.n // 5),
                       "worst_case_human_input_us": per_call_us(lambda: worst_case_human_input(q.gradient, x), args.n)}))
 

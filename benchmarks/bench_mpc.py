@@ -2,6 +2,7 @@
 closed loop on the scripted swerve scenario, split by whether the HJI constraint was active.
 
     .venv/bin/python benchmarks/bench_mpc.py [--vf analytic|<preset>] [--repeats 3] [--hji-lead 1.0]
+                                             [--interpolation residual]
     .venv/bin/python benchmarks/bench_mpc.py --pairs 1,2,4 [--traffic 10] [--vf coarse|paper]
 
 ``--pairs``: the step with n = 1, 2, 4 active pair constraints (humans beside left, beside right, behind,
@@ -101,6 +102,8 @@ def main() -> None:
     ap.add_argument("--speed", type=float, default=8.0)
     ap.add_argument("--pairs", default="", help="comma-separated numbers of active pair constraints")
     ap.add_argument("--traffic", type=int, default=10, help="far cars beside the pairs (with --pairs)")
+    ap.add_argument("--interpolation", default="multilinear",
+                    help="ValueFunction.interpolation of a grid value function (multilinear, conservative, residual)")
     ap.add_argument("--hji-lead", type=float, default=0.0,
                     help="MPCSettings.hji_lead [s] (the look-ahead HJI trigger; 0: the paper's V <= eps)")
     args = ap.parse_args()
@@ -110,6 +113,8 @@ def main() -> None:
     from weaving_cosim.control import MPCSettings, NominalTrajectory, SafeMPC, simulate_closed_loop
 
     vf = value_function(args.vf)
+    if args.vf != "analytic":
+        vf = vf.with_interpolation(args.interpolation)
     settings = MPCSettings(hji_lead=args.hji_lead)
     warm = SafeMPC(vf, NominalTrajectory.arc(args.speed, 0.0, 3.0), settings=settings)  # compile / warm numba
     simulate_closed_loop(warm, [0, 0, 0, args.speed, 0, 0], [[0, 3.7, 0, args.speed]], duration=0.5)
@@ -125,7 +130,7 @@ def main() -> None:
     wall = time.perf_counter() - start
     active = np.array([i.constrained.any() for i in infos])
     fields = ("total_time", "linearise_time", "safety_time", "update_time", "solve_time")
-    print(f"SafeMPC.step, value function: {args.vf}, hji_lead {args.hji_lead:g} s, {len(infos)} steps ({active.sum()} with the HJI constraint "
+    print(f"SafeMPC.step, value function: {args.vf} ({getattr(vf, 'interpolation', 'analytic')}), hji_lead {args.hji_lead:g} s, {len(infos)} steps ({active.sum()} with the HJI constraint "
           f"active), closed-loop wall {wall:.1f} s, load average {' / '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"{'':10s}" + "".join(f"{f.replace('_time', ''):>22s}" for f in fields) + f"{'iterations':>16s}"
           + f"{'thread CPU (total)':>24s}")

@@ -1,5 +1,9 @@
 """ValueFunction's ``"conservative"`` interpolation (``reachability.interpolation``) against functions with a
-known interpolation error, and the V <= V0 bound on the solver-built coarse value function."""
+known interpolation error, the V <= V0 bound on the solver-built coarse value function, and the ``"residual"``
+interpolation's V <= V0 at every state."""
+
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -151,3 +155,16 @@ def test_residual_interpolation_needs_a_vehicle_game():
     vf = ValueFunction(GRID, np.zeros(GRID.shape), params=None, human_limits=None, interpolation="residual")
     with pytest.raises(ValueError, match="'residual' interpolation needs a vehicle game"):
         vf.value(points(3))
+
+
+def test_residual_interpolation_starts_no_thread_pool(coarse):
+    """The batch's fork server queries V before it forks its cases (``batch.forkserver``): the residual mode's
+    node table is built serially, so the query leaves numba's (OpenMP) thread pool unstarted and the forks safe."""
+    path, _ = coarse
+    code = ("import numpy as np, numba.np.ufunc.parallel as p\n"
+            "from weaving_cosim.reachability import ValueFunction\n"
+            f"vf = ValueFunction.load({str(path)!r}, interpolation='residual')\n"
+            "vf.evaluate(np.array([1.0, 3.2, 0.05, 8.0, 0.1, 7.5, 0.02]))\n"
+            "print(p._is_initialized)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -182,6 +182,21 @@ TERMINAL_STEP = 1e-5
 
 
 @njit(cache=True)
+def terminal_nodes_kernel(shape, lo, spacing, length_a, width_a, length_b, width_b):
+    """V0 (float32, flat in C order) at the nodes of the box of ``shape``, ``lo``, ``spacing`` over (x_rel, y_rel,
+    psi_rel): ``terminal_residual_kernel``'s table (serial: a process that forks after it stays fork-safe)."""
+    out = np.empty(shape[0] * shape[1] * shape[2], dtype=np.float32)
+    k = 0
+    for i in range(shape[0]):
+        for j in range(shape[1]):
+            for m in range(shape[2]):
+                out[k] = box_signed_distance_scalar(lo[0] + i * spacing[0], lo[1] + j * spacing[1],
+                                                    lo[2] + m * spacing[2], length_a, width_a, length_b, width_b)
+                k += 1
+    return out
+
+
+@njit(cache=True)
 def terminal_residual_kernel(v0_nodes, shape, lo, spacing, periodic, strides, x, length_a, width_a, length_b,
                              width_b, out):
     """``out`` (k, ndim + 1) of ``interp_kernel`` at ``x`` (k, ndim) turned into the terminal residual's V and

@@ -23,12 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from ..vehicles.low_speed import LowSpeedSettings
-from ..geometry import box_signed_distance
 from ..vehicles.params import X1, X1_HUMAN, HumanLimits, VehicleParams
 from .cache_file import read_value_file
 from . import off_grid
 from .interpolation import (INTERPOLATIONS, interp_kernel, overstatement_kernel, terminal_cap_kernel,
-                            terminal_residual_kernel)
+                            terminal_nodes_kernel, terminal_residual_kernel)
 from .grid import Grid
 
 OUT_OF_GRID = off_grid.POLICIES
@@ -231,13 +230,10 @@ class ValueFunction:
                              f"{TUBE_AXES} first and its vehicle parameters), got axes {self.grid.names}")
         table = self.__dict__.get("_terminal_nodes")
         if table is None:
-            g = self.grid
-            axes = [np.linspace(g.lo[d], g.hi[d], g.shape[d]) for d in range(3)]
-            pose = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
-            shape, lo, spacing, periodic, strides = self._geometry
-            table = (box_signed_distance(pose, *boxes).astype(np.float32).reshape(-1), shape[:3].copy(),
-                     lo[:3].copy(), np.ascontiguousarray(spacing[:3]), np.ascontiguousarray(periodic[:3]),
-                     np.array([g.shape[1] * g.shape[2], g.shape[2], 1], dtype=np.int64))
+            shape, lo, spacing, periodic, _ = self._geometry
+            shape, lo, spacing = shape[:3].copy(), lo[:3].copy(), np.ascontiguousarray(spacing[:3])
+            table = (terminal_nodes_kernel(shape, lo, spacing, *boxes), shape, lo, spacing,
+                     np.ascontiguousarray(periodic[:3]), np.array([shape[1] * shape[2], shape[2], 1], dtype=np.int64))
             object.__setattr__(self, "_terminal_nodes", table)
         out = out.copy()
         terminal_residual_kernel(*table, flat, *boxes, out)
