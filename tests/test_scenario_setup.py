@@ -177,7 +177,7 @@ def test_interpolation_key_reaches_the_value_function(coarse):
     from weaving_cosim.cosim.components import make_value_function
 
     path, _ = coarse
-    for mode in ("multilinear", "conservative"):
+    for mode in ("multilinear", "conservative", "residual"):
         d = {"duration": 1.0, "sumo": {"network": "merge"},
              "robot": {"edge": "in_right", "lane": 0, "position": 250.0, "speed": 8.0, "goal_lane": 1},
              "value_function": {"path": str(path), "interpolation": mode}, "humans": []}

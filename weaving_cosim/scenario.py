@@ -36,7 +36,7 @@ Example::
     path = "auto:coarse"           # '' | 'auto' | 'auto:<preset>' | 'auto:<band set>' | 'analytic' | a cache file
     eps = 0.05                     # m
     out_of_grid = "conservative"   # conservative | inf | clamp (reachability.off_grid)
-    interpolation = "multilinear"  # multilinear | conservative (reachability.interpolation)
+    interpolation = "multilinear"  # multilinear | conservative | residual (reachability.interpolation)
     [robot.mpc]                    # any MPCSettings field but period (= control_dt) and eps
     w_hji = 500.0
     [[humans]]
@@ -194,9 +194,9 @@ class ValueFunctionConfig:
     """Out-of-grid policy of a grid value function (``reachability.off_grid``: conservative | inf | clamp;
     the analytic stand-in has its own closed-form extension and ignores it)."""
     interpolation: str = "multilinear"
-    """Interpolation of a grid value function between its nodes (``ValueFunction.interpolation``:
-    multilinear | conservative; BENCHMARKS.md "HJI interpolation error" for the eps each needs; the
-    analytic stand-in is exact and ignores it)."""
+    """Interpolation of a grid value function (every band of a band set alike) between its nodes
+    (``ValueFunction.interpolation``: multilinear | conservative | residual; BENCHMARKS.md "HJI interpolation
+    error" for the eps each needs; the analytic stand-in is exact and ignores it)."""
 
 
 @dataclass(frozen=True)

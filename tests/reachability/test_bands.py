@@ -250,6 +250,8 @@ def test_tiny_band_set_builds_caches_and_loads(tmp_path):
     q = vf.evaluate(x)
     assert q.value == pytest.approx(vf.bands[4].evaluate(x).value) and q.status == off_grid.IN_GRID
     assert vf.params == X1
+    residual = load_band_set(tiny, cache_dir=tmp_path, build=False, interpolation="residual")
+    assert {b.interpolation for b in residual.bands} == {"residual"} and vf.bands[0].interpolation == "multilinear"
 
 
 @pytest.mark.parametrize("delta_nodes", [0, 3])

@@ -115,7 +115,8 @@ def make_value_function(scenario, cache_dir=None):
         if preset in BAND_SETS:
             from ..reachability.band_build import load_band_set
 
-            return load_band_set(preset, resolve_cache_dir(cache_dir), scenario.value_function.out_of_grid)
+            return load_band_set(preset, resolve_cache_dir(cache_dir), scenario.value_function.out_of_grid,
+                                 interpolation=scenario.value_function.interpolation)
         return load_value_function(preset, cache_dir=resolve_cache_dir(cache_dir),
                                    out_of_grid=scenario.value_function.out_of_grid,
                                    interpolation=scenario.value_function.interpolation)

@@ -132,10 +132,10 @@ def build_band_set(band_set: BandSet | str, workers: int = 1, scheduler: str | N
 
 
 def load_band_set(band_set: BandSet | str, cache_dir=None, out_of_grid: str = "conservative", progress: bool = True,
-                  build: bool = True) -> BandedValueFunction:
+                  build: bool = True, interpolation: str = "multilinear") -> BandedValueFunction:
     """The banded value function of ``band_set`` (or the preset of that name) from its band caches, building
     missing bands here first (``build`` False: a missing band raises FileNotFoundError naming it and the
-    build command)."""
+    build command); every band read with ``interpolation`` (``ValueFunction.interpolation``)."""
     band_set = get_band_set(band_set) if isinstance(band_set, str) else band_set
     name = band_set.name
     vfs = []
@@ -147,5 +147,5 @@ def load_band_set(band_set: BandSet | str, cache_dir=None, out_of_grid: str = "c
                                         f"`weaving-cosim hji build --preset {name}`")
             build_value_function(band.grid, band.game, band.settings, cache_dir, progress,
                                  name=band_file_name(band_set, band))
-        vfs.append(open_value_function(check_cached(path, band.grid), band.game, out_of_grid))
+        vfs.append(open_value_function(check_cached(path, band.grid), band.game, out_of_grid, interpolation))
     return BandedValueFunction(tuple(vfs), band_set.edge, name)
