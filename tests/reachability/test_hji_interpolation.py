@@ -151,10 +151,15 @@ def test_residual_interpolation_never_reads_above_the_box_distance(coarse):
     np.testing.assert_allclose(qt.gradient[:, 3:], 0.0, atol=1e-6)
 
 
-def test_residual_interpolation_needs_a_vehicle_game():
+def test_residual_interpolation_needs_a_vehicle_game_solved_as_a_tube(coarse):
     vf = ValueFunction(GRID, np.zeros(GRID.shape), params=None, human_limits=None, interpolation="residual")
     with pytest.raises(ValueError, match="'residual' interpolation needs a vehicle game"):
         vf.value(points(3))
+    _, solved = coarse
+    no_tube = ValueFunction(solved.grid, solved.values, solved.params, solved.human_limits, interpolation="residual",
+                            metadata={**solved.metadata, "solver": {**solved.metadata["solver"], "tube": False}})
+    with pytest.raises(ValueError, match="solver.tube false"):
+        no_tube.value(np.zeros((1, 7)) + [1.0, 3.2, 0.05, 8.0, 0.1, 7.5, 0.02])
 
 
 def test_residual_interpolation_starts_no_thread_pool(coarse):
