@@ -25,6 +25,13 @@ def pair(funcs, grid=GRID):
     return vf, vf.with_interpolation("conservative")
 
 
+def box_states(vf, n=20_000, seed=0):
+    """``n`` uniform states in the vehicle grid's box and their exact box distance V0."""
+    lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
+    x = lo + (hi - lo) * np.random.default_rng(seed).random((n, 7))
+    return x, terminal_value(x)
+
+
 def points(n=4000, seed=0):
     return np.random.default_rng(seed).uniform(GRID.lo, GRID.hi, (n, 3))
 
@@ -85,9 +92,7 @@ def test_vehicle_value_function_is_bounded_by_the_terminal_value(coarse):
     off the grid the policies act as before (beyond x/y: V at the box plus the distance beyond it)."""
     _, vf = coarse
     cons = vf.with_interpolation("conservative")
-    lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
-    x = lo + (hi - lo) * np.random.default_rng(2).random((20_000, 7))
-    v0 = terminal_value(x)
+    x, v0 = box_states(vf, seed=2)
     plain, q = vf.value(x), cons.evaluate(x)
     assert (plain - v0).max() > 0.2
     assert (q.value <= v0 + 1e-6).all() and (q.value <= plain + 1e-9).all()
@@ -127,9 +132,7 @@ def test_residual_interpolation_never_reads_above_the_box_distance(coarse):
     active over a cell (V = V0 at its corners) the residual value and gradient are V0's exact ones."""
     _, vf = coarse
     res = vf.with_interpolation("residual")
-    lo, hi = np.array(vf.grid.lo), np.array(vf.grid.hi)
-    x = lo + (hi - lo) * np.random.default_rng(3).random((20_000, 7))
-    v0 = terminal_value(x)
+    x, v0 = box_states(vf, seed=3)
     q, qm = res.evaluate(x), vf.evaluate(x)
     assert (qm.value - v0).max() > 0.2
     assert (q.value <= v0 + 1e-9).all()
