@@ -113,12 +113,14 @@ def test_load_errors(tmp_path):
 
 
 def test_interpolation_key():
-    """``value_function.interpolation``: multilinear by default, conservative on request, else a clear error."""
+    """``value_function.interpolation``: multilinear by default, conservative or residual on request, else a
+    clear error."""
     assert scenario_from_dict(copy.deepcopy(BASE)).value_function.interpolation == "multilinear"
     d = copy.deepcopy(BASE)
-    d["value_function"] = {"path": "x.npz", "interpolation": "conservative"}
-    assert scenario_from_dict(d).value_function.interpolation == "conservative"
+    for mode in ("conservative", "residual"):
+        d["value_function"] = {"path": "x.npz", "interpolation": mode}
+        assert scenario_from_dict(d).value_function.interpolation == mode
     d["value_function"]["interpolation"] = "cubic"
     with pytest.raises(ValueError, match=r"s.toml: key 'value_function.interpolation' must be one of "
-                                         r"'multilinear', 'conservative', got 'cubic'"):
+                                         r"'multilinear', 'conservative', 'residual', got 'cubic'"):
         scenario_from_dict(d, "s.toml")
