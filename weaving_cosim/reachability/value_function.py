@@ -229,8 +229,8 @@ class ValueFunction:
             raise ValueError(f"the 'residual' interpolation needs a vehicle game's value function (axes "
                              f"{TUBE_AXES} first and its vehicle parameters), got axes {self.grid.names}")
         if (self.metadata.get("solver") or {}).get("tube") is False:
-            raise ValueError(f"the 'residual' interpolation needs V <= V0 at the nodes, which the value function "
-                             f"{self.source or ''} was not solved for (solver.tube false)")
+            raise ValueError("the 'residual' interpolation needs V <= V0 at the nodes, which the value function"
+                             + (f" {self.source}" if self.source else "") + " was not solved for (solver.tube false)")
         table = self.__dict__.get("_terminal_nodes")
         if table is None:
             shape, lo, spacing, periodic, _ = self._geometry
