@@ -83,10 +83,10 @@ def main() -> None:
     ap.add_argument("--value-file", default=None, help="an 8-D standstill V to read on its chase slab")
     ap.add_argument("--figure", default=None, help="PNG path for the figure (module doc)")
     args = ap.parse_args()
-    v_max = chase_grid(SHAPES[0]).hi[1]
-    rng = np.random.default_rng(0)
-    lo, hi = np.array(chase_grid(SHAPES[0]).lo), np.array(chase_grid(SHAPES[0]).hi)
-    samples = lo + (hi - lo) * rng.random((args.n, 3))
+    box = chase_grid(SHAPES[0])
+    v_max = box.hi[1]
+    lo, hi = np.asarray(box.lo), np.asarray(box.hi)
+    samples = lo + (hi - lo) * np.random.default_rng(0).random((args.n, 3))
     exact_samples = GAME.play(samples, args.horizon, v_max)
     out = {"horizon_s": args.horizon, "grids": []}
     coarse = None

@@ -9,12 +9,13 @@ from weaving_cosim.vehicles.low_speed import stopping_distance
 from weaving_cosim.vehicles.params import X1
 
 GAME = ChaseGame()
-V_MAX = chase_grid((3, 3, 3)).hi[1]
+BOX = chase_grid((3, 3, 3))
+V_MAX = BOX.hi[1]
 
 
 def random_states(n, seed=0):
-    rng = np.random.default_rng(seed)
-    return np.stack([rng.uniform(-15, 15, n), rng.uniform(0, V_MAX, n), rng.uniform(0, V_MAX, n)], axis=-1)
+    lo, hi = np.asarray(BOX.lo), np.asarray(BOX.hi)
+    return lo + (hi - lo) * np.random.default_rng(seed).random((n, 3))
 
 
 def test_the_dominant_inputs_are_a_saddle():
@@ -69,3 +70,5 @@ def test_chase_input_errors():
         GAME.play(np.zeros((2, 4)), 1.0, V_MAX)
     with pytest.raises(ValueError, match="dt > 0"):
         GAME.play(np.zeros(3), 1.0, V_MAX, dt=0.0)
+    with pytest.raises(ValueError, match=r"human_level must lie in \[0, 1\]"):
+        GAME.play(np.zeros((2, 3)), 1.0, V_MAX, human_level=[0.5, 1.5])

@@ -124,6 +124,10 @@ class ChaseGame:
         dominant = np.where(x < 0, 1.0, 0.0)
         lr = dominant if robot_level is None else np.broadcast_to(robot_level, x.shape)
         lh = dominant if human_level is None else np.broadcast_to(human_level, x.shape)
+        for name, level in (("robot_level", lr), ("human_level", lh)):
+            if not ((level >= 0.0) & (level <= 1.0)).all():
+                raise ValueError(f"play: {name} must lie in [0, 1] (brake to drive), got values from "
+                                 f"{np.min(level)!r} to {np.max(level)!r}")
         out = np.empty(x.shape)
         _play_kernel(x.ravel(), u.ravel(), v.ravel(), np.ascontiguousarray(lr, dtype=float).ravel(),
                      np.ascontiguousarray(lh, dtype=float).ravel(), int(math.ceil(tau / dt - 1e-9)), dt, v_max,
