@@ -98,8 +98,9 @@ class ChaseGame:
     """[m]; the human's box length."""
 
     def dynamics(self) -> Dynamics:
+        description = {"robot": self.robot.to_dict(), "human": asdict(self.human), "human_length": self.human_length}
         return Dynamics("chase", chase_hamiltonian, chase_partials, (self.robot.packed(), self.human.packed()),
-                        {"robot": self.robot.to_dict(), "human": asdict(self.human), "human_length": self.human_length}, chase_sweep)
+                        description, chase_sweep)
 
     @property
     def contact_distance(self) -> float:
